@@ -1,6 +1,53 @@
 """Batched multi-view geometry in torch: camera model, projection, epipolar geometry,
 triangulation. Imports nothing else of mvgnn."""
 
-from mvgnn.geometry.camera import Camera, CameraError, Rig
+from mvgnn.geometry.camera import Camera, CameraError, Rig, look_at_rotation
+from mvgnn.geometry.epipolar import (
+    epipolar_distance,
+    epipolar_lines,
+    essential_matrix,
+    fundamental_matrix,
+    point_line_distance,
+)
+from mvgnn.geometry.projection import (
+    Rays,
+    distort_normalized,
+    pixel_rays,
+    project,
+    undistort_points,
+    world_to_camera,
+)
+from mvgnn.geometry.triangulation import (
+    MidpointTriangulation,
+    RobustTriangulation,
+    Triangulation,
+    reprojection_error,
+    triangulate,
+    triangulate_midpoint,
+    triangulate_robust,
+)
 
-__all__ = ["Camera", "CameraError", "Rig"]
+__all__ = [
+    "Camera",
+    "CameraError",
+    "MidpointTriangulation",
+    "Rays",
+    "Rig",
+    "RobustTriangulation",
+    "Triangulation",
+    "distort_normalized",
+    "epipolar_distance",
+    "epipolar_lines",
+    "essential_matrix",
+    "fundamental_matrix",
+    "look_at_rotation",
+    "pixel_rays",
+    "point_line_distance",
+    "project",
+    "reprojection_error",
+    "triangulate",
+    "triangulate_midpoint",
+    "triangulate_robust",
+    "undistort_points",
+    "world_to_camera",
+]

@@ -23,7 +23,22 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
-__all__ = ["Camera", "CameraError", "Rig"]
+__all__ = ["Camera", "CameraError", "Rig", "look_at_rotation"]
+
+
+def look_at_rotation(center: Tensor, target: Tensor, up: Tensor | None = None) -> Tensor:
+    """World -> camera rotation ``[..., 3, 3]`` of an OpenCV camera (x right, y down,
+    z forward) at ``center [..., 3]`` looking at ``target [..., 3]``, with the world ``up``
+    direction (default +z) pointing up in the image. ``up`` must not be parallel to the
+    viewing direction."""
+    forward = target - center
+    forward = forward / forward.norm(dim=-1, keepdim=True)
+    if up is None:
+        up = torch.tensor([0.0, 0.0, 1.0], dtype=center.dtype, device=center.device)
+    right = torch.linalg.cross(forward, up.expand_as(forward))
+    right = right / right.norm(dim=-1, keepdim=True)
+    down = torch.linalg.cross(forward, right)
+    return torch.stack([right, down, forward], dim=-2)
 
 
 class CameraError(ValueError):
@@ -35,7 +50,7 @@ def _as_tensor(value, shape_tail: tuple[int, ...], name: str, source: str, dtype
         tensor = torch.as_tensor(value, dtype=dtype)
     except (TypeError, ValueError) as err:
         raise CameraError(f"{source}: field {name!r} is not numeric ({err})") from None
-    if tuple(tensor.shape[tensor.dim() - len(shape_tail):]) != shape_tail or tensor.dim() < len(
+    if tuple(tensor.shape[tensor.dim() - len(shape_tail) :]) != shape_tail or tensor.dim() < len(
         shape_tail
     ):
         raise CameraError(
@@ -194,7 +209,9 @@ class Camera:
             # or, instead of t: center: [cx, cy, cz]   (camera centre in world, mm)
         """
         if not isinstance(d, Mapping):
-            raise CameraError(f"{source}: expected a mapping of camera fields, got {type(d).__name__}")
+            raise CameraError(
+                f"{source}: expected a mapping of camera fields, got {type(d).__name__}"
+            )
         if "K" in d:
             K = d["K"]
         else:
@@ -215,8 +232,14 @@ class Camera:
         if "image_size" not in d:
             raise CameraError(f"{source}: missing field 'image_size' ([width, height] in px)")
         return cls.create(
-            K, R, t, d.get("dist"), d["image_size"], str(d.get("name", "")),
-            dtype=dtype, source=source,
+            K,
+            R,
+            t,
+            d.get("dist"),
+            d["image_size"],
+            str(d.get("name", "")),
+            dtype=dtype,
+            source=source,
         )
 
     @staticmethod
@@ -258,7 +281,8 @@ class Rig:
         if len(set(names)) != len(names):
             raise CameraError(f"rig: camera names are not unique: {names}")
         self._list = [
-            Camera(c.K, c.R, c.t, c.dist, c.image_size, name=n) for c, n in zip(cameras, names, strict=True)
+            Camera(c.K, c.R, c.t, c.dist, c.image_size, name=n)
+            for c, n in zip(cameras, names, strict=True)
         ]
         self.names = names
         self.cameras = Camera.stack(self._list)
