@@ -30,7 +30,7 @@ def data_root(override: str | os.PathLike | None = None) -> Path:
 
 
 def require_data(relative: str | os.PathLike, root: str | os.PathLike | None = None) -> Path:
-    """The path of ``relative`` under the data root; FileNotFoundError naming the setting if absent."""
+    """``relative`` under the data root; FileNotFoundError naming the setting if it is absent."""
     path = data_root(root) / relative
     if not path.exists():
         raise FileNotFoundError(
