@@ -1,0 +1,442 @@
+"""The multi-view graphs of MMG, CRG and PRG as PyG data, built with plain torch.
+
+* :func:`matching_graph` (MMG): a node per 2D centre candidate per view, a directed edge for
+  each pair of candidates in different views with the epipolar score as ``edge_attr``.
+* :func:`query_graphs` (CRG): for each 3D query point, a complete graph over the views; all
+  queries of a frame come out as **one** PyG ``Batch`` assembled from batched tensors (no
+  list of ``Data``, no ``Batch.from_data_list``: that costs ~500x more per frame).
+* :func:`pose_graphs` (PRG): a node per (joint, view) at the projection of an initial pose,
+  single-view skeleton edges and cross-view same-joint edges, and the pooling index that
+  coarsens it to a joints-only skeleton graph; all people of a frame as one ``Batch``.
+
+Index attributes batch correctly: PyG offsets a field whose name contains ``index`` by the
+graph's ``num_nodes``; :class:`MultiViewGraph` offsets ``view_index`` by the number of views,
+``person_index`` by the number of people and ``pool_index``/``skeleton_edge_index`` by the
+number of pooled (joint) nodes instead. Cameras travel with the graph (``cam_*`` fields,
+concatenated over graphs, addressed by ``view_index``) so per-edge geometry can be computed
+after batching.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch, Data
+
+from mvgnn.data.features import FeatureSource
+from mvgnn.geometry import Camera, epipolar_distance, project
+
+__all__ = [
+    "MultiViewGraph",
+    "camera_fields",
+    "matching_graph",
+    "pose_graphs",
+    "query_graphs",
+]
+
+# PRG edge types (one-hot in edge_attr).
+SKELETON_EDGE, CROSS_VIEW_EDGE = 0, 1
+
+
+def camera_fields(cameras: Camera) -> dict[str, Tensor]:
+    """The ``cam_*`` fields a graph carries for a rig camera ``[V]``."""
+    return {
+        "cam_K": cameras.K,
+        "cam_R": cameras.R,
+        "cam_t": cameras.t,
+        "cam_dist": cameras.dist,
+        "cam_image_size": cameras.image_size,
+    }
+
+
+class MultiViewGraph(Data):
+    """A PyG ``Data`` whose view, person and pooling indices survive batching.
+
+    Fields (all optional but ``edge_index``; ``N`` nodes, ``E`` edges, ``V`` views):
+
+    * ``view_index [N]``: the view of each node, into the ``cam_*`` fields ``[V, ...]``;
+      offset by ``num_views`` when batched.
+    * ``person_index [N]``: ground-truth person of each node, ``-1`` for none; offset by
+      ``num_people`` when batched, so read it only where ``has_person [N]`` is true.
+    * ``pool_index [N]``: the pooled node (joint) of each node; offset by ``num_pooled``.
+    * ``skeleton_edge_index [2, E_s]``: edges between pooled nodes; offset by ``num_pooled``.
+    * ``cam_K [V, 3, 3]``, ``cam_R``, ``cam_t [V, 3]``, ``cam_dist [V, 5]``,
+      ``cam_image_size [V, 2]``: the rig, concatenated over graphs by batching.
+    """
+
+    def __inc__(self, key: str, value, *args, **kwargs):
+        if key == "view_index":
+            # Graphs that carry no cameras (CRG/PRG examples) index one shared rig.
+            return self.num_views
+        if key == "person_index":
+            return int(self.num_people) if "num_people" in self else 0
+        if key in ("pool_index", "skeleton_edge_index"):
+            return int(self.num_pooled)
+        return super().__inc__(key, value, *args, **kwargs)
+
+    def __cat_dim__(self, key: str, value, *args, **kwargs):
+        if key == "skeleton_edge_index":
+            return -1
+        return super().__cat_dim__(key, value, *args, **kwargs)
+
+    @property
+    def num_views(self) -> int:
+        return int(self.cam_K.shape[0]) if "cam_K" in self else 0
+
+    def cameras(self) -> Camera:
+        """The graph's cameras as one batched :class:`Camera` ``[V]`` (all views of a batch)."""
+        return Camera(self.cam_K, self.cam_R, self.cam_t, self.cam_dist, self.cam_image_size)
+
+
+def _check_rig(cameras: Camera, func: str) -> int:
+    if cameras.K.dim() != 3:
+        raise ValueError(
+            f"{func}: cameras must be a rig camera [V], got batch {tuple(cameras.batch_shape)}"
+        )
+    return int(cameras.K.shape[0])
+
+
+# --- MMG ------------------------------------------------------------------------------------
+def matching_graph(
+    centres: Sequence[Tensor],
+    cameras: Camera,
+    *,
+    features: FeatureSource | None = None,
+    person_ids: Sequence[Tensor] | None = None,
+    scores: Sequence[Tensor] | None = None,
+    m: float = 10.0,
+    symmetric: bool = True,
+) -> MultiViewGraph:
+    """The multi-view matching graph of one frame (MMG).
+
+    Args:
+        centres: per view ``v``, its 2D centre candidates ``[n_v, 2]`` (px); a view may have
+            none (``[0, 2]``).
+        cameras: the rig ``[V]``.
+        features: if given, ``x [N, C]`` = the features sampled at the candidates.
+        person_ids: per view, the ground-truth person of each candidate ``[n_v]`` (``-1`` for
+            a false positive); gives ``person_index``, ``has_person`` and ``edge_label``.
+        scores: per view, the candidates' detection scores ``[n_v]`` -> ``score [N]``.
+        m: the score sharpness in ``s_corr = exp(-m d)``.
+        symmetric: ``d`` = the mean of the two point-to-epipolar-line distances (the paper's
+            symmetric distance; both directions of an edge get the same score). ``False``:
+            the official code's one-way distance, measured in the target's image (edge
+            ``u -> w`` scores the distance of ``w`` to the epipolar line of ``u``).
+
+    ``d`` is measured in undistorted **normalised** image coordinates (``K^-1`` applied,
+    units of focal length), as in the official code: with ``m = 10`` a score of ``1/e``
+    is ~0.1 focal lengths (~100 px at f = 1000 px), while in pixels the score would vanish.
+
+    Returns:
+        :class:`MultiViewGraph` with ``pixel [N, 2]``, ``view_index [N]``,
+        ``edge_index [2, E]`` (source -> target, every ordered pair of nodes in different
+        views), ``edge_attr [E, 1]`` = ``s_corr``, ``epipolar_distance [E]``, the camera
+        fields and, as available, ``x``, ``score``, ``person_index``, ``has_person``,
+        ``edge_label [E]`` (1.0 when both ends are the same real person), ``num_people``.
+    """
+    num_views = _check_rig(cameras, "matching_graph")
+    if len(centres) != num_views:
+        raise ValueError(f"matching_graph: {len(centres)} candidate lists for {num_views} views")
+    counts = torch.tensor([int(c.shape[0]) for c in centres])
+    pixel = torch.cat([torch.as_tensor(c, dtype=cameras.dtype).reshape(-1, 2) for c in centres])
+    view_index = torch.repeat_interleave(torch.arange(num_views), counts)
+    starts = torch.cumsum(counts, 0) - counts
+
+    sources, targets, dists = [], [], []
+    for a in range(num_views):
+        for b in range(a + 1, num_views):
+            na, nb = int(counts[a]), int(counts[b])
+            if na == 0 or nb == 0:
+                continue
+            xa, xb = pixel[starts[a] : starts[a] + na], pixel[starts[b] : starts[b] + nb]
+            if symmetric:
+                d_ab = epipolar_distance(
+                    xa, xb, cameras[a], cameras[b], normalized=True, pairwise=True
+                )
+                d_ba = d_ab.T
+            else:  # one-way, in the target's image
+                d_ab = epipolar_distance(
+                    xa,
+                    xb,
+                    cameras[a],
+                    cameras[b],
+                    symmetric=False,
+                    normalized=True,
+                    pairwise=True,
+                )
+                d_ba = epipolar_distance(
+                    xb,
+                    xa,
+                    cameras[b],
+                    cameras[a],
+                    symmetric=False,
+                    normalized=True,
+                    pairwise=True,
+                )
+            ia = torch.arange(na).repeat_interleave(nb) + starts[a]
+            ib = torch.arange(nb).repeat(na) + starts[b]
+            sources += [ia, ib.view(na, nb).T.reshape(-1)]
+            targets += [ib, ia.view(na, nb).T.reshape(-1)]
+            dists += [d_ab.reshape(-1), d_ba.reshape(-1)]
+    if sources:
+        edge_index = torch.stack([torch.cat(sources), torch.cat(targets)])
+        distance = torch.cat(dists)
+    else:
+        edge_index = torch.empty(2, 0, dtype=torch.long)
+        distance = torch.empty(0, dtype=cameras.dtype)
+
+    graph = MultiViewGraph(
+        pixel=pixel,
+        view_index=view_index,
+        edge_index=edge_index,
+        edge_attr=torch.exp(-m * distance).unsqueeze(-1),
+        epipolar_distance=distance,
+        num_nodes=int(pixel.shape[0]),
+        **camera_fields(cameras),
+    )
+    if features is not None:
+        graph.x = _sample_ragged(features, pixel, view_index, counts, num_views)
+    if scores is not None:
+        graph.score = torch.cat(
+            [torch.as_tensor(s, dtype=cameras.dtype).reshape(-1) for s in scores]
+        )
+    if person_ids is not None:
+        person = torch.cat([torch.as_tensor(p, dtype=torch.long).reshape(-1) for p in person_ids])
+        if person.shape[0] != pixel.shape[0]:
+            raise ValueError("matching_graph: person_ids do not match the candidate counts")
+        graph.person_index = person
+        graph.has_person = person >= 0
+        graph.num_people = int(person.max()) + 1 if person.numel() else 0
+        src, dst = edge_index
+        graph.edge_label = ((person[src] == person[dst]) & (person[src] >= 0)).to(cameras.dtype)
+    return graph
+
+
+def _sample_ragged(
+    features: FeatureSource, pixel: Tensor, view_index: Tensor, counts: Tensor, num_views: int
+) -> Tensor:
+    """Sample features at a ragged set of per-view pixels ``[N, 2]`` -> ``[N, C]``."""
+    longest = int(counts.max()) if counts.numel() else 0
+    padded = pixel.new_zeros(num_views, max(longest, 1), 2)
+    slot = torch.arange(pixel.shape[0]) - (torch.cumsum(counts, 0) - counts)[view_index]
+    padded[view_index, slot] = pixel
+    sampled = features.sample(padded)  # [V, longest, C]
+    return sampled[view_index, slot]
+
+
+# --- CRG ------------------------------------------------------------------------------------
+def _complete_graph_edges(num_views: int) -> Tensor:
+    """Directed edges of the complete graph on ``V`` nodes, no self loops: ``[2, V(V-1)]``."""
+    src, dst = torch.meshgrid(torch.arange(num_views), torch.arange(num_views), indexing="ij")
+    keep = src != dst
+    return torch.stack([src[keep], dst[keep]])
+
+
+def _set_slices(
+    batch: Batch, counts: dict[str, Tensor], incs: dict[str, Tensor], nodes_per_graph: Tensor
+) -> Batch:
+    """Fill the bookkeeping ``Batch.from_data_list`` would, so ``get_example`` and
+    ``to_data_list`` work (PyG's own private fields: ``_slice_dict``, ``_inc_dict`` and the
+    store's ``_num_nodes``, which an example with no edges needs to know its size)."""
+    num_graphs = int(batch.ptr.numel() - 1)
+    slice_dict, inc_dict = {}, {}
+    for key, per_graph in counts.items():
+        slice_dict[key] = torch.cat([per_graph.new_zeros(1), torch.cumsum(per_graph, 0)])
+        inc_dict[key] = incs.get(key, torch.zeros(num_graphs, dtype=torch.long))
+    batch._slice_dict = slice_dict
+    batch._inc_dict = inc_dict
+    batch._num_graphs = num_graphs
+    batch._store._num_nodes = nodes_per_graph.tolist()
+    return batch
+
+
+def query_graphs(
+    points: Tensor,
+    cameras: Camera,
+    *,
+    features: FeatureSource | None = None,
+    centre_scores: FeatureSource | None = None,
+    space_center: Tensor | Sequence[float] = (0.0, 0.0, 0.0),
+    space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
+    drop_masked_edges: bool = True,
+) -> Batch:
+    """CRG's query graphs of one frame: a complete graph over the ``V`` views per 3D query.
+
+    Node ``q * V + v`` is query ``q`` seen in view ``v``. Built directly as batched tensors:
+    the edges are the ``V (V-1)`` directed pairs of one query, offset by ``q * V``.
+
+    Args:
+        points: the 3D queries ``[Q, 3]`` (mm, world).
+        cameras: the rig ``[V]``.
+        features: visual features at the projections -> ``x [Q V, C]``.
+        centre_scores: the 2D centre confidence at the projections -> ``score [Q V, 1]``.
+        space_center, space_size: the capture space (mm) for the normalised coordinates
+            ``xyz = (X - center) / size * 2`` (the space spans [-1, 1]).
+        drop_masked_edges: drop the edges out of a node whose point is outside its image or
+            behind its camera (such a node sends no message; its own feature is still there,
+            masked by ``mask``).
+
+    Returns:
+        a PyG ``Batch`` of ``Q`` graphs with ``pixel [Q V, 2]``, ``mask [Q V]`` (in front of
+        the camera and inside the image), ``xyz [Q V, 3]``, ``view_index [Q V]``,
+        ``edge_index``, ``batch`` = the query of each node, ``ptr``, and ``x``/``score`` as
+        given. ``get_example(q)`` recovers one query graph.
+    """
+    num_views = _check_rig(cameras, "query_graphs")
+    points = torch.as_tensor(points, dtype=cameras.dtype)
+    if points.dim() != 2 or points.shape[-1] != 3:
+        raise ValueError(f"query_graphs: points has shape {tuple(points.shape)}, expected [Q, 3]")
+    num_queries = int(points.shape[0])
+    pixel, depth = project(points, cameras, return_depth=True)  # [V, Q, 2], [V, Q]
+    size = cameras.image_size.to(pixel.dtype)[:, None, :]
+    inside = (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)  # [V, Q]
+
+    center = torch.as_tensor(space_center, dtype=points.dtype)
+    extent = torch.as_tensor(space_size, dtype=points.dtype)
+    xyz = ((points - center) / extent * 2).repeat_interleave(num_views, 0)  # [Q V, 3]
+
+    base = _complete_graph_edges(num_views)  # [2, V(V-1)]
+    offsets = torch.arange(num_queries) * num_views
+    edge_index = (base[:, None, :] + offsets[None, :, None]).reshape(2, -1)
+    mask = inside.T.reshape(-1)  # node order q * V + v
+    edges_per_graph = torch.full((num_queries,), base.shape[1], dtype=torch.long)
+    if drop_masked_edges:
+        keep = mask[edge_index[0]]
+        edge_index = edge_index[:, keep]
+        edges_per_graph = keep.view(num_queries, -1).sum(1)
+
+    nodes_per_graph = torch.full((num_queries,), num_views, dtype=torch.long)
+    batch = Batch(
+        _base_cls=MultiViewGraph,
+        pixel=pixel.transpose(0, 1).reshape(-1, 2),
+        mask=mask,
+        xyz=xyz,
+        view_index=torch.arange(num_views).repeat(num_queries),
+        edge_index=edge_index,
+        batch=torch.arange(num_queries).repeat_interleave(num_views),
+        ptr=torch.arange(num_queries + 1) * num_views,
+    )
+    node_keys = ["pixel", "mask", "xyz", "view_index"]
+    if features is not None:
+        batch.x = features.sample(pixel).transpose(0, 1).reshape(num_queries * num_views, -1)
+        node_keys.append("x")
+    if centre_scores is not None:
+        batch.score = centre_scores.sample(pixel).transpose(0, 1).reshape(-1, 1)
+        node_keys.append("score")
+    counts = {key: nodes_per_graph for key in node_keys}
+    counts["edge_index"] = edges_per_graph
+    incs = {"edge_index": offsets}
+    return _set_slices(batch, counts, incs, nodes_per_graph)
+
+
+# --- PRG ------------------------------------------------------------------------------------
+def pose_graphs(
+    poses: Tensor,
+    cameras: Camera,
+    limbs: Sequence[tuple[int, int]],
+    *,
+    features: FeatureSource | None = None,
+    space_center: Tensor | Sequence[float] = (0.0, 0.0, 0.0),
+    space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
+) -> Batch:
+    """PRG's pose graphs for the ``P`` initial poses of a frame, as one PyG ``Batch``.
+
+    Node order per person: ``v * J + j`` = joint ``j`` in view ``v``. Edges (both
+    directions): joint-to-joint along ``limbs`` within each view (type
+    :data:`SKELETON_EDGE`) and joint ``j`` between every pair of views (type
+    :data:`CROSS_VIEW_EDGE`); ``edge_attr`` is the one-hot type ``[E, 2]``.
+
+    Args:
+        poses: the initial poses ``[P, J, 3]`` (mm, world).
+        cameras: the rig ``[V]``.
+        limbs: the skeleton's ``(a, b)`` joint pairs.
+        features: visual features at the projections -> ``x [P V J, C]``.
+        space_center, space_size: the capture space for ``xyz`` (as in :func:`query_graphs`).
+
+    Returns:
+        ``Batch`` of ``P`` graphs with ``pixel``, ``mask`` (in image, in front), ``xyz``,
+        ``joint_type [N]`` (0..J-1), ``view_index``, ``edge_index``, ``edge_attr``,
+        ``pool_index [N]`` (node -> pooled joint node ``p * J + j``: max-pool over views
+        coarsens the graph to ``P J`` joint nodes), ``skeleton_edge_index`` (limb edges of
+        the pooled graph, both directions), ``batch``, ``ptr``, and ``x`` as given.
+    """
+    num_views = _check_rig(cameras, "pose_graphs")
+    poses = torch.as_tensor(poses, dtype=cameras.dtype)
+    if poses.dim() != 3 or poses.shape[-1] != 3:
+        raise ValueError(f"pose_graphs: poses has shape {tuple(poses.shape)}, expected [P, J, 3]")
+    num_people, num_joints = int(poses.shape[0]), int(poses.shape[1])
+    limbs_t = torch.as_tensor(list(limbs), dtype=torch.long).reshape(-1, 2)
+    if limbs_t.numel() and (limbs_t.min() < 0 or limbs_t.max() >= num_joints):
+        raise ValueError(f"pose_graphs: a limb index is outside 0..{num_joints - 1}")
+    nodes_per_person = num_views * num_joints
+
+    # Edges of one person's graph.
+    limb_both = torch.cat([limbs_t, limbs_t.flip(1)]).T  # [2, 2L]
+    view_off = torch.arange(num_views) * num_joints
+    skeleton = (limb_both[:, None, :] + view_off[None, :, None]).reshape(2, -1)
+    views = _complete_graph_edges(num_views)  # [2, V(V-1)]
+    joints = torch.arange(num_joints)
+    cross = (views[:, :, None] * num_joints + joints[None, None, :]).reshape(2, -1)
+    one_graph = torch.cat([skeleton, cross], dim=1)
+    edge_type = torch.cat(
+        [
+            torch.full((skeleton.shape[1],), SKELETON_EDGE),
+            torch.full((cross.shape[1],), CROSS_VIEW_EDGE),
+        ]
+    )
+    offsets = torch.arange(num_people) * nodes_per_person
+    edge_index = (one_graph[:, None, :] + offsets[None, :, None]).reshape(2, -1)
+    edge_attr = torch.nn.functional.one_hot(edge_type, 2).to(poses.dtype).repeat(num_people, 1)
+
+    pixel, depth = project(poses.reshape(1, -1, 3), cameras, return_depth=True)  # [V, P J, *]
+    size = cameras.image_size.to(pixel.dtype)[:, None, :]
+    inside = (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)
+
+    # [V, P, J] -> node order p * V J + v * J + j
+    def person_major(t: Tensor) -> Tensor:
+        t = t.reshape(num_views, num_people, num_joints, *t.shape[2:])
+        return t.transpose(0, 1).reshape(num_people * nodes_per_person, *t.shape[3:])
+
+    center = torch.as_tensor(space_center, dtype=poses.dtype)
+    extent = torch.as_tensor(space_size, dtype=poses.dtype)
+    xyz = ((poses - center) / extent * 2)[:, None].expand(-1, num_views, -1, -1).reshape(-1, 3)
+    joint_type = joints.repeat(num_people * num_views)
+    person = torch.arange(num_people).repeat_interleave(nodes_per_person)
+    pool_index = person * num_joints + joint_type
+    skeleton_pooled = (
+        limb_both[:, None, :] + (torch.arange(num_people) * num_joints)[None, :, None]
+    ).reshape(2, -1)
+
+    batch = Batch(
+        _base_cls=MultiViewGraph,
+        pixel=person_major(pixel),
+        mask=person_major(inside),
+        xyz=xyz,
+        joint_type=joint_type,
+        view_index=torch.arange(num_views).repeat_interleave(num_joints).repeat(num_people),
+        edge_index=edge_index,
+        edge_attr=edge_attr,
+        pool_index=pool_index,
+        skeleton_edge_index=skeleton_pooled,
+        batch=person,
+        ptr=torch.arange(num_people + 1) * nodes_per_person,
+        num_pooled=torch.full((num_people,), num_joints, dtype=torch.long),
+    )
+    node_keys = ["pixel", "mask", "xyz", "joint_type", "view_index", "pool_index"]
+    if features is not None:
+        batch.x = person_major(features.sample(pixel))
+        node_keys.append("x")
+    per_person = lambda n: torch.full((num_people,), n, dtype=torch.long)  # noqa: E731
+    counts = {key: per_person(nodes_per_person) for key in node_keys}
+    counts["edge_index"] = per_person(one_graph.shape[1])
+    counts["edge_attr"] = per_person(one_graph.shape[1])
+    counts["skeleton_edge_index"] = per_person(limb_both.shape[1])
+    counts["num_pooled"] = per_person(1)
+    incs = {
+        "edge_index": offsets,
+        "pool_index": torch.arange(num_people) * num_joints,
+        "skeleton_edge_index": torch.arange(num_people) * num_joints,
+    }
+    return _set_slices(batch, counts, incs, per_person(nodes_per_person))
