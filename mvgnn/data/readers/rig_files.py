@@ -1,0 +1,173 @@
+"""Rig files: the plain mvgnn schema (YAML/JSON), format detection, writing, shipped rigs.
+
+The plain schema is :meth:`mvgnn.geometry.Rig.from_dict`'s (millimetres, OpenCV, world ->
+camera)::
+
+    cameras:
+      - name: cam0
+        image_size: [1920, 1080]
+        K: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]
+        dist: [k1, k2, p1, p2, k3]
+        R: [[...], [...], [...]]
+        t: [tx, ty, tz]          # or center: [cx, cy, cz]
+
+:func:`read_rig` also recognises the VoxelPose, 4D-Association and Panoptic calibrations.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import torch
+
+from mvgnn.assets import SHIPPED_RIGS, rig_path
+from mvgnn.data.readers._common import load_json
+from mvgnn.data.readers.errors import ReaderError
+from mvgnn.data.readers.four_d_association import read_4dassoc_calibration
+from mvgnn.data.readers.panoptic import PANOPTIC_HD_CAMERAS, read_panoptic_calibration
+from mvgnn.data.readers.voxelpose import ImageSize, read_voxelpose_calibration
+from mvgnn.geometry import CameraError, Rig
+
+__all__ = [
+    "RIG_FORMATS",
+    "detect_rig_format",
+    "load_shipped_rig",
+    "read_rig",
+    "read_rig_file",
+    "write_rig_yaml",
+]
+
+RIG_FORMATS = ("mvgnn", "voxelpose", "4d_association", "panoptic")
+_YAML_SUFFIXES = (".yaml", ".yml")
+
+
+def _load(path) -> object:
+    if Path(path).suffix.lower() in _YAML_SUFFIXES:
+        import yaml  # here: only YAML rigs need it
+
+        try:
+            with open(path, encoding="utf-8") as f:
+                return yaml.safe_load(f)
+        except OSError as err:
+            raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
+        except yaml.YAMLError as err:
+            mark = getattr(err, "problem_mark", None)
+            where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+            raise ReaderError(f"{path}: {where}not valid YAML ({err})") from None
+    return load_json(path)
+
+
+def read_rig_file(path: str | os.PathLike, *, dtype: torch.dtype = torch.float32) -> Rig:
+    """A rig in the plain mvgnn schema (YAML or JSON; see the module docstring)."""
+    try:
+        return Rig.from_dict(_load(path), source=str(path), dtype=dtype)
+    except CameraError as err:
+        raise ReaderError(str(err)) from None
+
+
+def detect_rig_format(path: str | os.PathLike) -> str:
+    """Which of :data:`RIG_FORMATS` the file is (by its keys, not its name)."""
+    if Path(path).suffix.lower() in _YAML_SUFFIXES:
+        return "mvgnn"
+    return _format_of(load_json(path), path)
+
+
+def _format_of(data, path) -> str:
+    if isinstance(data, Mapping) and "cameras" in data:
+        cams = data["cameras"]
+        if isinstance(cams, list) and cams and isinstance(cams[0], Mapping):
+            if "distCoef" in cams[0] or "resolution" in cams[0]:
+                return "panoptic"
+        return "mvgnn"
+    if isinstance(data, Mapping) and data:
+        first = next(iter(data.values()))
+        if isinstance(first, Mapping):
+            if "RT" in first:
+                return "4d_association"
+            if "T" in first and "fx" in first:
+                return "voxelpose"
+    raise ReaderError(
+        f"{path}: not a known rig format: expected the mvgnn schema ({{'cameras': ...}}), a "
+        f"Panoptic calibration ({{'cameras': [{{'distCoef', ...}}]}}), a 4D-Association "
+        f"({{name: {{'K', 'RT', 'imgSize'}}}}) or a VoxelPose "
+        f"({{name: {{'R', 'T', 'fx', ...}}}}) one"
+    )
+
+
+def read_rig(
+    path: str | os.PathLike,
+    *,
+    image_size: ImageSize | None = None,
+    cameras: Sequence[str] | None = None,
+    z_up: bool = False,
+    dtype: torch.dtype = torch.float32,
+) -> Rig:
+    """Read a calibration in any of :data:`RIG_FORMATS`, detected from its content.
+
+    Args:
+        image_size: VoxelPose files only (they do not store it): ``(w, h)``, a per-camera
+            mapping or a dataset name (``"shelf"``, ``"campus"``).
+        cameras: Panoptic files only: the camera names to keep (default the 5 standard HD).
+        z_up: Panoptic files only: remap the y-down world to z-up.
+        dtype: float dtype of the cameras.
+    """
+    fmt = detect_rig_format(path)
+    if fmt != "voxelpose" and image_size is not None:
+        raise ReaderError(
+            f"{path}: image_size= is for VoxelPose files; this is {fmt} (it has its own)"
+        )
+    if fmt != "panoptic" and (cameras is not None or z_up):
+        raise ReaderError(f"{path}: cameras= and z_up= are for Panoptic files; this is {fmt}")
+    if fmt == "voxelpose":
+        return read_voxelpose_calibration(path, image_size, dtype=dtype)
+    if fmt == "4d_association":
+        return read_4dassoc_calibration(path, dtype=dtype)
+    if fmt == "panoptic":
+        chosen = PANOPTIC_HD_CAMERAS if cameras is None else cameras
+        return read_panoptic_calibration(path, chosen, z_up=z_up, dtype=dtype)
+    return read_rig_file(path, dtype=dtype)
+
+
+def write_rig_yaml(rig: Rig, path: str | os.PathLike) -> Path:
+    """Write ``rig`` in the plain schema; :func:`read_rig_file` reads it back exactly.
+
+    Values are written as the shortest decimals that give back the cameras' dtype exactly
+    (float32 cameras: ``1063.5121``, not ``1063.5120849609375``).
+    """
+    import numpy as np
+    import yaml
+
+    def shortest(value):
+        if isinstance(value, list):
+            return [shortest(v) for v in value]
+        if isinstance(value, float) and rig.cameras.dtype == torch.float32:
+            return float(str(np.float32(value)))
+        return value
+
+    data = {
+        "cameras": [
+            {key: shortest(value) for key, value in camera.items()}
+            for camera in rig.to_dict()["cameras"]
+        ]
+    }
+    path = Path(path)
+    header = (
+        "# mvgnn rig: OpenCV pinhole, world -> camera x_cam = R X + t, millimetres;\n"
+        "# K in px, dist = (k1, k2, p1, p2, k3), image_size = (width, height) px.\n"
+    )
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    path.write_text(header + text, encoding="utf-8")
+    return path
+
+
+def load_shipped_rig(name: str, *, dtype: torch.dtype = torch.float32) -> Rig:
+    """A rig shipped in :mod:`mvgnn.assets` (``"shelf"``, ``"campus"``), image sizes known."""
+    if name not in SHIPPED_RIGS:
+        raise KeyError(f"no shipped rig {name!r}; shipped: {sorted(SHIPPED_RIGS)}")
+    info = SHIPPED_RIGS[name]
+    path = rig_path(name)
+    if info.format == "voxelpose":
+        return read_voxelpose_calibration(path, info.image_size, dtype=dtype)
+    return read_rig(path, dtype=dtype)
