@@ -1,0 +1,161 @@
+"""``mvgnn-demo``: the README's main job, showing what is built so far.
+
+1. Embedded default (nothing outside the package): people in a standing template pose are
+   placed in the shipped Shelf rig's space, projected through its 5 real cameras with pixel
+   noise and outlier views, then triangulated back (weighted DLT and the robust variant);
+   MPJPE and PCP3D against the known truth are printed.
+2. When the real data is found (``$MVGNN_DATA``, default ``../shared/data``): the projected
+   Shelf ground truth against the real OpenPose candidates, and the reference check of the
+   Shelf scorer on 4D-Association's own output (PCP 96.3 expected).
+
+The learned pipeline (MMG, CRG, PRG) replaces part 1 as it lands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+# Anatomy of a 1.75 m person standing, arms hanging (Shelf-14 order; x lateral, y forward,
+# z up, mm). A demo stand-in until the shipped pose bank replaces it; nothing is tuned on data.
+_TEMPLATE_SHELF14 = np.array(
+    [
+        [-100, 0, 80],  # right ankle
+        [-100, 20, 500],  # right knee
+        [-100, 0, 950],  # right hip
+        [100, 0, 950],  # left hip
+        [100, 20, 500],  # left knee
+        [100, 0, 80],  # left ankle
+        [-250, 30, 850],  # right wrist
+        [-230, 0, 1130],  # right elbow
+        [-190, 0, 1420],  # right shoulder
+        [190, 0, 1420],  # left shoulder
+        [230, 0, 1130],  # left elbow
+        [250, 30, 850],  # left wrist
+        [0, 20, 1500],  # bottom head
+        [0, 20, 1750],  # top head
+    ],
+    dtype=np.float64,
+)
+
+
+def _place_people(num_people: int, rng: np.random.Generator) -> np.ndarray:
+    """``[P, 14, 3]`` template people, randomly turned, >= 1 m apart, in Shelf's space (mm)."""
+    placed: list[np.ndarray] = []
+    while len(placed) < num_people:
+        root = rng.uniform([-1500, -1800, 0], [2300, 1200, 0])
+        if any(np.linalg.norm(root[:2] - p[2, :2]) < 1000 for p in placed):
+            continue
+        yaw = rng.uniform(-math.pi, math.pi)
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        placed.append(_TEMPLATE_SHELF14 @ rot.T + root)
+    return np.stack(placed)
+
+
+def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: int) -> None:
+    import torch
+
+    from mvgnn.data.readers import load_shipped_rig
+    from mvgnn.geometry import project, triangulate, triangulate_robust
+    from mvgnn.metrics import shelf_pcp3d
+
+    rig = load_shipped_rig("shelf", dtype=torch.float64)
+    print(f"Shipped rig: {rig}")
+    rng = np.random.default_rng(seed)
+    people = _place_people(num_people, rng)  # [P, 14, 3]
+    points = torch.from_numpy(people.reshape(-1, 3))
+    pixels = project(points, rig.cameras)  # [V, P*14, 2]
+    noisy = pixels + torch.from_numpy(rng.normal(0, noise_px, pixels.shape))
+    outlier = torch.from_numpy(rng.random(pixels.shape[:2]) < outlier_rate)
+    noisy[outlier] += torch.from_numpy(rng.uniform(60, 150, (int(outlier.sum()), 2)))
+    size = rig.cameras.image_size.to(pixels.dtype)[:, None, :]
+    visible = ((pixels >= 0) & (pixels < size)).all(-1)
+
+    start = time.perf_counter()
+    dlt = triangulate(noisy, rig.cameras, mask=visible).points
+    robust = triangulate_robust(noisy, rig.cameras, mask=visible, threshold=20.0).points
+    elapsed_ms = (time.perf_counter() - start) * 1e3
+    print(
+        f"{num_people} people x 14 joints through {len(rig)} views, {noise_px:g} px noise, "
+        f"{outlier.float().mean():.0%} outlier observations (60-150 px off)"
+    )
+    truth = [dict(enumerate(people))]
+    for name, estimate in (("weighted DLT", dlt), ("robust (outlier views dropped)", robust)):
+        est = estimate.numpy().reshape(num_people, 14, 3)
+        mpjpe = np.nanmean(np.linalg.norm(est - people, axis=-1))
+        pcp = shelf_pcp3d([est], truth, average_over=range(num_people))
+        print(f"  {name:<31} MPJPE {mpjpe:6.1f} mm   PCP3D {pcp.average:5.1f} %")
+    print(f"  (both triangulations: {elapsed_ms:.1f} ms)")
+
+
+def real_shelf_demo(root) -> None:
+    import torch
+
+    from mvgnn.data.readers import (
+        read_4dassoc_calibration,
+        read_4dassoc_detection_views,
+        read_skeletons,
+    )
+    from mvgnn.geometry import project
+    from mvgnn.metrics import shelf_pcp3d
+    from mvgnn.skeletons import get_mapping
+
+    folder = root / "shelf" / "4d_association"
+    rig = read_4dassoc_calibration(folder / "calibration.json", dtype=torch.float64)
+    gt = read_skeletons(folder / "gt.txt")
+    views = read_4dassoc_detection_views(folder / "detection", rig)
+    # Shelf-14 joints 0..11 are BODY_25 joints (ankles .. wrists) by name.
+    body25_of_shelf = [11, 10, 9, 12, 13, 14, 4, 3, 2, 5, 6, 7]
+    gaps = []
+    for f, people in enumerate(gt):
+        for pose in people.values():
+            pixels = project(torch.from_numpy(pose[:12]), rig.cameras).numpy()  # [V, 12, 2]
+            for v, frames in enumerate(views):
+                for j, b in enumerate(body25_of_shelf):
+                    cand = frames[f].joints[b]
+                    if len(cand):
+                        gaps.append(np.min(np.linalg.norm(cand[:, :2] - pixels[v, j], axis=1)))
+    gaps = np.asarray(gaps)
+    print(
+        f"Real Shelf ({len(gt)} test frames, {len(rig)} views): projected ground truth lies a "
+        f"median {np.median(gaps):.1f} px from the nearest OpenPose candidate "
+        f"({np.mean(gaps < 50):.0%} within 50 px)"
+    )
+    mapping = get_mapping("skel19_to_shelf14_4da")
+    skel = read_skeletons(folder / "skel.txt")
+    predictions = [
+        np.stack([mapping(p) for p in frame.values()]) if frame else np.zeros((0, 14, 3))
+        for frame in skel
+    ]
+    truth = [{k: v[:14] for k, v in frame.items()} for frame in gt]
+    result = shelf_pcp3d(predictions, truth)
+    print(f"4D-Association's own output scored by mvgnn ({mapping.name}; reference 96.3):")
+    print(result)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="mvgnn-demo", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--people", type=int, default=3, help="people in the synthetic scene")
+    parser.add_argument("--noise-px", type=float, default=2.0, help="pixel noise (std, px)")
+    parser.add_argument("--outliers", type=float, default=0.1, help="share of outlier views")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data", default=None, help="real-data root (default: $MVGNN_DATA)")
+    args = parser.parse_args(argv)
+
+    from mvgnn.paths import ENV_VAR, data_root
+
+    synthetic_demo(args.people, args.noise_px, args.outliers, args.seed)
+    root = data_root(args.data)
+    if (root / "shelf" / "4d_association" / "gt.txt").exists():
+        print()
+        real_shelf_demo(root)
+    else:
+        print(f"\nReal Shelf data not found at {root} (set {ENV_VAR}): skipping the real part.")
+
+
+if __name__ == "__main__":
+    main()
