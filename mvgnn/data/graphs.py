@@ -19,6 +19,7 @@ after batching.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import torch
@@ -26,7 +27,13 @@ from torch import Tensor
 from torch_geometric.data import Batch, Data
 
 from mvgnn.data.features import FeatureSource
-from mvgnn.geometry import Camera, epipolar_distance, project
+from mvgnn.geometry import (
+    Camera,
+    epipolar_distance_from_matrix,
+    essential_matrix,
+    project,
+    undistort_points,
+)
 
 __all__ = [
     "MultiViewGraph",
@@ -142,50 +149,22 @@ def matching_graph(
     counts = torch.tensor([int(c.shape[0]) for c in centres])
     pixel = torch.cat([torch.as_tensor(c, dtype=cameras.dtype).reshape(-1, 2) for c in centres])
     view_index = torch.repeat_interleave(torch.arange(num_views), counts)
-    starts = torch.cumsum(counts, 0) - counts
+    num_nodes = int(pixel.shape[0])
 
-    sources, targets, dists = [], [], []
-    for a in range(num_views):
-        for b in range(a + 1, num_views):
-            na, nb = int(counts[a]), int(counts[b])
-            if na == 0 or nb == 0:
-                continue
-            xa, xb = pixel[starts[a] : starts[a] + na], pixel[starts[b] : starts[b] + nb]
-            if symmetric:
-                d_ab = epipolar_distance(
-                    xa, xb, cameras[a], cameras[b], normalized=True, pairwise=True
-                )
-                d_ba = d_ab.T
-            else:  # one-way, in the target's image
-                d_ab = epipolar_distance(
-                    xa,
-                    xb,
-                    cameras[a],
-                    cameras[b],
-                    symmetric=False,
-                    normalized=True,
-                    pairwise=True,
-                )
-                d_ba = epipolar_distance(
-                    xb,
-                    xa,
-                    cameras[b],
-                    cameras[a],
-                    symmetric=False,
-                    normalized=True,
-                    pairwise=True,
-                )
-            ia = torch.arange(na).repeat_interleave(nb) + starts[a]
-            ib = torch.arange(nb).repeat(na) + starts[b]
-            sources += [ia, ib.view(na, nb).T.reshape(-1)]
-            targets += [ib, ia.view(na, nb).T.reshape(-1)]
-            dists += [d_ab.reshape(-1), d_ba.reshape(-1)]
-    if sources:
-        edge_index = torch.stack([torch.cat(sources), torch.cat(targets)])
-        distance = torch.cat(dists)
-    else:
-        edge_index = torch.empty(2, 0, dtype=torch.long)
-        distance = torch.empty(0, dtype=cameras.dtype)
+    # Every ordered pair of nodes in different views, source-major.
+    src, dst = torch.meshgrid(torch.arange(num_nodes), torch.arange(num_nodes), indexing="ij")
+    keep = view_index[src] != view_index[dst]
+    edge_index = torch.stack([src[keep], dst[keep]])
+    # Undistort each view once, then score all edges with the essential matrix of their pair.
+    normalized = _per_view(
+        pixel, view_index, counts, num_views, lambda p: undistort_points(p, cameras)
+    )
+    essential = essential_matrix(cameras[:, None], cameras[None, :])  # [V, V, 3, 3]
+    s, d = edge_index
+    distance = epipolar_distance_from_matrix(
+        normalized[s, None], normalized[d, None], essential[view_index[s], view_index[d]],
+        symmetric=symmetric,
+    )[:, 0]  # fmt: skip
 
     graph = MultiViewGraph(
         pixel=pixel,
@@ -193,11 +172,11 @@ def matching_graph(
         edge_index=edge_index,
         edge_attr=torch.exp(-m * distance).unsqueeze(-1),
         epipolar_distance=distance,
-        num_nodes=int(pixel.shape[0]),
+        num_nodes=num_nodes,
         **camera_fields(cameras),
     )
     if features is not None:
-        graph.x = _sample_ragged(features, pixel, view_index, counts, num_views)
+        graph.x = _per_view(pixel, view_index, counts, num_views, features.sample)
     if scores is not None:
         graph.score = torch.cat(
             [torch.as_tensor(s, dtype=cameras.dtype).reshape(-1) for s in scores]
@@ -214,21 +193,22 @@ def matching_graph(
     return graph
 
 
-def _sample_ragged(
-    features: FeatureSource, pixel: Tensor, view_index: Tensor, counts: Tensor, num_views: int
-) -> Tensor:
-    """Sample features at a ragged set of per-view pixels ``[N, 2]`` -> ``[N, C]``."""
+def _per_view(pixel: Tensor, view_index: Tensor, counts: Tensor, num_views: int, fn) -> Tensor:
+    """Apply a per-view batched ``fn([V, n, 2]) -> [V, n, C]`` to ragged pixels ``[N, 2]``
+    (padded to the longest view), returning ``[N, C]`` in node order."""
     longest = int(counts.max()) if counts.numel() else 0
     padded = pixel.new_zeros(num_views, max(longest, 1), 2)
     slot = torch.arange(pixel.shape[0]) - (torch.cumsum(counts, 0) - counts)[view_index]
     padded[view_index, slot] = pixel
-    sampled = features.sample(padded)  # [V, longest, C]
-    return sampled[view_index, slot]
+    return fn(padded)[view_index, slot]
 
 
 # --- CRG ------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=32)
 def _complete_graph_edges(num_views: int) -> Tensor:
-    """Directed edges of the complete graph on ``V`` nodes, no self loops: ``[2, V(V-1)]``."""
+    """Directed edges of the complete graph on ``V`` nodes, no self loops: ``[2, V(V-1)]``.
+
+    Cached (every CRG call of a rig needs the same one); callers must not modify it."""
     src, dst = torch.meshgrid(torch.arange(num_views), torch.arange(num_views), indexing="ij")
     keep = src != dst
     return torch.stack([src[keep], dst[keep]])

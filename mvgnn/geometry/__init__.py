@@ -4,6 +4,7 @@ triangulation. Imports nothing else of mvgnn."""
 from mvgnn.geometry.camera import Camera, CameraError, Rig, look_at_rotation
 from mvgnn.geometry.epipolar import (
     epipolar_distance,
+    epipolar_distance_from_matrix,
     epipolar_lines,
     essential_matrix,
     fundamental_matrix,
@@ -37,6 +38,7 @@ __all__ = [
     "Triangulation",
     "distort_normalized",
     "epipolar_distance",
+    "epipolar_distance_from_matrix",
     "epipolar_lines",
     "essential_matrix",
     "fundamental_matrix",

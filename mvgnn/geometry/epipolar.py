@@ -141,6 +141,24 @@ def _distance_from_matrix(
     return 0.5 * (dist_in_a + dist_in_b)
 
 
+def epipolar_distance_from_matrix(
+    x_a: Tensor, x_b: Tensor, M: Tensor, *, symmetric: bool = True, pairwise: bool = False
+) -> Tensor:
+    """:func:`epipolar_distance` for points already undistorted, under a given matrix.
+
+    Args:
+        x_a, x_b: undistorted points ``[*, Na, 2]``, ``[*, Nb, 2]``: normalised coordinates
+            with ``M = E`` (:func:`essential_matrix`), or pixels with ``M = F``.
+        M: ``[*, 3, 3]`` with ``x_b^T M x_a = 0`` for correspondences.
+        symmetric, pairwise: as in :func:`epipolar_distance`.
+
+    Lets a caller undistort each view once and score many pairs in one call (MMG's graph).
+    """
+    _check_points(x_a, "x_a", "epipolar_distance_from_matrix")
+    _check_points(x_b, "x_b", "epipolar_distance_from_matrix")
+    return _distance_from_matrix(x_a, x_b, M, symmetric=symmetric, pairwise=pairwise)
+
+
 def epipolar_distance(
     x_a: Tensor,
     x_b: Tensor,

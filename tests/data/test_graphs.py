@@ -100,7 +100,7 @@ def test_matching_graph_edges_labels_and_scores_on_a_hand_built_scene():
     d = {
         (int(a), int(b)): float(x) for (a, b), x in zip(graph.edge_index.T, graph.epipolar_distance)
     }
-    assert all(math.isclose(d[(a, b)], d[(b, a)], rel_tol=1e-9) for a, b in d)
+    assert all(math.isclose(d[(a, b)], d[(b, a)], rel_tol=1e-9, abs_tol=1e-12) for a, b in d)
     assert graph.num_people == 2 and graph.has_person.sum() == 6
 
 
