@@ -1,0 +1,275 @@
+"""Real 2D detections as :class:`~mvgnn.data.frame.Evidence2D` in the canonical15 joint set.
+
+* :func:`evidence_from_openpose`: bottom-up OpenPose BODY_25 candidates (the Shelf files of
+  4D-Association, read by :func:`~mvgnn.data.readers.read_4dassoc_detection_views`), mapped
+  candidate by candidate: each canonical joint takes the candidates of one BODY_25 joint
+  (:data:`mvgnn.data.noise.BODY25_TO_CANONICAL15_CANDIDATES`: limbs by name,
+  shoulder_centre <- Neck, hip_centre <- MidHip, head_centre <- one head joint). Candidates
+  are not grouped into people (that is the models' job), so nothing is averaged; the PAF
+  matrices travel in ``extras`` for whoever wants them.
+* :func:`evidence_from_coco`: top-down COCO-17 poses (VoxelPose's ``pred_*.pkl``, read by
+  :func:`~mvgnn.data.readers.read_voxelpose_predictions`): each detected person's joints
+  become candidates; as the 2D pose groups them, the three centres are that person's
+  midpoints (shoulders, hips, ears or the nose), scored by the weaker of the two ends.
+
+In both, the person-centre candidates are the hip_centre candidates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import torch
+
+from mvgnn.data.frame import Evidence2D
+from mvgnn.data.noise import BODY25_TO_CANONICAL15_CANDIDATES
+from mvgnn.data.readers import BODY25_PAF_PAIRS, OpenPoseFrame
+from mvgnn.skeletons import get_skeleton
+
+__all__ = [
+    "COCO_HEAD_MODES",
+    "body25_candidate_sources",
+    "evidence_from_coco",
+    "evidence_from_openpose",
+    "evidence_from_voxelpose_predictions",
+]
+
+CANONICAL = get_skeleton("canonical15")
+BODY25 = get_skeleton("body25")
+COCO17 = get_skeleton("coco17")
+HIP_CENTRE = CANONICAL.index("hip_centre")
+
+
+def body25_candidate_sources(mapping=None) -> tuple[int, ...]:
+    """The BODY_25 joint index feeding each of the 15 canonical joints.
+
+    ``mapping``: a sequence of 15 BODY_25 indices or names (in canonical order), or a mapping
+    canonical joint name -> BODY_25 index or name; the project's
+    ``BODY25_TO_CANONICAL15_CANDIDATES`` (:mod:`mvgnn.data.noise`) by default.
+    """
+    if mapping is None:
+        mapping = BODY25_TO_CANONICAL15_CANDIDATES
+    if isinstance(mapping, Mapping):
+        missing = [j for j in CANONICAL.joints if j not in mapping]
+        if missing:
+            raise ValueError(f"BODY_25 candidate mapping: no source for canonical joints {missing}")
+        mapping = [mapping[j] for j in CANONICAL.joints]
+    mapping = list(mapping)
+    if len(mapping) != CANONICAL.num_joints:
+        raise ValueError(
+            f"BODY_25 candidate mapping: {len(mapping)} entries, expected "
+            f"{CANONICAL.num_joints} (one per canonical15 joint)"
+        )
+    out = []
+    for joint, src in zip(CANONICAL.joints, mapping, strict=True):
+        index = BODY25.index(src) if isinstance(src, str) else int(src)
+        if not 0 <= index < BODY25.num_joints:
+            raise ValueError(
+                f"BODY_25 candidate mapping: {joint} <- {src!r} is not a BODY_25 joint"
+            )
+        out.append(index)
+    return tuple(out)
+
+
+def _as_candidates(array, where: str) -> np.ndarray:
+    a = np.asarray(array, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{where}: candidates have shape {a.shape}, expected [n, 3] (x, y, score)")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{where}: a candidate has a NaN or infinite value")
+    return a
+
+
+def _empty_evidence(num_views: int, dtype: torch.dtype, extras: dict) -> Evidence2D:
+    z = torch.zeros(0, dtype=torch.long)
+    return Evidence2D(
+        torch.zeros(0, 3, dtype=dtype), z, z, torch.zeros(0, 3, dtype=dtype), z, num_views,
+        "canonical15", extras=extras,
+    )  # fmt: skip
+
+
+def evidence_from_openpose(
+    frames: Sequence[OpenPoseFrame],
+    *,
+    mapping=None,
+    min_score: float = 0.0,
+    source: str = "openpose",
+    dtype: torch.dtype = torch.float32,
+) -> Evidence2D:
+    """The canonical15 evidence of one multi-view frame of OpenPose BODY_25 detections.
+
+    Args:
+        frames: one :class:`~mvgnn.data.readers.OpenPoseFrame` per view, in rig order (for
+            frame ``f``: ``[views[v][f] for v in range(V)]`` of
+            :func:`~mvgnn.data.readers.read_4dassoc_detection_views`).
+        mapping: the BODY_25 joint of each canonical joint (see
+            :func:`body25_candidate_sources`).
+        min_score: candidates scoring below it are dropped (0 keeps every candidate).
+        source: named in error messages (e.g. the detection folder and frame).
+        dtype: of the pixel tables.
+
+    Returns evidence with ``keypoint_person`` / ``centre_person`` unknown (``None``) and in
+    ``extras``: ``pafs`` (per view, the 26 raw ``[n_a, n_b]`` numpy PAF matrices of
+    :data:`~mvgnn.data.readers.BODY25_PAF_PAIRS`), ``paf_pairs``, and per keypoint
+    candidate ``keypoint_source_joint [K]`` (its BODY_25 joint) and
+    ``keypoint_source_index [K]`` (its row among that joint's candidates in the file, i.e.
+    its row / column in the PAF matrices); ``centre_source_index [C]`` likewise.
+    Scores are clamped to [0, 1] (OpenPose's can exceed 1 slightly).
+    """
+    sources = body25_candidate_sources(mapping)
+    num_views = len(frames)
+    rows, views, joints, src_joint, src_index, pafs = [], [], [], [], [], []
+    for v, frame in enumerate(frames):
+        where = f"{source}: view {v}"
+        if len(frame.joints) != BODY25.num_joints:
+            raise ValueError(
+                f"{where}: {len(frame.joints)} joint candidate arrays, expected "
+                f"{BODY25.num_joints} (BODY_25)"
+            )
+        if len(frame.pafs) != len(BODY25_PAF_PAIRS):
+            raise ValueError(
+                f"{where}: {len(frame.pafs)} PAF matrices, expected {len(BODY25_PAF_PAIRS)}"
+            )
+        for c, b in enumerate(sources):
+            cand = _as_candidates(
+                frame.joints[b], f"{where}, BODY_25 joint {b} ({BODY25.joints[b]})"
+            )
+            keep = np.flatnonzero(cand[:, 2] >= min_score)
+            rows.append(cand[keep])
+            views.append(np.full(keep.size, v))
+            joints.append(np.full(keep.size, c))
+            src_joint.append(np.full(keep.size, b))
+            src_index.append(keep)
+        pafs.append(list(frame.pafs))
+    extras = {"pafs": pafs, "paf_pairs": BODY25_PAF_PAIRS}
+    if not rows:
+        return _empty_evidence(num_views, dtype, extras)
+    table = torch.as_tensor(np.concatenate(rows), dtype=dtype)
+    table[:, 2].clamp_(0.0, 1.0)
+    keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
+    keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
+    source_index = torch.as_tensor(np.concatenate(src_index), dtype=torch.long)
+    is_centre = keypoint_joint == HIP_CENTRE
+    extras |= {
+        "keypoint_source_joint": torch.as_tensor(np.concatenate(src_joint), dtype=torch.long),
+        "keypoint_source_index": source_index,
+        "centre_source_index": source_index[is_centre],
+    }
+    return Evidence2D(
+        keypoints=table,
+        keypoint_view=keypoint_view,
+        keypoint_joint=keypoint_joint,
+        centres=table[is_centre].clone(),
+        centre_view=keypoint_view[is_centre],
+        num_views=num_views,
+        joints="canonical15",
+        extras=extras,
+    )
+
+
+#: How :func:`evidence_from_coco` places head_centre: ``"ears"`` the ear midpoint (the
+#: canonical definition), ``"nose"`` the nose, ``"auto"`` the ear midpoint where both ears
+#: score at least ``ear_min_score``, else the nose.
+COCO_HEAD_MODES = ("ears", "nose", "auto")
+
+
+def _coco_to_canonical(pose: np.ndarray, head: str, ear_min_score: float) -> np.ndarray:
+    """``[P, 17, 3]`` COCO (x, y, score) -> ``[P, 15, 3]`` canonical15."""
+    idx = COCO17.indices
+
+    def mid(a: str, b: str) -> np.ndarray:
+        pa, pb = pose[:, COCO17.index(a)], pose[:, COCO17.index(b)]
+        xy = (pa[:, :2] + pb[:, :2]) / 2
+        return np.concatenate([xy, np.minimum(pa[:, 2:], pb[:, 2:])], axis=1)
+
+    ears = mid("left_ear", "right_ear")
+    nose = pose[:, COCO17.index("nose")]
+    if head == "ears":
+        head_centre = ears
+    elif head == "nose":
+        head_centre = nose
+    else:
+        both = ears[:, 2:] >= ear_min_score
+        head_centre = np.where(both, ears, nose)
+    centres = [mid("left_shoulder", "right_shoulder"), head_centre, mid("left_hip", "right_hip")]
+    limbs = pose[:, list(idx(CANONICAL.joints[3:]))]
+    return np.concatenate([np.stack(centres, axis=1), limbs], axis=1)
+
+
+def evidence_from_coco(
+    preds: Sequence[np.ndarray],
+    *,
+    head: str = "auto",
+    ear_min_score: float = 0.3,
+    min_score: float = 0.0,
+    source: str = "coco",
+    dtype: torch.dtype = torch.float32,
+) -> Evidence2D:
+    """The canonical15 evidence of top-down COCO-17 poses, one array ``[P_v, 17, 3]``
+    (x px, y px, score) per view.
+
+    Each detected person gives 15 candidates (fewer with ``min_score`` > 0): the 12 limb
+    joints as detected, shoulder_centre and hip_centre the midpoints of its shoulders and
+    hips, head_centre by ``head`` (:data:`COCO_HEAD_MODES`); a midpoint scores the minimum
+    of its two ends. The centres are the hip_centre candidates. ``extras["keypoint_group"]
+    [K]`` and ``extras["centre_group"] [C]`` give the detection index within its view (so
+    :class:`~mvgnn.data.heatmaps.SigmaRule` sizes its Gaussians by the detection's extent);
+    ``keypoint_person`` stays unknown (``None``): a detection is not a ground-truth person.
+    """
+    if head not in COCO_HEAD_MODES:
+        raise ValueError(f"evidence_from_coco: head {head!r}, expected one of {COCO_HEAD_MODES}")
+    num_views = len(preds)
+    rows, views, joints, groups = [], [], [], []
+    for v, pred in enumerate(preds):
+        where = f"{source}: view {v}"
+        pose = np.asarray(pred, dtype=np.float64)
+        if pose.ndim != 3 or pose.shape[1:] != (COCO17.num_joints, 3):
+            raise ValueError(
+                f"{where}: poses have shape {pose.shape}, expected [P, 17, 3] (COCO-17 x, y, score)"
+            )
+        if not np.isfinite(pose).all():
+            raise ValueError(f"{where}: a pose has a NaN or infinite value")
+        canon = _coco_to_canonical(pose, head, ear_min_score)  # [P, 15, 3]
+        person, joint = np.meshgrid(
+            np.arange(canon.shape[0]), np.arange(CANONICAL.num_joints), indexing="ij"
+        )
+        flat = canon.reshape(-1, 3)
+        keep = flat[:, 2] >= min_score
+        rows.append(flat[keep])
+        views.append(np.full(int(keep.sum()), v))
+        joints.append(joint.reshape(-1)[keep])
+        groups.append(person.reshape(-1)[keep])
+    if not rows:
+        return _empty_evidence(num_views, dtype, {})
+    table = torch.as_tensor(np.concatenate(rows), dtype=dtype)
+    table[:, 2].clamp_(0.0, 1.0)
+    keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
+    keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
+    keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
+    is_centre = keypoint_joint == HIP_CENTRE
+    return Evidence2D(
+        keypoints=table,
+        keypoint_view=keypoint_view,
+        keypoint_joint=keypoint_joint,
+        centres=table[is_centre].clone(),
+        centre_view=keypoint_view[is_centre],
+        num_views=num_views,
+        joints="canonical15",
+        extras={"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]},
+    )
+
+
+def evidence_from_voxelpose_predictions(
+    predictions: Mapping[tuple[int, int], np.ndarray],
+    frame: int,
+    cameras: Sequence[int],
+    **kwargs,
+) -> Evidence2D:
+    """:func:`evidence_from_coco` of one frame of
+    :func:`~mvgnn.data.readers.read_voxelpose_predictions` (``{(frame, camera): [P, 17, 3]}``),
+    views in the order of ``cameras``; a camera with no entry has no detections."""
+    empty = np.zeros((0, COCO17.num_joints, 3))
+    preds = [predictions.get((frame, camera), empty) for camera in cameras]
+    kwargs.setdefault("source", f"VoxelPose predictions, frame {frame}")
+    return evidence_from_coco(preds, **kwargs)
