@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import pytest
+import torch
 
 from mvgnn.paths import ENV_VAR, data_root
+
+# The tests run small graphs, where a second intra-op thread costs more than it brings, and
+# on a 2-core machine two threads per process oversubscribe the cores under any other load.
+torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="session")

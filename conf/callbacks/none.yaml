@@ -1,0 +1,1 @@
+# No callbacks (e.g. for fast_dev_run).

@@ -1,0 +1,21 @@
+# mvgnn-train: train one module (model=mmg | crg | ...) on a data group (default: synthetic
+# scenes through the Shelf rig). Every group can be swapped on the command line, e.g.
+#   mvgnn-train model=crg data=synthetic_campus trainer.max_epochs=5
+#   mvgnn-train -m model.hidden_channels=32,64        (a multirun sweep)
+defaults:
+  - _self_
+  - data: synthetic_shelf
+  - model: mmg
+  - callbacks: default
+  - logger: csv
+  - trainer: cpu
+  - paths: default
+  - hydra: default
+  - experiment: null
+
+task_name: train
+torch_threads: 1   # intra-op threads; the graphs are small, so one is fastest (null: torch's default)
+seed: 0            # seeds torch, numpy and python (Lightning's seed_everything); null: unseeded
+train: true        # run Trainer.fit
+test: false        # then Trainer.test on the data group's test set, with the best checkpoint
+ckpt_path: null    # resume from this checkpoint

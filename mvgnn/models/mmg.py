@@ -1,0 +1,295 @@
+"""MMG, the multi-view matching graph (paper section 3.2 and appendix figure (a)).
+
+A node per 2D person-centre candidate per view, a directed edge between every two candidates
+of different views with the epipolar score ``s_corr = exp(-m d)`` as its attribute. Two
+EdgeConv-E layers update the node features; two FC layers over (target feature, source
+feature - target feature, edge attribute) predict whether the edge joins two candidates of
+the same person. The two directions of an edge are averaged, candidates are clustered with
+at most one per view, and each cluster is triangulated into a coarse 3D centre.
+
+:class:`MMGNet` is the network (a plain ``nn.Module``), :class:`MMGModule` the Lightning
+system (graph building from :class:`~mvgnn.data.frame.Frame` s, loss, metrics, optimiser)
+and the localiser; ``matcher="epipolar"`` and ``matcher="ground_truth"`` give the paper's
+"Epi" and "GT" rows through the same clustering and triangulation.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch_geometric.data import Batch
+
+from mvgnn.data.frame import Frame
+from mvgnn.data.graphs import MultiViewGraph, matching_graph
+from mvgnn.geometry import project
+from mvgnn.metrics import matching_scores_from_labels
+from mvgnn.models.association import (
+    CentreProposals,
+    cluster_candidates,
+    symmetric_pair_scores,
+    triangulate_clusters,
+)
+from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
+from mvgnn.nn import EdgeConvE
+from mvgnn.skeletons import mid_hip
+
+__all__ = ["MATCHERS", "MMGModule", "MMGNet"]
+
+MATCHERS = ("learned", "epipolar", "ground_truth")
+CENTRE_SOURCES = ("gt_jitter", "evidence")
+
+
+class MMGNet(nn.Module):
+    """The MMG network: edge logits of a matching graph.
+
+    Args:
+        in_channels: node feature width.
+        hidden_channels: width of the EdgeConv-E layers and of the classifier.
+        edge_dim: edge attribute width (1: ``s_corr``).
+        num_layers: EdgeConv-E layers (the paper: 2).
+        edge_in_classifier: also feed the edge attribute to the classifier (the paper's
+            figure feeds it to the EdgeConv-E layers only).
+    """
+
+    def __init__(
+        self,
+        in_channels: int,
+        hidden_channels: int = 64,
+        edge_dim: int = 1,
+        num_layers: int = 2,
+        edge_in_classifier: bool = True,
+    ):
+        super().__init__()
+        widths = [in_channels] + [hidden_channels] * num_layers
+        self.convs = nn.ModuleList(
+            EdgeConvE.mlp(a, b, edge_dim=edge_dim, hidden_channels=b, act_last=True)
+            for a, b in itertools.pairwise(widths)
+        )
+        self.edge_in_classifier = edge_in_classifier
+        classifier_in = 2 * hidden_channels + (edge_dim if edge_in_classifier else 0)
+        self.classifier = nn.Sequential(
+            nn.Linear(classifier_in, hidden_channels), nn.ReLU(), nn.Linear(hidden_channels, 1)
+        )
+
+    def forward(self, x: Tensor, edge_index: Tensor, edge_attr: Tensor) -> Tensor:
+        """Node features ``[N, C]``, edges ``[2, E]`` (source, target), ``edge_attr [E, D]``
+        -> edge logits ``[E]``."""
+        h = x
+        for conv in self.convs:
+            h = conv(h, edge_index, edge_attr)
+        src, dst = edge_index
+        parts = [h[dst], h[src] - h[dst]]
+        if self.edge_in_classifier:
+            parts.append(edge_attr)
+        return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
+
+
+class MMGModule(L.LightningModule):
+    """MMG as a Lightning system over PyG batches of matching graphs.
+
+    Args:
+        hidden_channels, num_layers, edge_in_classifier: of :class:`MMGNet`.
+        descriptor_radii_px, descriptor_directions: the node feature is the evidence heatmap
+            (16 channels) at the candidate and at ``directions`` points on each ring of
+            these radii (px), plus the candidate's detection score.
+        m: sharpness of ``s_corr = exp(-m d)``, ``d`` the epipolar distance in normalised
+            image coordinates.
+        symmetric_distance: ``d`` = the symmetric distance (the paper) or the official code's
+            one-way distance per direction.
+        centre_source: training centres: ``"gt_jitter"`` (the paper: the ground-truth
+            centres' projections moved by a uniform 0..``centre_noise_px`` px) or
+            ``"evidence"`` (the frame's detected centre candidates, false ones included).
+        centre_noise_px: the paper's 25 px.
+        balanced_bce: the official code's class-balanced BCE (positives weighted by
+            negatives / positives) instead of the plain BCE.
+        matcher: ``"learned"`` (MMG), ``"epipolar"`` (the paper's Epi: ``s_corr`` against
+            ``threshold``) or ``"ground_truth"`` (the GT oracle; needs labelled candidates).
+        threshold: the pair score above which candidates may join one person.
+        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
+            Adam(lr=1e-4) when omitted.
+    """
+
+    def __init__(
+        self,
+        hidden_channels: int = 64,
+        num_layers: int = 2,
+        edge_in_classifier: bool = True,
+        descriptor_radii_px: Sequence[float] = (24.0, 48.0),
+        descriptor_directions: int = 8,
+        m: float = 10.0,
+        symmetric_distance: bool = True,
+        centre_source: str = "gt_jitter",
+        centre_noise_px: float = 25.0,
+        balanced_bce: bool = False,
+        matcher: str = "learned",
+        threshold: float = 0.5,
+        optimizer: Callable | None = None,
+    ):
+        super().__init__()
+        if matcher not in MATCHERS:
+            raise ValueError(f"model.matcher: {matcher!r} is not one of {MATCHERS}")
+        if centre_source not in CENTRE_SOURCES:
+            raise ValueError(
+                f"model.centre_source: {centre_source!r} is not one of {CENTRE_SOURCES}"
+            )
+        if not 0.0 <= threshold <= 1.0:
+            raise ValueError(f"model.threshold: {threshold} is outside [0, 1]")
+        self.save_hyperparameters(ignore=["optimizer"])
+        self.optimizer_factory = optimizer
+        self.register_buffer(
+            "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
+        )
+        in_channels = 16 * self.offsets.shape[0] + 1
+        self.net = MMGNet(in_channels, hidden_channels, 1, num_layers, edge_in_classifier)
+
+    # --- graphs ------------------------------------------------------------------------------
+    def _training_centres(self, frame: Frame) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
+        """Per view: centre pixels, their person (-1 false) and scores, as configured."""
+        ev, cams = frame.evidence, frame.cameras
+        if self.hparams.centre_source == "evidence" or frame.poses is None:
+            views = [ev.centre_view == v for v in range(ev.num_views)]
+            person = ev.centre_person
+            if person is None:
+                person = torch.full_like(ev.centre_view, -1)
+            return (
+                [ev.centres[m, :2] for m in views],
+                [person[m] for m in views],
+                [ev.centres[m, 2] for m in views],
+            )
+        roots = mid_hip(frame.poses, frame.pose_joints).to(cams.dtype)  # [P, 3]
+        pixels, depth = project(roots, cams, return_depth=True)  # [V, P, 2]
+        size = cams.image_size.to(pixels.dtype)[:, None, :]
+        seen = (depth > 0) & (pixels >= 0).all(-1) & (pixels <= size - 1).all(-1)
+        seen &= torch.isfinite(pixels).all(-1)
+        # The paper's noise: a uniform offset of 0..noise px in a uniform direction.
+        radius = torch.rand(pixels.shape[:2]) * self.hparams.centre_noise_px
+        angle = torch.rand(pixels.shape[:2]) * (2 * torch.pi)
+        jitter = torch.stack([angle.cos(), angle.sin()], -1) * radius[..., None]
+        pixels = pixels + jitter.to(pixels)
+        ids = torch.arange(roots.shape[0])
+        return (
+            [pixels[v][seen[v]] for v in range(pixels.shape[0])],
+            [ids[seen[v]] for v in range(pixels.shape[0])],
+            [torch.ones(int(seen[v].sum()), dtype=pixels.dtype) for v in range(pixels.shape[0])],
+        )
+
+    def build_graph(self, frame: Frame, *, training: bool = False) -> MultiViewGraph:
+        """The matching graph of a frame, with node features (``x [N, 16 K + 1]``).
+
+        Training graphs take their centres from ``centre_source``; otherwise the frame's
+        detected centre candidates (labelled where the frame knows their person).
+        """
+        if training:
+            centres, persons, scores = self._training_centres(frame)
+        else:
+            ev = frame.evidence
+            views = [ev.centre_view == v for v in range(ev.num_views)]
+            person = ev.centre_person
+            centres = [ev.centres[m, :2] for m in views]
+            scores = [ev.centres[m, 2] for m in views]
+            persons = None if person is None else [person[m] for m in views]
+        graph = matching_graph(
+            centres,
+            frame.cameras,
+            person_ids=persons,
+            scores=scores,
+            m=self.hparams.m,
+            symmetric=self.hparams.symmetric_distance,
+        )
+        source = frame_features(frame)
+        counts = torch.tensor([int(c.shape[0]) for c in centres])
+        longest = max(int(counts.max()) if counts.numel() else 0, 1)
+        padded = graph.pixel.new_zeros(frame.num_views, longest, 2)
+        slot = torch.arange(graph.num_nodes) - (torch.cumsum(counts, 0) - counts)[graph.view_index]
+        padded[graph.view_index, slot] = graph.pixel
+        desc = sample_descriptor(source, padded, self.offsets)[graph.view_index, slot]
+        graph.x = torch.cat([desc, graph.score[:, None]], dim=-1).float()
+        graph.edge_attr = graph.edge_attr.float()
+        return graph
+
+    def on_before_batch_transfer(self, batch, dataloader_idx: int):
+        """A list of frames -> one PyG batch of their matching graphs."""
+        if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
+            training = self.trainer is not None and self.trainer.training
+            return Batch.from_data_list([self.build_graph(f, training=training) for f in batch])
+        return batch
+
+    # --- training ----------------------------------------------------------------------------
+    def forward(self, batch: Batch) -> Tensor:
+        """Edge logits ``[E]`` of a batch of matching graphs."""
+        return self.net(batch.x, batch.edge_index, batch.edge_attr)
+
+    def _loss(self, logits: Tensor, labels: Tensor) -> Tensor:
+        if self.hparams.balanced_bce:
+            positives = labels.sum()
+            pos_weight = (labels.numel() - positives) / positives.clamp_min(1)
+            return F.binary_cross_entropy_with_logits(logits, labels, pos_weight=pos_weight)
+        return F.binary_cross_entropy_with_logits(logits, labels)
+
+    def _step(self, batch: Batch, stage: str) -> Tensor:
+        logits = self(batch)
+        labels = batch.edge_label.to(logits.dtype)
+        loss = self._loss(logits, labels)
+        predicted = logits > 0
+        truth = labels > 0.5
+        tp = (predicted & truth).sum()
+        precision = tp / predicted.sum().clamp_min(1)
+        recall = tp / truth.sum().clamp_min(1)
+        size = batch.num_graphs
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        self.log(f"{stage}/edge_precision", precision, batch_size=size)
+        self.log(f"{stage}/edge_recall", recall, batch_size=size)
+        return loss
+
+    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "val")
+
+    def test_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "test")
+
+    def configure_optimizers(self):
+        factory = self.optimizer_factory or (lambda params: torch.optim.Adam(params, lr=1e-4))
+        return factory(self.parameters())
+
+    # --- inference ---------------------------------------------------------------------------
+    def pair_scores(self, graph: MultiViewGraph) -> tuple[Tensor, Tensor]:
+        """Unordered candidate pairs ``[2, M]`` and their scores ``[M]`` for the matcher."""
+        matcher = self.hparams.matcher
+        if matcher == "learned":
+            scores = torch.sigmoid(self(graph)).to(graph.pixel.dtype)
+        elif matcher == "epipolar":
+            scores = graph.edge_attr[:, 0].to(graph.pixel.dtype)
+        else:
+            if "edge_label" not in graph:
+                raise ValueError("matcher='ground_truth' needs candidates with known persons")
+            scores = graph.edge_label.to(graph.pixel.dtype)
+        return symmetric_pair_scores(graph.edge_index, scores)
+
+    @torch.inference_mode()
+    def localize(self, frame: Frame) -> CentreProposals:
+        """Coarse 3D person centres of one frame from its detected centre candidates."""
+        graph = self.build_graph(frame)
+        pairs, scores = self.pair_scores(graph)
+        labels = cluster_candidates(pairs, scores, graph.view_index, self.hparams.threshold)
+        return triangulate_clusters(
+            graph.pixel, graph.view_index, labels, frame.cameras,
+            pair_scores=(pairs, scores), weights=graph.score,
+        )  # fmt: skip
+
+    @torch.inference_mode()
+    def matching_quality(self, frame: Frame):
+        """Same-person pair precision / recall / F1 of the clustering, against the frame's
+        candidate labels (:func:`mvgnn.metrics.matching_scores_from_labels`)."""
+        graph = self.build_graph(frame)
+        pairs, scores = self.pair_scores(graph)
+        labels = cluster_candidates(pairs, scores, graph.view_index, self.hparams.threshold)
+        truth = graph.person_index.clone()
+        return matching_scores_from_labels(labels.numpy(), truth.numpy())

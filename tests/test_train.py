@@ -1,0 +1,73 @@
+"""The Hydra tree composes in every combination we ship, and mvgnn-train runs each model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.utils import instantiate
+from omegaconf import open_dict
+
+from mvgnn.train import train
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
+SYNTHETIC_DATA = ["synthetic_shelf", "synthetic_campus"]
+TINY_DATA = [
+    "data.train_size=4", "data.val_size=2", "data.test_size=2", "data.batch_size=2",
+]  # fmt: skip
+
+
+def _compose(overrides: list[str]):
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        return compose(config_name="train", overrides=overrides, return_hydra_config=True)
+
+
+@pytest.mark.parametrize("group", ["data", "model", "trainer", "callbacks", "logger"])
+def test_every_config_of_every_group_composes(group):
+    names = sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+    assert names
+    for name in names:
+        overrides = [f"{group}={name}"]
+        if group == "data" and name == "synthetic":
+            overrides.append("data.rig=campus")
+        cfg = _compose(overrides)
+        assert cfg[group] is not None or name == "none"
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_every_model_config_instantiates(model):
+    cfg = _compose([f"model={model}"])
+    module = instantiate(cfg.model)
+    assert module.hparams  # built from plain values
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_train_fast_dev_run_for_every_model(model, tmp_path):
+    cfg = _compose([f"model={model}", "logger=none", "callbacks=none", *TINY_DATA])
+    with open_dict(cfg):
+        cfg.trainer.fast_dev_run = True
+        cfg.trainer.enable_progress_bar = False
+        cfg.trainer.default_root_dir = str(tmp_path)
+        cfg.paths.output_dir = str(tmp_path)
+    metrics = train(cfg)
+    assert "train/loss" in metrics
+
+
+@pytest.mark.parametrize("data", SYNTHETIC_DATA)
+def test_one_epoch_with_checkpoint_on_each_synthetic_rig(data, tmp_path):
+    cfg = _compose([f"data={data}", "model=mmg", "logger=csv", *TINY_DATA])
+    with open_dict(cfg):
+        cfg.trainer.max_epochs = 1
+        cfg.trainer.log_every_n_steps = 1
+        cfg.trainer.enable_progress_bar = False
+        cfg.paths.output_dir = str(tmp_path)
+        cfg.trainer.default_root_dir = str(tmp_path)
+        cfg.callbacks.model_checkpoint.dirpath = str(tmp_path / "checkpoints")
+        cfg.logger.csv.save_dir = str(tmp_path)
+    metrics = train(cfg)
+    assert "val/loss" in metrics
+    assert (tmp_path / "checkpoints" / "last.ckpt").exists()
