@@ -12,6 +12,13 @@ from omegaconf import open_dict
 
 from mvgnn.train import train
 
+
+def hydra_class(target: str):
+    from hydra.utils import get_class
+
+    return get_class(target)
+
+
 CONF = Path(__file__).resolve().parent.parent / "conf"
 MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
 SYNTHETIC_DATA = ["synthetic_shelf", "synthetic_campus"]
@@ -70,4 +77,7 @@ def test_one_epoch_with_checkpoint_on_each_synthetic_rig(data, tmp_path):
         cfg.logger.csv.save_dir = str(tmp_path)
     metrics = train(cfg)
     assert "val/loss" in metrics
-    assert (tmp_path / "checkpoints" / "last.ckpt").exists()
+    checkpoint = tmp_path / "checkpoints" / "last.ckpt"
+    # Reloads with torch's safe (weights-only) loader: only plain values in the hyperparameters.
+    module = hydra_class(cfg.model._target_).load_from_checkpoint(checkpoint)
+    assert module.hparams == instantiate(cfg.model).hparams

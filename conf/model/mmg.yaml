@@ -1,6 +1,7 @@
 # MMG, the multi-view matching graph (paper 3.2). matcher=epipolar gives the paper's "Epi"
 # baseline and matcher=ground_truth the "GT" oracle, through the same clustering.
 _target_: mvgnn.models.mmg.MMGModule
+_convert_: all                 # plain lists in the checkpoint's hyperparameters
 hidden_channels: 64
 num_layers: 2                  # EdgeConv-E layers
 edge_in_classifier: true       # also feed s_corr to the edge classifier

@@ -12,9 +12,15 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from mvgnn.geometry import Camera, pixel_rays, triangulate, triangulate_midpoint
+from mvgnn.geometry import Camera, pixel_rays, project, triangulate, triangulate_midpoint
 
-__all__ = ["CentreProposals", "cluster_candidates", "symmetric_pair_scores", "triangulate_clusters"]
+__all__ = [
+    "CentreProposals",
+    "cluster_candidates",
+    "label_centres_by_ground_truth",
+    "symmetric_pair_scores",
+    "triangulate_clusters",
+]
 
 
 def symmetric_pair_scores(edge_index: Tensor, scores: Tensor) -> tuple[Tensor, Tensor]:
@@ -176,3 +182,40 @@ def triangulate_clusters(
     else:
         ray_origin = ray_direction = pixel.new_zeros(0, 3)
     return CentreProposals(centres, scores, views.long(), members, ray_origin, ray_direction)
+
+
+def label_centres_by_ground_truth(
+    centres: Tensor, centre_view: Tensor, roots: Tensor, cameras: Camera, max_px: float = 50.0
+) -> Tensor:
+    """Ground-truth persons of detected 2D centres: each candidate takes the person whose
+    projected root is nearest in its view, within ``max_px`` (at most one candidate per
+    person per view, the nearest); the others get ``-1``.
+
+    For real detections, which carry no person labels, so that the "GT" association row and
+    matching precision / recall can be scored. ``centres [C, 2+]`` px, ``centre_view [C]``,
+    ``roots [P, 3]`` mm. Returns ``[C]`` long.
+    """
+    labels = torch.full((centres.shape[0],), -1, dtype=torch.long)
+    if roots.numel() == 0 or centres.numel() == 0:
+        return labels
+    projected, depth = project(roots.to(cameras.dtype), cameras, return_depth=True)  # [V, P, 2]
+    for v in range(int(cameras.K.shape[0])):
+        idx = torch.nonzero(centre_view == v).flatten()
+        if idx.numel() == 0:
+            continue
+        dist = torch.cdist(centres[idx, :2].to(projected.dtype), projected[v])  # [c, P]
+        dist[:, depth[v] <= 0] = float("inf")
+        dist[:, ~torch.isfinite(projected[v]).all(-1)] = float("inf")
+        # Greedy one-to-one by increasing distance.
+        order = torch.argsort(dist.flatten())
+        used_c, used_p = set(), set()
+        for flat in order.tolist():
+            c, p = divmod(flat, dist.shape[1])
+            if dist[c, p] > max_px:
+                break
+            if c in used_c or p in used_p:
+                continue
+            used_c.add(c)
+            used_p.add(p)
+            labels[idx[c]] = p
+    return labels

@@ -131,6 +131,8 @@ class MMGModule(L.LightningModule):
         optimizer: Callable | None = None,
     ):
         super().__init__()
+        # Plain values in the checkpoint (a Hydra ListConfig would not load with weights_only).
+        descriptor_radii_px = [float(r) for r in descriptor_radii_px]
         if matcher not in MATCHERS:
             raise ValueError(f"model.matcher: {matcher!r} is not one of {MATCHERS}")
         if centre_source not in CENTRE_SOURCES:
