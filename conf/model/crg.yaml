@@ -1,0 +1,35 @@
+# CRG, the centre refinement graph (paper 3.3): scores 3D queries around MMG's coarse centres
+# and refines them coarse-to-fine (balls r0 = 300 mm, step 200 -> 50 mm, then 3D NMS).
+# search.mode=official gives the official code's one-level 8^3 cube (see crg_official.yaml).
+_target_: mvgnn.models.crg.CRGModule
+_convert_: all                 # plain dicts and lists for save_hyperparameters
+hidden_channels: 48            # EdgeConv width
+visual_embed: 32               # FC widths of the three vertex inputs
+coord_embed: 8
+score_embed: 8
+num_layers: 3                  # residual EdgeConv layers (the paper: 3)
+edge_hidden: []                # hidden widths of each EdgeConv's h_theta ([]: one layer)
+head_hidden: 0                 # 0: the paper's single FC after the view max-pool
+descriptor_radii_px: [24.0, 48.0]
+descriptor_directions: 8
+queries_per_frame: 256         # training queries per frame
+positive_fraction: 0.8         # the paper: positives : negatives = 4 : 1
+positive_sigma: 400.0          # mm per axis around a ground-truth centre
+target_sigma: 200.0            # mm, target max_j exp(-|X - X_j|^2 / (2 sigma^2))
+val_proposal_noise: 150.0      # mm; > 0: validation also searches from jittered GT centres
+search:
+  mode: paper                  # paper (coarse-to-fine balls) | official (one cubic lattice)
+  r0: 300.0                    # mm, initial ball radius
+  tau0: 200.0                  # mm, initial lattice step
+  radius_factor: 0.6           # gamma
+  step_factor: 0.25            # gamma'
+  eps: 50.0                    # mm, stop once the step has reached it
+  cube_half_width: 200.0       # official: the cube spans +-this (mm) on each axis
+  cube_points: 8               # official: points per axis
+  ray_step: 200.0              # official: spacing of the queries seeded along unmatched rays
+  nms_distance: 300.0          # mm between refined centres of one person
+  score_threshold: 0.5
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 1.0e-4

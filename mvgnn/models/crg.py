@@ -1,0 +1,513 @@
+"""CRG, the centre refinement graph (paper section 3.3 and appendix figure (b)).
+
+A 3D query point seen by ``V`` cameras is a complete graph over the views. Node ``v`` holds
+what view ``v`` says about the point: the evidence descriptor at its projection (16 heatmap
+channels at the pixel and at ring offsets around it), the normalised 3D coordinates of the
+point and the 2D centre confidence there (the centre channel at the pixel). One FC per input
+embeds them; three residual EdgeConv layers pass messages between the views; a max-pool over
+the views and one FC give the logit of "this point is a person centre".
+
+Views where the point falls outside the image or behind the camera are *masked*: such a node
+sends no message and is left out of the pool (its features are never read, so whatever was
+sampled there changes nothing). A query seen by no view has no evidence at all: its logit is
+``-inf`` (confidence exactly 0), and it is left out of the loss.
+
+:class:`CRGNet` is the network; :class:`CRGModule` the Lightning system: training queries
+(positives ~ N(X_j, sigma_pos^2) around the ground-truth centres, negatives uniform in the
+capture space), the Gaussian target, the L2 loss on the confidence, and the search of
+:mod:`mvgnn.models.search` with the trained network as its scorer. :class:`CentreScorerModule`
+holds everything that does not depend on the network, shared with the MLP-Baseline
+(:mod:`mvgnn.models.mlp_baseline`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import lightning as L
+import torch
+from torch import Tensor, nn
+from torch_geometric.data import Batch
+from torch_geometric.utils import scatter
+
+from mvgnn.data.frame import Frame
+from mvgnn.data.graphs import MultiViewGraph, query_graphs
+from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
+from mvgnn.models.search import SearchResult, coarse_to_fine_search, cube_search
+from mvgnn.nn import EdgeConvE
+from mvgnn.skeletons import mid_hip
+
+__all__ = [
+    "SEARCH_DEFAULTS",
+    "CRGModule",
+    "CRGNet",
+    "CentreScorerModule",
+    "centre_target",
+    "query_batch",
+    "sample_training_queries",
+]
+
+#: The search settings (``model.search`` in the configs): ``mode`` ``"paper"`` (the
+#: coarse-to-fine balls) or ``"official"`` (one cubic lattice plus ray seeds).
+SEARCH_DEFAULTS: dict = {
+    "mode": "paper",
+    "r0": 300.0,
+    "tau0": 200.0,
+    "radius_factor": 0.6,
+    "step_factor": 0.25,
+    "eps": 50.0,
+    "cube_half_width": 200.0,
+    "cube_points": 8,
+    "ray_step": 200.0,
+    "nms_distance": 300.0,
+    "score_threshold": 0.5,
+}
+SEARCH_MODES = ("paper", "official")
+
+
+def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
+    """``-inf`` for a query no view sees (no evidence: confidence 0)."""
+    return logits.masked_fill(~seen, -math.inf)
+
+
+class CRGNet(nn.Module):
+    r"""The CRG network: the centre logit of 3D queries from their per-view inputs.
+
+    .. math::
+        \mathbf{h}^0_v = \mathrm{ReLU}(W_f \mathbf{f}_v) \Vert \mathrm{ReLU}(W_p \mathbf{p})
+        \Vert \mathrm{ReLU}(W_s s_v), \quad
+        \mathbf{h}^{l+1} = S_l \mathbf{h}^l + \mathrm{EdgeConv}_l(\mathbf{h}^l), \quad
+        \mathrm{logit} = W_o \max_{v \, \mathrm{seen}} \mathbf{h}^L_v
+
+    (``S_l`` the identity, or a linear map where the widths differ.) The network knows nothing
+    of the number of views: a model trained on 5 cameras runs on 3.
+
+    Args:
+        visual_channels: width of the visual input ``f_v`` (``16 K`` for ``K`` offsets).
+        hidden_channels: width of the EdgeConv layers.
+        visual_embed, coord_embed, score_embed: widths of the three input FCs.
+        num_layers: residual EdgeConv layers (the paper: 3).
+        edge_hidden: hidden widths of each EdgeConv's ``h_theta`` (default: one layer).
+        head_hidden: hidden width of the output MLP; 0 for the paper's single FC.
+    """
+
+    def __init__(
+        self,
+        visual_channels: int,
+        hidden_channels: int = 48,
+        visual_embed: int = 32,
+        coord_embed: int = 8,
+        score_embed: int = 8,
+        num_layers: int = 3,
+        edge_hidden: Sequence[int] = (),
+        head_hidden: int = 0,
+    ):
+        super().__init__()
+        self.visual = nn.Sequential(nn.Linear(visual_channels, visual_embed), nn.ReLU())
+        self.coords = nn.Sequential(nn.Linear(3, coord_embed), nn.ReLU())
+        self.score = nn.Sequential(nn.Linear(1, score_embed), nn.ReLU())
+        width = visual_embed + coord_embed + score_embed
+        self.convs = nn.ModuleList()
+        self.skips = nn.ModuleList()
+        for _ in range(num_layers):
+            self.convs.append(
+                EdgeConvE.mlp(width, hidden_channels, hidden_channels=list(edge_hidden),
+                              act_last=True)
+            )  # fmt: skip
+            skip = nn.Identity() if width == hidden_channels else nn.Linear(width, hidden_channels)
+            self.skips.append(skip)
+            width = hidden_channels
+        if head_hidden > 0:
+            self.head = nn.Sequential(
+                nn.Linear(width, head_hidden), nn.ReLU(), nn.Linear(head_hidden, 1)
+            )
+        else:
+            self.head = nn.Linear(width, 1)
+
+    def embed(self, x: Tensor, xyz: Tensor, score: Tensor) -> Tensor:
+        """``[..., F] , [..., 3], [..., 1]`` -> the first node features ``[..., H0]``."""
+        return torch.cat([self.visual(x), self.coords(xyz), self.score(score)], dim=-1)
+
+    def forward(
+        self,
+        x: Tensor,
+        xyz: Tensor,
+        score: Tensor,
+        mask: Tensor,
+        edge_index: Tensor,
+        batch: Tensor,
+        num_graphs: int,
+    ) -> Tensor:
+        """The sparse path, on any PyG batch of view graphs.
+
+        Args:
+            x: visual features ``[N, F]``; xyz: normalised coordinates ``[N, 3]``;
+            score: 2D centre confidence ``[N, 1]``; mask: ``[N]`` bool, the node sees its point.
+            edge_index: ``[2, E]`` (source, target); edges out of masked nodes are dropped
+                here, whatever the builder did.
+            batch: ``[N]`` the query of each node; num_graphs: ``B``.
+
+        Returns:
+            logits ``[B]``, ``-inf`` for a query no view sees.
+        """
+        edge_index = edge_index[:, mask[edge_index[0]]]
+        h = self.embed(x, xyz, score)
+        for conv, skip in zip(self.convs, self.skips, strict=True):
+            h = skip(h) + conv(h, edge_index)
+        pooled = scatter(h[mask], batch[mask], dim=0, dim_size=num_graphs, reduce="max")
+        seen = torch.zeros(num_graphs, dtype=torch.bool, device=mask.device)
+        seen[batch[mask]] = True
+        return _masked_logits(self.head(pooled).squeeze(-1), seen)
+
+    def forward_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
+        """The same network on ``B`` complete graphs of ``V`` views as dense tensors.
+
+        ``x [B, V, F]``, ``xyz [B, V, 3]``, ``score [B, V, 1]``, ``mask [B, V]`` -> logits
+        ``[B]`` (``-inf`` where ``mask`` is all False). Equals :meth:`forward` on the
+        complete view graphs.
+        """
+        h = self.embed(x, xyz, score)
+        for conv, skip in zip(self.convs, self.skips, strict=True):
+            h = skip(h) + conv.forward_dense(h, mask=mask)
+        seen = mask.any(dim=1)
+        pooled = h.masked_fill(~mask[..., None], -math.inf).amax(dim=1)
+        pooled = torch.where(seen[:, None], pooled, torch.zeros_like(pooled))
+        return _masked_logits(self.head(pooled).squeeze(-1), seen)
+
+
+# --- queries and targets ------------------------------------------------------------------
+def centre_target(points: Tensor, centres: Tensor, sigma: float = 200.0) -> Tensor:
+    """The paper's target ``max_j exp(-|X - X_j|^2 / (2 sigma^2))``: ``[Q]`` for
+    ``points [Q, 3]`` and ground-truth centres ``[P, 3]`` (mm); 0 everywhere if ``P = 0``."""
+    if centres.shape[0] == 0:
+        return points.new_zeros(points.shape[0])
+    d2 = torch.cdist(points.double(), centres.double().to(points.device)).square()
+    return torch.exp(-d2.min(dim=1).values / (2.0 * sigma**2)).to(points.dtype)
+
+
+def sample_training_queries(
+    centres: Tensor,
+    space_center: Tensor,
+    space_size: Tensor,
+    num_queries: int = 256,
+    positive_fraction: float = 0.8,
+    positive_sigma: float = 400.0,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """Training queries ``[num_queries, 3]`` (mm) of one frame (paper section 3.3.2).
+
+    ``round(positive_fraction * num_queries)`` positives, each around a ground-truth centre
+    (drawn uniformly among ``centres [P, 3]``) displaced by N(0, ``positive_sigma``^2) per
+    axis; the rest uniform in the capture box. A frame without people gets negatives only.
+    """
+    dtype = centres.dtype if centres.is_floating_point() else torch.float32
+    center = torch.as_tensor(space_center, dtype=dtype)
+    size = torch.as_tensor(space_size, dtype=dtype)
+    num_pos = round(positive_fraction * num_queries) if centres.shape[0] else 0
+    who = torch.randint(max(centres.shape[0], 1), (num_pos,), generator=generator)
+    noise = torch.randn(num_pos, 3, generator=generator, dtype=dtype) * positive_sigma
+    positives = centres.to(dtype).reshape(-1, 3)[who] + noise if num_pos else noise
+    uniform = torch.rand(num_queries - num_pos, 3, generator=generator, dtype=dtype)
+    negatives = center + (uniform - 0.5) * size
+    return torch.cat([positives, negatives])
+
+
+def query_batch(frame: Frame, points: Tensor, offsets: Tensor) -> Batch:
+    """The query graphs of ``points [Q, 3]`` (mm) in ``frame``, with the CRG node inputs.
+
+    A :func:`~mvgnn.data.graphs.query_graphs` batch (nodes ``q * V + v``; ``xyz``, ``mask``,
+    ``edge_index`` with the edges out of masked nodes dropped) plus ``x [Q V, 16 K]``: the
+    evidence descriptor (:func:`~mvgnn.models.descriptors.sample_descriptor`, ``offsets
+    [K, 2]`` px, the origin first) and ``score [Q V, 1]``: its centre channel at the pixel.
+    Both are float32; ``views_per_query = V`` is set.
+    """
+    points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
+    graphs = query_graphs(
+        points, frame.cameras, space_center=frame.space_center, space_size=frame.space_size
+    )
+    num_views, num_queries = frame.num_views, points.shape[0]
+    if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
+        raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
+    source = frame_features(frame)
+    pixels = graphs.pixel.view(num_queries, num_views, 2).transpose(0, 1)  # [V, Q, 2]
+    desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
+    x = desc.transpose(0, 1).reshape(num_queries * num_views, -1)
+    graphs.x = x.float()
+    # Offset-major with the origin first: the first C columns are the pixel itself.
+    graphs.score = x[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1].float()
+    graphs.xyz = graphs.xyz.float()
+    graphs.views_per_query = num_views
+    return graphs
+
+
+def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
+    """Query batches of several frames (same ``V``) -> one batch, ``frame [B]`` per graph."""
+    views = {int(p.views_per_query) for p in parts}
+    if len(views) != 1:
+        raise ValueError(f"CRG: the frames of one batch must have one view count, got {views}")
+    num_views = views.pop()
+    graphs = torch.tensor([p.num_graphs for p in parts])
+    node_start = torch.cumsum(graphs * num_views, 0) - graphs * num_views
+    graph_start = torch.cumsum(graphs, 0) - graphs
+    out = Batch(
+        _base_cls=MultiViewGraph,
+        x=torch.cat([p.x for p in parts]),
+        xyz=torch.cat([p.xyz for p in parts]),
+        score=torch.cat([p.score for p in parts]),
+        mask=torch.cat([p.mask for p in parts]),
+        view_index=torch.cat([p.view_index for p in parts]),
+        edge_index=torch.cat([p.edge_index + s for p, s in zip(parts, node_start, strict=True)], 1),
+        batch=torch.cat([p.batch + s for p, s in zip(parts, graph_start, strict=True)]),
+        ptr=torch.arange(int(graphs.sum()) + 1) * num_views,
+        frame=torch.repeat_interleave(torch.arange(len(parts)), graphs),
+    )
+    out.views_per_query = num_views
+    if targets is not None:
+        out.target = torch.cat(targets).float()
+    return out
+
+
+# --- the Lightning systems ----------------------------------------------------------------
+class CentreScorerModule(L.LightningModule):
+    """What CRG and the MLP-Baseline share: queries, targets, loss, optimiser and search.
+
+    A subclass builds ``self.net`` (with ``forward_dense(x, xyz, score, mask) -> [B]``
+    logits) after :meth:`_setup`; see :class:`CRGModule` for the arguments.
+    """
+
+    net: nn.Module
+
+    def _setup(
+        self,
+        descriptor_radii_px: Sequence[float],
+        descriptor_directions: int,
+        queries_per_frame: int,
+        positive_fraction: float,
+        positive_sigma: float,
+        target_sigma: float,
+        val_proposal_noise: float,
+        search: Mapping | None,
+        optimizer: Callable | None,
+    ) -> int:
+        """Checks and stores the shared settings; returns the visual input width."""
+        name = type(self).__name__
+        if not 0.0 <= positive_fraction <= 1.0:
+            raise ValueError(f"{name}: positive_fraction {positive_fraction} is outside [0, 1]")
+        if queries_per_frame < 1 or positive_sigma <= 0 or target_sigma <= 0:
+            raise ValueError(
+                f"{name}: need queries_per_frame >= 1 and positive_sigma, target_sigma > 0 mm, "
+                f"got {queries_per_frame}, {positive_sigma}, {target_sigma}"
+            )
+        unknown = set(search or {}) - set(SEARCH_DEFAULTS)
+        if unknown:
+            raise ValueError(
+                f"{name}: unknown model.search keys {sorted(unknown)}; known: "
+                f"{sorted(SEARCH_DEFAULTS)}"
+            )
+        self.search_settings = {**SEARCH_DEFAULTS, **dict(search or {})}
+        if self.search_settings["mode"] not in SEARCH_MODES:
+            raise ValueError(
+                f"{name}: model.search.mode {self.search_settings['mode']!r} is not one of "
+                f"{SEARCH_MODES}"
+            )
+        self.optimizer_factory = optimizer
+        self.register_buffer(
+            "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
+        )
+        return NUM_CHANNELS * int(self.offsets.shape[0])
+
+    # --- batches -----------------------------------------------------------------------------
+    def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
+        """The query graphs of the training queries of ``frames``, with their ``target``.
+
+        Validation queries are drawn from a generator seeded by the frame's index, so that
+        the validation loss of two epochs compares like with like.
+        """
+        parts, targets = [], []
+        hp = self.hparams
+        for frame in frames:
+            if frame.poses is None:
+                raise ValueError(
+                    f"{type(self).__name__}: frame {frame.index} of {frame.source!r} has no "
+                    "ground-truth poses to train on"
+                )
+            generator = torch.Generator().manual_seed(int(frame.index)) if validation else None
+            centres = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+            points = sample_training_queries(
+                centres, frame.space_center, frame.space_size, hp.queries_per_frame,
+                hp.positive_fraction, hp.positive_sigma, generator,
+            )  # fmt: skip
+            parts.append(query_batch(frame, points, self.offsets.cpu()))
+            targets.append(centre_target(points, centres, hp.target_sigma))
+        return _concat_queries(parts, targets)
+
+    def on_before_batch_transfer(self, batch, dataloader_idx: int):
+        """A list of frames -> one PyG batch of their training query graphs."""
+        if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
+            validation = not (self.trainer is not None and self.trainer.training)
+            # Kept for the search of on_validation_batch_end (the graphs lack the frames).
+            self._val_frames = list(batch) if validation else None
+            return self.training_batch(batch, validation=validation)
+        return batch
+
+    # --- network -----------------------------------------------------------------------------
+    def forward(self, batch: Batch) -> Tensor:
+        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view)."""
+        v = int(batch.views_per_query)
+        b = batch.num_nodes // v
+        return self.net.forward_dense(
+            batch.x.view(b, v, -1),
+            batch.xyz.view(b, v, 3),
+            batch.score.view(b, v, 1),
+            batch.mask.view(b, v),
+        )
+
+    # --- training ----------------------------------------------------------------------------
+    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
+        """The L2 loss between confidence and target over the queries some view sees, and
+        the mean absolute confidence error; ``(loss, mae)``."""
+        logits = self(batch)
+        seen = torch.isfinite(logits)
+        # Unseen queries: sigmoid(-inf) = 0 and a zero weight, so no NaN and no gradient.
+        error = (torch.sigmoid(logits) - batch.target) * seen
+        count = seen.sum().clamp_min(1)
+        return error.square().sum() / count, error.abs().sum() / count
+
+    def _step(self, batch: Batch, stage: str) -> Tensor:
+        loss, mae = self.loss(batch)
+        size = batch.num_graphs
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        self.log(f"{stage}/confidence_mae", mae, batch_size=size)
+        return loss
+
+    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "val")
+
+    def test_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "test")
+
+    def configure_optimizers(self):
+        factory = self.optimizer_factory or (lambda params: torch.optim.Adam(params, lr=1e-4))
+        return factory(self.parameters())
+
+    # --- inference ---------------------------------------------------------------------------
+    def scorer(self, frame: Frame, chunk: int = 8192) -> Callable[[Tensor], Tensor]:
+        """The confidence function of ``frame``: ``points [Q, 3] (mm) -> [Q]`` in [0, 1]
+        (0 for a point no view sees), ``chunk`` queries per network call."""
+
+        @torch.inference_mode()
+        def score(points: Tensor) -> Tensor:
+            out = []
+            for start in range(0, points.shape[0], chunk):
+                batch = query_batch(frame, points[start : start + chunk], self.offsets.cpu())
+                out.append(torch.sigmoid(self(batch.to(self.device))).to(points.device))
+            return torch.cat(out) if out else points.new_zeros(0)
+
+        return score
+
+    def refine(
+        self,
+        frame: Frame,
+        proposals: Tensor,
+        *,
+        ray_origin: Tensor | None = None,
+        ray_direction: Tensor | None = None,
+        score_threshold: float | None = None,
+    ) -> SearchResult:
+        """Refined person centres of ``frame`` from coarse centres ``proposals [P, 3]`` (mm),
+        by the configured search (``model.search``); the rays (``[R, 3]``, the unmatched 2D
+        candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
+        official variant only."""
+        s = self.search_settings
+        threshold = s["score_threshold"] if score_threshold is None else score_threshold
+        proposals = torch.as_tensor(proposals, dtype=frame.cameras.dtype).reshape(-1, 3)
+        score = self.scorer(frame)
+        if s["mode"] == "paper":
+            return coarse_to_fine_search(
+                score, proposals, r0=s["r0"], tau0=s["tau0"], radius_factor=s["radius_factor"],
+                step_factor=s["step_factor"], eps=s["eps"], nms_distance=s["nms_distance"],
+                score_threshold=threshold,
+            )  # fmt: skip
+        return cube_search(
+            score, proposals, half_width=s["cube_half_width"], points_per_axis=s["cube_points"],
+            ray_origins=ray_origin, ray_directions=ray_direction,
+            space_center=frame.space_center, space_size=frame.space_size,
+            ray_step=s["ray_step"], nms_distance=s["nms_distance"], score_threshold=threshold,
+        )  # fmt: skip
+
+    def on_validation_batch_end(self, outputs, batch, batch_idx: int, dataloader_idx: int = 0):
+        """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres
+        moved by that much (mm, per axis, seeded by the frame), and its centre error."""
+        noise = float(self.hparams.val_proposal_noise)
+        frames = getattr(self, "_val_frames", None)
+        if noise <= 0 or not frames:
+            return
+        errors = []
+        for frame in frames:
+            truth = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+            if truth.shape[0] == 0:
+                continue
+            generator = torch.Generator().manual_seed(int(frame.index) + 1)
+            start = truth + torch.randn(truth.shape, generator=generator, dtype=truth.dtype) * noise
+            found = self.refine(frame, start, score_threshold=-math.inf).centres
+            if found.shape[0]:
+                errors.append(torch.cdist(truth.double(), found.double()).min(dim=1).values)
+        if errors:
+            error = torch.cat(errors).mean()
+            self.log("val/centre_error_mm", error, batch_size=len(frames))
+
+
+class CRGModule(CentreScorerModule):
+    """CRG as a Lightning system (see the module docstring).
+
+    Args:
+        hidden_channels, visual_embed, coord_embed, score_embed, num_layers, edge_hidden,
+            head_hidden: of :class:`CRGNet`.
+        descriptor_radii_px, descriptor_directions: the visual feature is the evidence
+            heatmap (16 channels) at the projection and at ``directions`` points on each ring
+            of these radii (px).
+        queries_per_frame: training queries per frame.
+        positive_fraction: the share of positives (the paper: positives : negatives = 4 : 1).
+        positive_sigma: spread of the positives around a ground-truth centre (mm per axis).
+        target_sigma: the target's Gaussian width (mm).
+        val_proposal_noise: > 0: validation also runs the search from the ground-truth
+            centres displaced by N(0, this^2) mm per axis and logs ``val/centre_error_mm``.
+        search: the search settings (keys of :data:`SEARCH_DEFAULTS`; missing ones default).
+        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
+            Adam(lr=1e-4) when omitted.
+    """
+
+    def __init__(
+        self,
+        hidden_channels: int = 48,
+        visual_embed: int = 32,
+        coord_embed: int = 8,
+        score_embed: int = 8,
+        num_layers: int = 3,
+        edge_hidden: Sequence[int] = (),
+        head_hidden: int = 0,
+        descriptor_radii_px: Sequence[float] = (24.0, 48.0),
+        descriptor_directions: int = 8,
+        queries_per_frame: int = 256,
+        positive_fraction: float = 0.8,
+        positive_sigma: float = 400.0,
+        target_sigma: float = 200.0,
+        val_proposal_noise: float = 0.0,
+        search: Mapping | None = None,
+        optimizer: Callable | None = None,
+    ):
+        super().__init__()
+        self.save_hyperparameters(ignore=["optimizer"])
+        visual = self._setup(
+            descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
+            positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
+        )  # fmt: skip
+        self.net = CRGNet(
+            visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,
+            list(edge_hidden), head_hidden,
+        )  # fmt: skip

@@ -1,0 +1,128 @@
+"""The MLP-Baseline of the CRG ablation (paper section 3.3 and table 4).
+
+The same per-view inputs as CRG (evidence descriptor, normalised 3D coordinates, 2D centre
+confidence) concatenated over a fixed view order into an MLP of about CRG's parameter count.
+A view that does not see the point is zero-filled and flagged by a mask input, so the MLP
+knows what it cannot see, but it has no way to weigh views by content, and it is built for
+one view count (``num_views``): by construction it can do no better than CRG, and it cannot
+run on another rig. Everything else (training queries, target, loss, search) is CRG's
+(:class:`~mvgnn.models.crg.CentreScorerModule`): it is just another scorer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import torch
+from torch import Tensor, nn
+
+from mvgnn.models.crg import CentreScorerModule, CRGNet
+
+__all__ = ["MLPBaselineModule", "MLPBaselineNet", "matched_hidden_channels", "num_parameters"]
+
+# Per view: visual features, xyz (3), centre score (1), mask (1).
+_EXTRA_PER_VIEW = 5
+
+
+def num_parameters(module: nn.Module) -> int:
+    """The number of scalar parameters of ``module``."""
+    return sum(p.numel() for p in module.parameters())
+
+
+def matched_hidden_channels(target: int, in_channels: int, num_layers: int) -> int:
+    """The hidden width ``h`` whose MLP ``in -> h (x num_layers) -> 1`` has the parameter
+    count nearest to ``target``: ``(in + 1) h + (num_layers - 1)(h^2 + h) + h + 1``."""
+    if num_layers < 1:
+        raise ValueError(f"matched_hidden_channels: num_layers must be >= 1, got {num_layers}")
+
+    def count(h: int) -> int:
+        return (in_channels + 1) * h + (num_layers - 1) * (h * h + h) + h + 1
+
+    a, b, c = num_layers - 1, in_channels + 1 + (num_layers - 1) + 1, 1 - target
+    h = -c / b if a == 0 else (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
+    candidates = [max(1, math.floor(h)), max(1, math.ceil(h))]
+    return min(candidates, key=lambda w: abs(count(w) - target))
+
+
+class MLPBaselineNet(nn.Module):
+    """Centre logits from the per-view inputs concatenated in a fixed view order.
+
+    Args:
+        num_views: ``V``, fixed at construction.
+        visual_channels: width of each view's visual input.
+        hidden_channels: width of the hidden layers.
+        num_layers: hidden layers (ReLU after each).
+    """
+
+    def __init__(
+        self, num_views: int, visual_channels: int, hidden_channels: int, num_layers: int = 2
+    ):
+        super().__init__()
+        self.num_views = int(num_views)
+        in_channels = self.num_views * (visual_channels + _EXTRA_PER_VIEW)
+        layers: list[nn.Module] = []
+        width = in_channels
+        for _ in range(num_layers):
+            layers += [nn.Linear(width, hidden_channels), nn.ReLU()]
+            width = hidden_channels
+        layers.append(nn.Linear(width, 1))
+        self.mlp = nn.Sequential(*layers)
+
+    def forward_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
+        """``x [B, V, F]``, ``xyz [B, V, 3]``, ``score [B, V, 1]``, ``mask [B, V]`` -> logits
+        ``[B]``, ``-inf`` where no view sees the query (as :class:`~mvgnn.models.crg.CRGNet`).
+        """
+        if x.shape[1] != self.num_views:
+            raise ValueError(
+                f"MLPBaselineNet: built for {self.num_views} views, got {x.shape[1]}; an MLP "
+                "over concatenated views cannot take another view count (CRG can)"
+            )
+        keep = mask[..., None].to(x.dtype)
+        per_view = torch.cat([x, xyz, score], dim=-1) * keep  # masked views zero-filled
+        inputs = torch.cat([per_view, keep], dim=-1).flatten(1)
+        logits = self.mlp(inputs).squeeze(-1)
+        return logits.masked_fill(~mask.any(dim=1), -math.inf)
+
+
+class MLPBaselineModule(CentreScorerModule):
+    """The MLP-Baseline as a Lightning system: CRG's training and search, another network.
+
+    Args:
+        num_views: the rig's view count (fixed: the MLP cannot take another).
+        hidden_channels: hidden width; ``None`` to match the parameter count of the CRG
+            network built from ``crg`` (:class:`~mvgnn.models.crg.CRGNet` keyword arguments,
+            its defaults if ``None``) on the same visual input.
+        num_layers: hidden layers.
+        descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
+            positive_sigma, target_sigma, val_proposal_noise, search, optimizer: as for
+            :class:`~mvgnn.models.crg.CRGModule`.
+    """
+
+    def __init__(
+        self,
+        num_views: int = 5,
+        hidden_channels: int | None = None,
+        num_layers: int = 2,
+        crg: Mapping | None = None,
+        descriptor_radii_px: Sequence[float] = (24.0, 48.0),
+        descriptor_directions: int = 8,
+        queries_per_frame: int = 256,
+        positive_fraction: float = 0.8,
+        positive_sigma: float = 400.0,
+        target_sigma: float = 200.0,
+        val_proposal_noise: float = 0.0,
+        search: Mapping | None = None,
+        optimizer: Callable | None = None,
+    ):
+        super().__init__()
+        self.save_hyperparameters(ignore=["optimizer"])
+        visual = self._setup(
+            descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
+            positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
+        )  # fmt: skip
+        if hidden_channels is None:
+            reference = num_parameters(CRGNet(visual, **dict(crg or {})))
+            in_channels = num_views * (visual + _EXTRA_PER_VIEW)
+            hidden_channels = matched_hidden_channels(reference, in_channels, num_layers)
+        self.net = MLPBaselineNet(num_views, visual, hidden_channels, num_layers)

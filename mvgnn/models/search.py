@@ -1,0 +1,328 @@
+"""Where CRG looks: query lattices, the coarse-to-fine search and 3D NMS (paper section 3.3.1).
+
+A *scorer* is any function ``points [Q, 3] (mm, world) -> confidences [Q]`` (in [0, 1], or
+``-inf``/0 where a point cannot be judged): a trained CRG or MLP-Baseline bound to one frame,
+or in tests a known peaked function of position. Every level of a search scores all queries
+of all proposals in **one** call (the query graphs of a level are one batch); only the levels
+are a Python loop.
+
+* :func:`coarse_to_fine_search`, the paper: the search space is the union of balls of radius
+  ``r0`` around the coarse centres, sampled on a lattice of step ``tau0``; the best query of
+  each proposal becomes the centre of the next, smaller ball (``r <- gamma r``,
+  ``tau <- gamma' tau``) until the step reaches ``eps``; then 3D NMS and a score threshold.
+* :func:`cube_search`, the official code's variant: one level, a cubic ``8^3`` lattice of
+  +-200 mm around each coarse centre, plus coarse proposals found along the rays of the 2D
+  centre candidates that matched no other view.
+
+Each proposal's lattice is centred on that proposal (balls that overlap are both sampled
+in full: the best point of each proposal is the best of *its* ball), so the query count is
+``proposals x points per lattice``, summed over the levels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+__all__ = [
+    "Scorer",
+    "SearchResult",
+    "ball_lattice",
+    "coarse_to_fine_search",
+    "cube_lattice",
+    "cube_search",
+    "nms_3d",
+    "ray_points",
+    "search_levels",
+]
+
+#: ``points [Q, 3] (mm) -> confidences [Q]``.
+Scorer = Callable[[Tensor], Tensor]
+
+# Lattice points exactly on a ball's surface (e.g. (0, 0, tau) with r = tau) are inside:
+# tolerance relative to the step, far below any lattice spacing.
+_REL_TOL = 1e-6
+
+
+@dataclass
+class SearchResult:
+    """The refined person centres of one frame.
+
+    Attributes:
+        centres: ``[M, 3]`` mm (world), after NMS and the score threshold, best first.
+        scores: ``[M]`` their confidences.
+        queries: how many 3D points were scored (all levels, all proposals, ray seeds).
+    """
+
+    centres: Tensor
+    scores: Tensor
+    queries: int
+
+
+def ball_lattice(
+    radius: float, step: float, *, dtype: torch.dtype = torch.float32, device=None
+) -> Tensor:
+    """The points of the cubic lattice of ``step`` (mm) through the origin inside the ball of
+    ``radius`` (mm, surface included): offsets ``[L, 3]``, the origin first.
+
+    The origin is always a lattice point, so a refinement level re-scores the current best and
+    the best score of a proposal never decreases from one level to the next.
+    """
+    if not (step > 0 and radius >= 0):
+        raise ValueError(f"ball_lattice: need step > 0 and radius >= 0 (mm), got {step}, {radius}")
+    n = math.floor(radius / step + _REL_TOL)
+    axis = torch.arange(-n, n + 1, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), dim=-1).reshape(-1, 3)
+    norm2 = (grid * grid).sum(-1)
+    inside = norm2 <= (radius / step) ** 2 * (1 + _REL_TOL) + _REL_TOL
+    points = grid[inside]
+    # Nearest first (the origin leads), ties in lattice order: stable and deterministic.
+    order = torch.sort(norm2[inside], stable=True).indices
+    return (points[order] * step).to(dtype=dtype, device=device)
+
+
+def cube_lattice(
+    half_width: float = 200.0,
+    points_per_axis: int = 8,
+    *,
+    dtype: torch.dtype = torch.float32,
+    device=None,
+) -> Tensor:
+    """The official code's lattice: ``points_per_axis^3`` offsets ``[L, 3]`` (mm) evenly
+    spaced over ``[-half_width, half_width]`` on each axis (both ends included; with an even
+    count the origin is not a lattice point)."""
+    if points_per_axis < 1 or half_width < 0:
+        raise ValueError(
+            f"cube_lattice: need points_per_axis >= 1 and half_width >= 0, got "
+            f"{points_per_axis}, {half_width}"
+        )
+    if points_per_axis == 1:
+        axis = torch.zeros(1, dtype=torch.float64)
+    else:
+        axis = torch.linspace(-half_width, half_width, points_per_axis, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), dim=-1)
+    return grid.reshape(-1, 3).to(dtype=dtype, device=device)
+
+
+def search_levels(
+    r0: float = 300.0,
+    tau0: float = 200.0,
+    radius_factor: float = 0.6,
+    step_factor: float = 0.25,
+    eps: float = 50.0,
+) -> list[tuple[float, float]]:
+    """The ``(radius, step)`` (mm) of each level: ``r_{t+1} = gamma r_t``,
+    ``tau_{t+1} = gamma' tau_t`` from ``(r0, tau0)`` while ``tau_t >= eps`` (the level whose
+    step reaches ``eps`` is the last). The paper's values give ``[(300, 200), (180, 50)]``.
+    """
+    if not (0 < radius_factor <= 1 and 0 < step_factor < 1):
+        raise ValueError(
+            f"search_levels: need 0 < radius_factor <= 1 and 0 < step_factor < 1, got "
+            f"{radius_factor}, {step_factor}"
+        )
+    if not (tau0 > 0 and eps > 0 and r0 >= 0):
+        raise ValueError(f"search_levels: need tau0 > 0, eps > 0, r0 >= 0, got {tau0}, {eps}, {r0}")
+    levels = [(float(r0), float(tau0))]
+    radius, step = float(r0), float(tau0)
+    while step * step_factor >= eps * (1 - _REL_TOL):
+        radius, step = radius * radius_factor, step * step_factor
+        levels.append((radius, step))
+    return levels
+
+
+def nms_3d(centres: Tensor, scores: Tensor, distance: float) -> Tensor:
+    """Greedy 3D non-maximum suppression: indices ``[K]`` of the kept centres, best first.
+
+    A centre is dropped when a better-scored kept one lies within ``distance`` (mm). Ties in
+    score keep the earlier index.
+    """
+    if centres.dim() != 2 or centres.shape[-1] != 3 or scores.shape != centres.shape[:1]:
+        raise ValueError(
+            f"nms_3d: expected centres [M, 3] and scores [M], got {tuple(centres.shape)} and "
+            f"{tuple(scores.shape)}"
+        )
+    order = torch.sort(scores, descending=True, stable=True).indices
+    if order.numel() == 0:
+        return order
+    close = torch.cdist(centres[order].double(), centres[order].double()) <= distance
+    keep = torch.ones(order.numel(), dtype=torch.bool)
+    # M is the number of proposals (a handful per frame): the greedy pass is a short loop.
+    for i in range(order.numel()):
+        if keep[i]:
+            suppressed = close[i].clone()
+            suppressed[: i + 1] = False
+            keep &= ~suppressed
+    return order[keep]
+
+
+def _finish(
+    centres: Tensor, scores: Tensor, queries: int, nms_distance: float, score_threshold: float
+) -> SearchResult:
+    keep = nms_3d(centres, scores, nms_distance)
+    keep = keep[scores[keep] >= score_threshold]
+    return SearchResult(centres[keep], scores[keep], int(queries))
+
+
+def _check_points(points: Tensor, name: str, func: str) -> Tensor:
+    points = torch.as_tensor(points)
+    if points.dim() != 2 or points.shape[-1] != 3:
+        raise ValueError(f"{func}: {name} has shape {tuple(points.shape)}, expected [P, 3] (mm)")
+    return points
+
+
+def _score(scorer: Scorer, points: Tensor, func: str) -> Tensor:
+    scores = scorer(points)
+    if scores.shape != points.shape[:1]:
+        raise ValueError(
+            f"{func}: the scorer returned shape {tuple(scores.shape)} for {points.shape[0]} "
+            "points, expected [Q]"
+        )
+    return scores
+
+
+def _refine(scorer: Scorer, centres: Tensor, offsets: Tensor, func: str) -> tuple[Tensor, Tensor]:
+    """One level: the best of ``centres [P, 1, 3] + offsets [1, L, 3]`` per proposal."""
+    p, lattice = centres.shape[0], offsets.shape[0]
+    queries = (centres[:, None, :] + offsets.to(centres)[None]).reshape(-1, 3)
+    scores = _score(scorer, queries, func).reshape(p, lattice)
+    best_score, best = scores.max(dim=1)
+    return queries.reshape(p, lattice, 3)[torch.arange(p), best], best_score
+
+
+def coarse_to_fine_search(
+    scorer: Scorer,
+    proposals: Tensor,
+    *,
+    r0: float = 300.0,
+    tau0: float = 200.0,
+    radius_factor: float = 0.6,
+    step_factor: float = 0.25,
+    eps: float = 50.0,
+    nms_distance: float = 300.0,
+    score_threshold: float = 0.5,
+) -> SearchResult:
+    """The paper's search (section 3.3.1) around coarse centres ``proposals [P, 3]`` (mm).
+
+    Level ``t`` scores the :func:`ball_lattice` of ``(r_t, tau_t)`` (:func:`search_levels`)
+    around each proposal's current centre, all proposals in one scorer call, and moves each
+    centre to its best query. The refined centres then go through :func:`nms_3d`
+    (``nms_distance``, mm) and ``score >= score_threshold``.
+
+    With the paper's values a proposal costs 19 + 179 = 198 queries (the lattice points of
+    the balls of 300 mm at step 200 and of 180 mm at step 50).
+    """
+    func = "coarse_to_fine_search"
+    centres = _check_points(proposals, "proposals", func)
+    levels = search_levels(r0, tau0, radius_factor, step_factor, eps)
+    scores = centres.new_zeros(centres.shape[0])
+    queries = 0
+    if centres.shape[0] == 0:
+        return SearchResult(centres.reshape(0, 3), scores, 0)
+    for radius, step in levels:
+        offsets = ball_lattice(radius, step, dtype=centres.dtype, device=centres.device)
+        centres, scores = _refine(scorer, centres, offsets, func)
+        queries += centres.shape[0] * offsets.shape[0]
+    return _finish(centres, scores, queries, nms_distance, score_threshold)
+
+
+def ray_points(
+    origins: Tensor,
+    directions: Tensor,
+    space_center: Tensor | Sequence[float],
+    space_size: Tensor | Sequence[float],
+    step: float = 200.0,
+) -> tuple[Tensor, Tensor]:
+    """Points every ``step`` mm along each ray inside the capture box.
+
+    Args:
+        origins: ``[R, 3]`` ray origins (mm, world; a camera centre).
+        directions: ``[R, 3]`` unit directions.
+        space_center, space_size: the capture box ``[3]`` (mm): centre and full extent.
+        step: spacing along the ray (mm).
+
+    Returns:
+        ``points [N, 3]`` and ``ray [N]`` (long): the ray each point lies on. The points of a
+        ray run from where it enters the box (or its origin, if that lies inside) to where it
+        leaves it, the first half a step in; a ray that misses the box gives none.
+    """
+    func = "ray_points"
+    origins = _check_points(origins, "ray origins", func)
+    directions = _check_points(directions, "ray directions", func).to(origins)
+    if origins.shape != directions.shape:
+        raise ValueError(
+            f"{func}: ray origins {tuple(origins.shape)} and directions "
+            f"{tuple(directions.shape)} differ in shape"
+        )
+    if step <= 0:
+        raise ValueError(f"{func}: step must be > 0 mm, got {step}")
+    center = torch.as_tensor(space_center, dtype=origins.dtype, device=origins.device)
+    half = torch.as_tensor(space_size, dtype=origins.dtype, device=origins.device) / 2
+    # Slab method: the parameter interval of each axis' slab, intersected.
+    with torch.no_grad():
+        inv = 1.0 / directions  # +-inf on an axis-parallel ray: its slab is all or nothing
+        t1 = (center - half - origins) * inv
+        t2 = (center + half - origins) * inv
+        near = torch.minimum(t1, t2).nan_to_num(nan=-math.inf).amax(-1).clamp_min(0.0)
+        far = torch.maximum(t1, t2).nan_to_num(nan=math.inf).amin(-1)
+    length = (far - near).clamp_min(0.0)
+    counts = torch.where(far > near, torch.floor(length / step + 0.5), 0).long()  # [R]
+    ray = torch.repeat_interleave(torch.arange(origins.shape[0], device=origins.device), counts)
+    first = torch.cumsum(counts, 0) - counts
+    k = torch.arange(ray.numel(), device=origins.device) - first[ray]
+    t = near[ray] + (k.to(origins.dtype) + 0.5) * step
+    return origins[ray] + t[:, None] * directions[ray], ray
+
+
+def cube_search(
+    scorer: Scorer,
+    proposals: Tensor,
+    *,
+    half_width: float = 200.0,
+    points_per_axis: int = 8,
+    ray_origins: Tensor | None = None,
+    ray_directions: Tensor | None = None,
+    space_center: Tensor | Sequence[float] = (0.0, 0.0, 1000.0),
+    space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
+    ray_step: float = 200.0,
+    nms_distance: float = 300.0,
+    score_threshold: float = 0.5,
+) -> SearchResult:
+    """The official code's variant: one level of a :func:`cube_lattice` per proposal.
+
+    Coarse proposals are ``proposals [P, 3]`` plus, when rays are given (the unmatched 2D
+    centre candidates: ``ray_origins``/``ray_directions [R, 3]``), the best of the
+    :func:`ray_points` of each ray (one scorer call for all rays). Every proposal then moves
+    to the best point of its cube (one scorer call), and the result goes through
+    :func:`nms_3d` and the score threshold. A ray whose points all fall outside every view
+    (score ``-inf``) seeds nothing.
+    """
+    func = "cube_search"
+    centres = _check_points(proposals, "proposals", func)
+    queries = 0
+    if ray_origins is not None and ray_directions is not None and ray_origins.shape[0] > 0:
+        points, ray = ray_points(
+            ray_origins.to(centres), ray_directions.to(centres), space_center, space_size,
+            ray_step,
+        )  # fmt: skip
+        if points.shape[0] > 0:
+            scores = _score(scorer, points, func)
+            queries += points.shape[0]
+            best = torch.full((ray_origins.shape[0],), -math.inf, dtype=scores.dtype)
+            best = best.to(scores.device).scatter_reduce(0, ray, scores, "amax")
+            hit = (scores == best[ray]) & torch.isfinite(scores)
+            # The first best point of each ray (ties: nearest to the camera).
+            index = torch.full_like(best, points.shape[0], dtype=torch.long)
+            where = torch.arange(points.shape[0], device=points.device)
+            index = index.scatter_reduce(0, ray[hit], where[hit], "amin")
+            seeds = points[index[index < points.shape[0]]]
+            centres = torch.cat([centres, seeds.to(centres)])
+    if centres.shape[0] == 0:
+        return SearchResult(centres.reshape(0, 3), centres.new_zeros(0), queries)
+    offsets = cube_lattice(half_width, points_per_axis, dtype=centres.dtype, device=centres.device)
+    centres, scores = _refine(scorer, centres, offsets, func)
+    queries += centres.shape[0] * offsets.shape[0]
+    return _finish(centres, scores, queries, nms_distance, score_threshold)

@@ -1,0 +1,263 @@
+"""CRG and the MLP-Baseline: network paths, masking, view invariance, targets, training,
+Lightning runs, checkpoints, the search with a trained scorer, and the configs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import lightning as L
+import pytest
+import torch
+
+from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.models.crg import (
+    CRGModule,
+    CRGNet,
+    centre_target,
+    query_batch,
+    sample_training_queries,
+)
+from mvgnn.models.mlp_baseline import MLPBaselineModule, MLPBaselineNet, num_parameters
+from mvgnn.skeletons import mid_hip
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+SMALL = dict(descriptor_radii_px=(24.0,), descriptor_directions=4)  # K = 5 offsets: 80 dims
+
+
+def _datamodule(n: int = 4, batch_size: int = 2, **kw) -> SyntheticDataModule:
+    return SyntheticDataModule(
+        "shelf", noise="generic", sampler={"max_people": 3}, train_size=n, val_size=2,
+        test_size=2, batch_size=batch_size, **kw,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def frames():
+    dataset = _datamodule().dataset("train")
+    return [dataset.frame(i) for i in range(3)]
+
+
+def _dense(batch):
+    v = batch.views_per_query
+    b = batch.num_nodes // v
+    return (batch.x.view(b, v, -1), batch.xyz.view(b, v, 3), batch.score.view(b, v, 1),
+            batch.mask.view(b, v))  # fmt: skip
+
+
+def _mixed_points(frame, n: int = 96, seed: int = 0):
+    """Queries around the people, across the box, and 4 far below or above every view."""
+    g = torch.Generator().manual_seed(seed)
+    centres = mid_hip(frame.poses, frame.pose_joints)
+    points = sample_training_queries(centres, frame.space_center, frame.space_size, n - 4,
+                                     generator=g)  # fmt: skip
+    far = torch.tensor([[0.0, 0.0, -50000.0], [3000.0, 0.0, -60000.0], [0.0, 0.0, 90000.0],
+                        [-2000.0, 1000.0, 80000.0]])  # fmt: skip
+    return torch.cat([points, far])
+
+
+def test_query_batch_fields_and_network_shapes(frames):
+    model = CRGModule(**SMALL)
+    frame = frames[0]
+    points = _mixed_points(frame, 40)
+    batch = query_batch(frame, points, model.offsets)
+    v = frame.num_views
+    assert batch.num_graphs == 40 and batch.views_per_query == v
+    assert batch.x.shape == (40 * v, 16 * 5) and batch.score.shape == (40 * v, 1)
+    assert batch.xyz.shape == (40 * v, 3) and batch.mask.dtype == torch.bool
+    # The score is the centre channel (15) at the pixel, i.e. column 15 of the descriptor.
+    torch.testing.assert_close(batch.score[:, 0], batch.x[:, 15])
+    logits = model(batch)
+    assert logits.shape == (40,)
+    # The 4 far queries are seen by no view: -inf, the others finite.
+    seen = batch.mask.view(40, v).any(1)
+    assert not seen[-4:].any() and seen[:-4].any()
+    assert torch.isneginf(logits[~seen]).all() and torch.isfinite(logits[seen]).all()
+
+
+def test_dense_path_equals_sparse_path(frames):
+    torch.manual_seed(0)
+    net = CRGNet(80, hidden_channels=24, visual_embed=16, coord_embed=4, score_embed=4,
+                 edge_hidden=[20], head_hidden=12)  # fmt: skip
+    model = CRGModule(**SMALL)
+    batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets)
+    assert (~batch.mask).any() and batch.mask.any()  # both kinds of nodes are exercised
+    sparse = net(batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
+                 batch.num_graphs)  # fmt: skip
+    dense = net.forward_dense(*_dense(batch))
+    assert torch.equal(torch.isneginf(sparse), torch.isneginf(dense))
+    finite = torch.isfinite(dense)
+    torch.testing.assert_close(sparse[finite], dense[finite], rtol=1e-5, atol=1e-5)
+    # The sparse path drops edges out of masked nodes itself: a builder's full graph agrees.
+    from mvgnn.data.graphs import query_graphs
+
+    full = query_graphs(_mixed_points(frames[1]), frames[1].cameras, drop_masked_edges=False)
+    again = net(batch.x, batch.xyz, batch.score, batch.mask, full.edge_index, batch.batch,
+                batch.num_graphs)  # fmt: skip
+    torch.testing.assert_close(again[finite], dense[finite], rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["crg", "mlp"])
+def test_masked_views_change_nothing(frames, kind):
+    torch.manual_seed(1)
+    model = CRGModule(**SMALL) if kind == "crg" else MLPBaselineModule(num_views=5, **SMALL)
+    batch = query_batch(frames[0], _mixed_points(frames[0]), model.offsets)
+    x, xyz, score, mask = _dense(batch)
+    partly = mask.any(1) & ~mask.all(1)
+    assert partly.any()
+    base = model.net.forward_dense(x, xyz, score, mask)
+    noisy = [t.clone() for t in (x, xyz, score)]
+    for t in noisy:
+        t[~mask] += 100.0 * torch.randn_like(t[~mask])
+    torch.testing.assert_close(model.net.forward_dense(*noisy, mask), base)
+    # ... while the same perturbation of seen nodes does change the output.
+    seen_noise = [t.clone() for t in (x, xyz, score)]
+    for t in seen_noise:
+        t[mask] += torch.randn_like(t[mask])
+    moved = model.net.forward_dense(*seen_noise, mask)
+    assert (moved[partly] - base[partly]).abs().max() > 1e-3
+
+
+def test_view_order_invariance_and_another_view_count(frames):
+    torch.manual_seed(2)
+    model = CRGModule(**SMALL)
+    model.eval()
+    batch = query_batch(frames[2], _mixed_points(frames[2]), model.offsets)
+    x, xyz, score, mask = _dense(batch)
+    base = model.net.forward_dense(x, xyz, score, mask)
+    perm = torch.tensor([3, 0, 4, 2, 1])
+    permuted = model.net.forward_dense(x[:, perm], xyz[:, perm], score[:, perm], mask[:, perm])
+    torch.testing.assert_close(permuted, base, rtol=1e-5, atol=1e-5)
+    # The same frame through its views in another order gives the same confidences.
+    reordered = frames[2].subset_views(perm.tolist())
+    again = model(query_batch(reordered, _mixed_points(frames[2]), model.offsets))
+    torch.testing.assert_close(again, base, rtol=1e-5, atol=1e-5)
+    # Built (and trained) for 5 views, it runs on 3 with no change; the MLP cannot.
+    three = frames[2].subset_views([0, 2, 4])
+    out = model(query_batch(three, _mixed_points(frames[2]), model.offsets))
+    assert out.shape == base.shape
+    mlp = MLPBaselineModule(num_views=5, **SMALL)
+    with pytest.raises(ValueError, match="built for 5 views"):
+        mlp(query_batch(three, _mixed_points(frames[2]), mlp.offsets))
+
+
+def test_training_target_and_query_sampling():
+    centres = torch.tensor([[0.0, 0.0, 900.0], [1000.0, 0.0, 900.0]])
+    points = torch.tensor([[0.0, 0.0, 900.0], [0.0, 200.0, 900.0], [600.0, 0.0, 900.0],
+                           [500.0, 0.0, 900.0]])  # fmt: skip
+    target = centre_target(points, centres, sigma=200.0)
+    expected = [1.0, math.exp(-0.5), math.exp(-(400.0**2) / (2 * 200.0**2)),
+                math.exp(-(500.0**2) / (2 * 200.0**2))]  # fmt: skip
+    torch.testing.assert_close(target, torch.tensor(expected))
+    assert centre_target(points, torch.zeros(0, 3)).eq(0).all()
+
+    center, size = torch.tensor([500.0, -300.0, 1000.0]), torch.tensor([8000.0, 6000.0, 2000.0])
+    g = torch.Generator().manual_seed(0)
+    one = centres[:1]
+    q = sample_training_queries(one, center, size, 5000, 0.8, 400.0, generator=g)
+    assert q.shape == (5000, 3)
+    positives, negatives = q[:4000], q[4000:]
+    # Positives ~ N(X_j, 400^2) per axis; negatives uniform in the box (std = size / sqrt 12).
+    torch.testing.assert_close(positives.mean(0), one[0], atol=40.0, rtol=0)
+    torch.testing.assert_close(positives.std(0), torch.full((3,), 400.0), atol=25.0, rtol=0)
+    assert ((negatives - center).abs() <= size / 2).all()
+    torch.testing.assert_close(negatives.std(0), size / math.sqrt(12), rtol=0.06, atol=0)
+    nobody = sample_training_queries(torch.zeros(0, 3), center, size, 100, generator=g)
+    assert nobody.shape == (100, 3) and ((nobody - center).abs() <= size / 2).all()
+
+
+def test_loss_ignores_unseen_queries_and_stays_finite(frames):
+    model = CRGModule(**SMALL)
+    batch = model.training_batch(frames[:2])
+    assert batch.target.shape == (batch.num_graphs,) and (batch.target > 0.5).any()
+    loss, mae = model.loss(batch)
+    loss.backward()
+    assert 0 < mae.item() < 1
+    assert torch.isfinite(loss)
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+    # Validation queries are reproducible (seeded by the frame index).
+    a = model.training_batch(frames[:1], validation=True)
+    b = model.training_batch(frames[:1], validation=True)
+    assert torch.equal(a.xyz, b.xyz) and torch.equal(a.target, b.target)
+
+
+def test_parameter_counts_match_for_the_ablation():
+    crg, mlp = CRGModule(), MLPBaselineModule(num_views=5)
+    assert abs(num_parameters(mlp.net) - num_parameters(crg.net)) < 0.05 * num_parameters(crg.net)
+    assert isinstance(mlp.net, MLPBaselineNet)
+
+
+@pytest.mark.parametrize("kind", ["crg", "mlp"])
+def test_overfits_a_small_batch(frames, kind):
+    torch.manual_seed(0)
+    kw = dict(SMALL, queries_per_frame=96)
+    model = CRGModule(**kw) if kind == "crg" else MLPBaselineModule(num_views=5, **kw)
+    batch = model.training_batch(frames)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(150):
+        loss = model.loss(batch)[0]
+        losses.append(loss.item())
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert losses[-1] < 0.1 * losses[0], (losses[0], losses[-1])
+
+
+def test_search_with_the_network_as_scorer(frames):
+    model = CRGModule(**SMALL)
+    frame = frames[0]
+    truth = mid_hip(frame.poses, frame.pose_joints)
+    result = model.refine(frame, truth + 50.0, score_threshold=0.0)
+    assert result.queries == truth.shape[0] * 198
+    assert result.centres.shape[1] == 3 and result.scores.shape == result.centres.shape[:1]
+    official = CRGModule(search={"mode": "official"}, **SMALL)
+    origin = frame.cameras.center[:1]
+    direction = truth[:1] - origin
+    direction = direction / direction.norm(dim=1, keepdim=True)
+    out = official.refine(frame, truth, ray_origin=origin, ray_direction=direction,
+                          score_threshold=0.0)  # fmt: skip
+    assert out.queries > (truth.shape[0] + 1) * 512
+    with pytest.raises(ValueError, match=r"unknown model\.search keys"):
+        CRGModule(search={"radius": 3.0})
+    with pytest.raises(ValueError, match=r"model\.search\.mode"):
+        CRGModule(search={"mode": "grid"})
+
+
+@pytest.mark.parametrize("kind", ["crg", "mlp"])
+def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
+    dm = _datamodule(n=2)
+    kw = dict(SMALL, queries_per_frame=32, val_proposal_noise=100.0, search={"nms_distance": 250})
+    model = CRGModule(hidden_channels=16, **kw) if kind == "crg" else MLPBaselineModule(**kw)
+    trainer = L.Trainer(
+        fast_dev_run=True, accelerator="cpu", logger=False, enable_progress_bar=False,
+        enable_model_summary=False, default_root_dir=tmp_path,
+    )  # fmt: skip
+    trainer.fit(model, datamodule=dm)
+    assert torch.isfinite(trainer.callback_metrics["train/loss"])
+    assert "val/centre_error_mm" in trainer.callback_metrics
+    path = tmp_path / f"{kind}.ckpt"
+    trainer.save_checkpoint(path)
+    again = type(model).load_from_checkpoint(path)
+    assert again.search_settings == model.search_settings
+    assert again.search_settings["nms_distance"] == 250
+    batch = model.training_batch(frames[:1], validation=True)
+    model.eval()
+    again.eval()
+    torch.testing.assert_close(again(batch), model(batch))
+
+
+@pytest.mark.parametrize("name", ["crg", "crg_official", "mlp_baseline"])
+def test_configs_compose_and_instantiate(name):
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        cfg = compose("train", overrides=[f"model={name}"])
+    model = instantiate(cfg.model)
+    expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
+    assert type(model) is expected
+    assert model.search_settings["mode"] == ("official" if name == "crg_official" else "paper")
+    optimizer = model.configure_optimizers()
+    assert isinstance(optimizer, torch.optim.Adam)
+    assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)

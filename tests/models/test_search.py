@@ -1,0 +1,157 @@
+"""The search of CRG: lattices, levels, the coarse-to-fine search, the cube variant, 3D NMS."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+import torch
+
+from mvgnn.models.search import (
+    ball_lattice,
+    coarse_to_fine_search,
+    cube_lattice,
+    cube_search,
+    nms_3d,
+    ray_points,
+    search_levels,
+)
+
+
+class PeakScorer:
+    """A known confidence field: the max over peaks of a Gaussian of ``width`` mm; records
+    every call so tests can count queries and calls."""
+
+    def __init__(self, peaks, width: float = 250.0):
+        self.peaks = torch.as_tensor(peaks, dtype=torch.float64).reshape(-1, 3)
+        self.width = width
+        self.calls: list[int] = []
+
+    def __call__(self, points):
+        self.calls.append(int(points.shape[0]))
+        d2 = torch.cdist(points.double(), self.peaks).square().min(dim=1).values
+        return torch.exp(-d2 / (2 * self.width**2)).to(points.dtype)
+
+
+def _r3(n: int) -> int:
+    """Ways of writing n as an ordered sum of three squares of integers (with signs)."""
+    m = math.isqrt(n)
+    return sum(
+        1 for a, b, c in itertools.product(range(-m, m + 1), repeat=3) if a * a + b * b + c * c == n
+    )
+
+
+def test_levels_follow_the_paper_schedule():
+    assert search_levels() == [(300.0, 200.0), (180.0, 50.0)]
+    # eps = 10: steps 200, 50, 12.5 (>= 10), and 3.125 < 10 stops.
+    levels = search_levels(eps=10.0)
+    assert [s for _, s in levels] == [200.0, 50.0, 12.5]
+    assert [r for r, _ in levels] == pytest.approx([300.0, 180.0, 108.0])
+    with pytest.raises(ValueError, match="step_factor"):
+        search_levels(step_factor=1.0)
+
+
+def test_ball_lattice_counts_what_the_geometry_says():
+    # Level 0: |n| <= 300 / 200 = 1.5, so |n|^2 in {0, 1, 2}: 1 + 6 + 12 = 19 points.
+    level0 = ball_lattice(300.0, 200.0)
+    assert level0.shape == (sum(_r3(n) for n in range(3)), 3) == (19, 3)
+    # Level 1: |n| <= 180 / 50 = 3.6, |n|^2 <= 12.96: sum of r3(0..12) = 179.
+    assert ball_lattice(180.0, 50.0).shape[0] == sum(_r3(n) for n in range(13)) == 179
+    # A radius exactly on lattice points includes them (r = step: the 6 axis neighbours).
+    assert ball_lattice(100.0, 100.0).shape[0] == 7
+    for radius, step in [(300.0, 200.0), (180.0, 50.0), (123.0, 40.0)]:
+        pts = ball_lattice(radius, step, dtype=torch.float64)
+        assert torch.equal(pts[0], torch.zeros(3))  # the current best is re-scored
+        assert (pts.norm(dim=1) <= radius + 1e-9).all()
+        units = pts / step
+        assert torch.allclose(units, units.round())
+        assert torch.unique(units.round(), dim=0).shape[0] == pts.shape[0]
+
+
+def test_cube_lattice_is_the_official_8_cubed_grid():
+    cube = cube_lattice(200.0, 8, dtype=torch.float64)
+    assert cube.shape == (512, 3)
+    assert cube.min().item() == -200.0 and cube.max().item() == 200.0
+    axis = torch.unique(cube[:, 0])
+    assert torch.allclose(axis.diff(), torch.full((7,), 400.0 / 7, dtype=torch.float64))
+
+
+def test_coarse_to_fine_converges_to_the_peak_within_eps_with_one_call_per_level():
+    torch.manual_seed(0)
+    peaks = torch.tensor([[0.0, 0.0, 900.0], [2000.0, -1500.0, 1000.0]], dtype=torch.float64)
+    # Coarse centres up to 150 mm off (each axis), two of them on the first person.
+    proposals = torch.cat([peaks, peaks[:1]]) + (torch.rand(3, 3, dtype=torch.float64) - 0.5) * 300
+    scorer = PeakScorer(peaks)
+    result = coarse_to_fine_search(scorer, proposals, score_threshold=0.0)
+    assert scorer.calls == [3 * 19, 3 * 179]  # vectorised: one scorer call per level
+    assert result.queries == sum(scorer.calls) == 3 * 198
+    # The duplicate proposal of person 0 is suppressed; each person is found within eps.
+    assert result.centres.shape == (2, 3)
+    error = torch.cdist(peaks, result.centres).min(dim=1).values
+    assert (error < 50.0).all(), error
+    # Converged scores are near the peak value (1), best first.
+    assert (result.scores > 0.95).all() and (result.scores.diff() <= 0).all()
+
+
+def test_search_score_threshold_and_empty_inputs():
+    scorer = PeakScorer([[0.0, 0.0, 1000.0]])
+    far = torch.tensor([[0.0, 0.0, 1000.0], [4000.0, 0.0, 1000.0]])
+    result = coarse_to_fine_search(scorer, far, score_threshold=0.5)
+    assert result.centres.shape == (1, 3) and result.queries == 2 * 198
+    empty = coarse_to_fine_search(scorer, torch.zeros(0, 3))
+    assert empty.centres.shape == (0, 3) and empty.queries == 0
+    with pytest.raises(ValueError, match="expected \\[P, 3\\]"):
+        coarse_to_fine_search(scorer, torch.zeros(4))
+    with pytest.raises(ValueError, match="scorer returned"):
+        coarse_to_fine_search(lambda p: p[:, 0:1], far)
+
+
+def test_nms_3d_keeps_the_best_and_is_greedy():
+    centres = torch.tensor([[0.0, 0, 0], [250.0, 0, 0], [500.0, 0, 0], [3000.0, 0, 0]])
+    scores = torch.tensor([0.9, 0.8, 0.7, 0.95])
+    # 3 is best (alone); 0 suppresses 1; 2 is 500 from 0 and its suppressor 1 is gone.
+    assert nms_3d(centres, scores, 300.0).tolist() == [3, 0, 2]
+    assert nms_3d(centres, scores, 600.0).tolist() == [3, 0]
+    assert nms_3d(centres, scores, 0.0).tolist() == [3, 0, 1, 2]
+    assert nms_3d(torch.zeros(0, 3), torch.zeros(0), 300.0).numel() == 0
+
+
+def test_ray_points_cover_the_box_part_of_each_ray():
+    center, size = torch.tensor([0.0, 0.0, 1000.0]), torch.tensor([8000.0, 6000.0, 2000.0])
+    origins = torch.tensor([[0.0, -9000.0, 1000.0], [0.0, -9000.0, 5000.0], [100.0, 0.0, 500.0]])
+    directions = torch.tensor([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    points, ray = ray_points(origins, directions, center, size, step=200.0)
+    inside = ((points - center).abs() <= size / 2 + 1e-3).all(dim=1)
+    assert inside.all()
+    # Ray 0 crosses 6000 mm of box: 30 points 200 apart; ray 1 passes above it; ray 2 starts
+    # inside at x = 100 and leaves at x = 4000: 3900 mm, round(19.5) = 20 points.
+    assert torch.bincount(ray, minlength=3).tolist() == [30, 0, 20]
+    first = points[ray == 0]
+    assert torch.allclose(first[:, 1].diff(), torch.full((29,), 200.0))
+    assert first[0, 1].item() == pytest.approx(-3000.0 + 100.0)
+    assert points[ray == 2][0, 0].item() == pytest.approx(100.0 + 100.0)
+
+
+def test_cube_search_with_ray_seeds_finds_an_unmatched_person():
+    peaks = torch.tensor([[0.0, 0.0, 900.0], [1500.0, 800.0, 1000.0]])
+    scorer = PeakScorer(peaks, width=300.0)
+    # Person 0 has a coarse centre; person 1 only a single-view ray through it.
+    origin = torch.tensor([[1500.0, -6000.0, 1800.0]])
+    direction = peaks[1] - origin[0]
+    direction = (direction / direction.norm())[None]
+    space = dict(space_center=(0.0, 0.0, 1000.0), space_size=(8000.0, 8000.0, 2000.0))
+    result = cube_search(
+        scorer, peaks[:1] + 60.0, ray_origins=origin, ray_directions=direction,
+        score_threshold=0.5, **space,
+    )  # fmt: skip
+    ray_count = ray_points(origin, direction, step=200.0, **space)[0].shape[0]
+    assert scorer.calls == [ray_count, 2 * 512]
+    assert result.queries == ray_count + 2 * 512
+    assert result.centres.shape == (2, 3)
+    # Within half a cube cell's diagonal (28.6 sqrt 3 = 49.5 mm) of each peak.
+    error = torch.cdist(peaks, result.centres).min(dim=1).values
+    assert (error < 50.0).all(), error
+    # Without rays the unmatched person is missed.
+    alone = cube_search(PeakScorer(peaks, width=300.0), peaks[:1] + 60.0, **space)
+    assert alone.centres.shape == (1, 3) and alone.queries == 512
