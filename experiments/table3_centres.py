@@ -171,9 +171,12 @@ def main() -> None:
 
         mlp = MLPBaselineModule.load_from_checkpoint(args.mlp).eval()
 
-    report = {"command": "python experiments/table3_centres.py " + " ".join(
-        f"--{k} {v}" for k, v in vars(args).items() if v and k != "out"
-    ), "datasets": {}}  # fmt: skip
+    flags = [
+        f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+        for k, v in vars(args).items()
+        if v and k != "out"
+    ]
+    report = {"command": "python experiments/table3_centres.py " + " ".join(flags), "datasets": {}}
     for dataset in args.datasets:
         threshold = choose_epi_threshold(mmg, VALIDATION_RIG[dataset])
         epi = MMGModule(matcher="epipolar", threshold=threshold, m=mmg.hparams.m)

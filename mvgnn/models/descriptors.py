@@ -16,7 +16,7 @@ from torch import Tensor
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
-from mvgnn.data.heatmaps import AnalyticHeatmaps
+from mvgnn.data.heatmaps import AnalyticHeatmaps, SigmaRule
 
 __all__ = ["frame_features", "ring_offsets", "sample_descriptor"]
 
@@ -45,6 +45,15 @@ def sample_descriptor(source: FeatureSource, pixels: Tensor, offsets: Tensor | N
     return out.reshape(v, n, k * out.shape[-1])
 
 
+# One fixed Gaussian width for every candidate: real detections carry no person grouping, so
+# scale-adaptive widths (known for synthetic candidates only) would make the features of the
+# training scenes differ from those of real frames.
+MODEL_SIGMA = SigmaRule(adaptive=False)
+
+
 def frame_features(frame: Frame) -> FeatureSource:
-    """The frame's evidence as analytic heatmaps (the fast, rasterisation-free source)."""
-    return AnalyticHeatmaps(frame.evidence, frame.cameras.image_size, dtype=frame.cameras.dtype)
+    """The frame's evidence as analytic heatmaps (the fast, rasterisation-free source), with
+    the same fixed Gaussian width for synthetic and real candidates."""
+    return AnalyticHeatmaps(
+        frame.evidence, frame.cameras.image_size, sigma=MODEL_SIGMA, dtype=frame.cameras.dtype
+    )
