@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 
-import lightning as L
 import torch
 from torch import Tensor, nn
 from torch_geometric.data import Batch
@@ -34,6 +33,7 @@ from torch_geometric.utils import scatter
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.models.search import SearchResult, coarse_to_fine_search, cube_search
 from mvgnn.nn import EdgeConvE
@@ -270,7 +270,7 @@ def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
 
 
 # --- the Lightning systems ----------------------------------------------------------------
-class CentreScorerModule(L.LightningModule):
+class CentreScorerModule(FrameGraphModule):
     """What CRG and the MLP-Baseline share: queries, targets, loss, optimiser and search.
 
     A subclass builds ``self.net`` (with ``forward_dense(x, xyz, score, mask) -> [B]``
@@ -343,14 +343,11 @@ class CentreScorerModule(L.LightningModule):
             targets.append(centre_target(points, centres, hp.target_sigma))
         return _concat_queries(parts, targets)
 
-    def on_before_batch_transfer(self, batch, dataloader_idx: int):
-        """A list of frames -> one PyG batch of their training query graphs."""
-        if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
-            validation = not (self.trainer is not None and self.trainer.training)
-            # Kept for the search of on_validation_batch_end (the graphs lack the frames).
-            self._val_frames = list(batch) if validation else None
-            return self.training_batch(batch, validation=validation)
-        return batch
+    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
+        """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
+        # Kept for the search of on_validation_batch_end (the graphs lack the frames).
+        self._val_frames = None if training else list(frames)
+        return self.training_batch(frames, validation=not training)
 
     # --- network -----------------------------------------------------------------------------
     def forward(self, batch: Batch) -> Tensor:
@@ -381,19 +378,6 @@ class CentreScorerModule(L.LightningModule):
         self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
         self.log(f"{stage}/confidence_mae", mae, batch_size=size)
         return loss
-
-    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "val")
-
-    def test_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "test")
-
-    def configure_optimizers(self):
-        factory = self.optimizer_factory or (lambda params: torch.optim.Adam(params, lr=1e-4))
-        return factory(self.parameters())
 
     # --- inference ---------------------------------------------------------------------------
     def scorer(self, frame: Frame, chunk: int = 8192) -> Callable[[Tensor], Tensor]:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Sequence
 
-import lightning as L
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -34,6 +33,7 @@ from mvgnn.models.association import (
     symmetric_pair_scores,
     triangulate_clusters,
 )
+from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
@@ -89,7 +89,7 @@ class MMGNet(nn.Module):
         return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
 
 
-class MMGModule(L.LightningModule):
+class MMGModule(FrameGraphModule):
     """MMG as a Lightning system over PyG batches of matching graphs.
 
     Args:
@@ -214,12 +214,9 @@ class MMGModule(L.LightningModule):
         graph.edge_attr = graph.edge_attr.float()
         return graph
 
-    def on_before_batch_transfer(self, batch, dataloader_idx: int):
-        """A list of frames -> one PyG batch of their matching graphs."""
-        if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
-            training = self.trainer is not None and self.trainer.training
-            return Batch.from_data_list([self.build_graph(f, training=training) for f in batch])
-        return batch
+    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
+        """One PyG batch of the frames' matching graphs."""
+        return Batch.from_data_list([self.build_graph(f, training=training) for f in frames])
 
     # --- training ----------------------------------------------------------------------------
     def forward(self, batch: Batch) -> Tensor:
@@ -247,19 +244,6 @@ class MMGModule(L.LightningModule):
         self.log(f"{stage}/edge_precision", precision, batch_size=size)
         self.log(f"{stage}/edge_recall", recall, batch_size=size)
         return loss
-
-    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "val")
-
-    def test_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        return self._step(batch, "test")
-
-    def configure_optimizers(self):
-        factory = self.optimizer_factory or (lambda params: torch.optim.Adam(params, lr=1e-4))
-        return factory(self.parameters())
 
     # --- inference ---------------------------------------------------------------------------
     def pair_scores(self, graph: MultiViewGraph) -> tuple[Tensor, Tensor]:

@@ -1,0 +1,60 @@
+"""The Lightning plumbing every graph module shares.
+
+A data module yields lists of :class:`~mvgnn.data.frame.Frame` s; a graph module turns them
+into one PyG batch of its own graphs in ``on_before_batch_transfer`` (so its steps see PyG
+batches), computes one loss per stage in ``_step`` and optimises with a partial
+``torch.optim`` constructor (Hydra ``_partial_: true``), Adam(lr=1e-4) by default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import lightning as L
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch
+
+from mvgnn.data.frame import Frame
+
+__all__ = ["FrameGraphModule"]
+
+
+class FrameGraphModule(L.LightningModule):
+    """Base of MMG, CRG, the MLP-Baseline and PRG.
+
+    Subclasses implement :meth:`frames_to_batch` and :meth:`_step`, and set
+    ``self.optimizer_factory`` (``None``: Adam at :attr:`default_lr`).
+    """
+
+    default_lr = 1e-4
+    optimizer_factory: Callable | None = None
+
+    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
+        """The PyG batch a step consumes, built from a list of frames."""
+        raise NotImplementedError
+
+    def _step(self, batch: Batch, stage: str) -> Tensor:
+        """The loss of one batch, logged under ``stage/``."""
+        raise NotImplementedError
+
+    def on_before_batch_transfer(self, batch, dataloader_idx: int):
+        """A list of frames -> one PyG batch (anything else passes through)."""
+        if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
+            training = self.trainer is not None and self.trainer.training
+            return self.frames_to_batch(batch, training=training)
+        return batch
+
+    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "val")
+
+    def test_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "test")
+
+    def configure_optimizers(self):
+        if self.optimizer_factory is None:
+            return torch.optim.Adam(self.parameters(), lr=self.default_lr)
+        return self.optimizer_factory(self.parameters())
