@@ -33,6 +33,7 @@ from torch_geometric.utils import scatter
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.models.search import SearchResult, coarse_to_fine_search, cube_search
@@ -397,7 +398,7 @@ class CentreScorerModule(FrameGraphModule):
     def refine(
         self,
         frame: Frame,
-        proposals: Tensor,
+        proposals: Tensor | CentreProposals,
         *,
         ray_origin: Tensor | None = None,
         ray_direction: Tensor | None = None,
@@ -409,6 +410,10 @@ class CentreScorerModule(FrameGraphModule):
         official variant only."""
         s = self.search_settings
         threshold = s["score_threshold"] if score_threshold is None else score_threshold
+        if isinstance(proposals, CentreProposals):  # MMG's output: its unmatched rays too
+            ray_origin = proposals.ray_origin if ray_origin is None else ray_origin
+            ray_direction = proposals.ray_direction if ray_direction is None else ray_direction
+            proposals = proposals.centres
         proposals = torch.as_tensor(proposals, dtype=frame.cameras.dtype).reshape(-1, 3)
         score = self.scorer(frame)
         if s["mode"] == "paper":

@@ -1,0 +1,25 @@
+"""MMG's proposals feed CRG's search directly (the chain of Table 3)."""
+
+from __future__ import annotations
+
+import torch
+
+from mvgnn.models.crg import CRGModule
+from mvgnn.models.mmg import MMGModule
+from tests.models.test_mmg import _frames
+
+
+def test_crg_refines_mmg_proposals_in_both_search_modes():
+    frame = _frames("shelf", 1, seed=7)[0]
+    proposals = MMGModule(matcher="ground_truth").localize(frame)
+    for mode in ("paper", "official"):
+        crg = CRGModule(hidden_channels=8, search={"mode": mode, "score_threshold": 0.0}).eval()
+        result = crg.refine(frame, proposals)
+        assert result.centres.shape[1] == 3 and result.scores.shape == result.centres.shape[:1]
+        assert result.queries > 0 and torch.isfinite(result.centres).all()
+    # The official mode also queries along the unmatched candidates' rays.
+    paper = CRGModule(hidden_channels=8, search={"mode": "official"}).eval()
+    with_rays = paper.refine(frame, proposals).queries
+    without = paper.refine(frame, proposals.centres).queries
+    assert proposals.ray_origin.shape[0] > 0  # the frame has unmatched (false) candidates
+    assert with_rays > without
