@@ -1,0 +1,61 @@
+"""Helpers for message passing on batches of equal-size complete graphs held as dense tensors.
+
+Layout used throughout: a batch of ``B`` graphs of ``V`` nodes each; node features ``[B, V, F]``;
+pairwise tensors ``[B, V, V, ...]`` indexed ``[b, source, target]`` as
+``torch_geometric.utils.to_dense_adj`` builds them; messages ``[B, V, K, C]`` indexed
+``[b, target, k]``, where the ``k``-th neighbour of target ``i`` is ``neighbour_index(V)[i, k]``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+__all__ = ["aggregate_neighbours", "neighbour_index"]
+
+DENSE_AGGRS = ("max", "min", "sum", "add", "mean")
+
+
+def neighbour_index(num_nodes: int, self_loops: bool = False, device=None) -> Tensor:
+    """The sources of every target in a complete graph: ``[V, K]`` long, ``K = V - 1`` or ``V``.
+
+    Row ``i`` lists the nodes that send to node ``i`` in increasing order: all nodes but ``i``
+    (``self_loops=False``) or all nodes (``self_loops=True``).
+    """
+    if self_loops:
+        return torch.arange(num_nodes, device=device).expand(num_nodes, num_nodes)
+    k = torch.arange(num_nodes - 1, device=device)
+    targets = torch.arange(num_nodes, device=device).unsqueeze(1)
+    # Skip the diagonal: the k-th other node of i is k below i and k + 1 from i on.
+    return k + (k >= targets).long()
+
+
+def aggregate_neighbours(messages: Tensor, valid: Tensor | None, aggr: str) -> Tensor:
+    """Reduces ``[B, V, K, C]`` messages over the neighbour axis ``K`` into ``[B, V, C]``.
+
+    ``valid`` (``[B, V, K]`` bool, optional) drops messages; a target without any message gets
+    zeros, as PyG's scatter aggregations give isolated nodes. ``aggr``: one of
+    ``"max"``, ``"min"``, ``"sum"`` (or ``"add"``), ``"mean"``.
+    """
+    if aggr not in DENSE_AGGRS:
+        raise ValueError(
+            f"dense message passing supports aggr in {DENSE_AGGRS}, got {aggr!r}; "
+            "use the sparse forward(x, edge_index) for other aggregations"
+        )
+    batch, nodes, neighbours, channels = messages.shape
+    if neighbours == 0:
+        return messages.new_zeros(batch, nodes, channels)
+    keep = None if valid is None else valid.unsqueeze(-1)
+    if aggr in ("sum", "add", "mean"):
+        summed = (messages if keep is None else messages.masked_fill(~keep, 0.0)).sum(dim=2)
+        if aggr != "mean":
+            return summed
+        if keep is None:
+            return summed / neighbours
+        return summed / keep.sum(dim=2).clamp(min=1).to(messages.dtype)
+    fill = float("-inf") if aggr == "max" else float("inf")
+    reduce = torch.amax if aggr == "max" else torch.amin
+    if keep is None:
+        return reduce(messages, dim=2)
+    reduced = reduce(messages.masked_fill(~keep, fill), dim=2)
+    return torch.where(keep.any(dim=2), reduced, torch.zeros_like(reduced))
