@@ -9,8 +9,8 @@ the CRG queries per frame.
 
 Evaluated on the real Shelf detections (301 frames; modules trained on synthetic Shelf-rig
 scenes only) and on synthetic Panoptic 5-camera scenes (HD 00_03 00_06 00_12 00_13 00_23).
-The Epi threshold is chosen on synthetic validation scenes of the same rig (best F1), never
-on the test frames.
+The clustering thresholds of Epi and MMG are chosen on synthetic validation scenes of the
+same rig (best matching F1), never on the test frames.
 
     python experiments/table3_centres.py --mmg MMG.ckpt [--crg CRG.ckpt] [--mlp MLP.ckpt]
         [--datasets shelf synthetic_panoptic] [--frames N]
@@ -33,12 +33,12 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 
 from mvgnn.metrics import centre_ap, matching_scores
-from mvgnn.models.association import label_centres_by_ground_truth
+from mvgnn.models.association import cluster_candidates, label_centres_by_ground_truth
 from mvgnn.models.mmg import MMGModule
 from mvgnn.skeletons import mid_hip
 
 RESULTS = Path(__file__).resolve().parent / "results"
-EPI_GRID = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 VALIDATION_RIG = {"shelf": "synthetic_shelf", "synthetic_panoptic": "synthetic_panoptic"}
 
 
@@ -84,29 +84,28 @@ def pair_set(labels: torch.Tensor, offset: int) -> set:
     return out
 
 
-def choose_epi_threshold(mmg: MMGModule, rig_data: str) -> float:
-    """The Epi threshold with the best matching F1 on synthetic validation scenes."""
+def choose_threshold(module: MMGModule, rig_data: str) -> float:
+    """The clustering threshold with the best matching F1 on synthetic validation scenes of
+    the rig (never on the test frames)."""
     dm = data_module(rig_data, ["data.val_size=100"])
     dm.setup("validate")
     frames = list(dm.val_dataloader().dataset)
-    best = (-1.0, EPI_GRID[0])
-    for threshold in EPI_GRID:
-        epi = MMGModule(matcher="epipolar", threshold=threshold, m=mmg.hparams.m)
+    graphs = [module.build_graph(f) for f in frames]
+    with torch.inference_mode():
+        scored = [module.pair_scores(g) for g in graphs]
+    best = (-1.0, THRESHOLD_GRID[0])
+    for threshold in THRESHOLD_GRID:
         predicted, actual, offset = set(), set(), 0
-        for f in frames:
-            graph = epi.build_graph(f)
-            labels = _cluster_labels(epi, graph)
+        for graph, (pairs, scores) in zip(graphs, scored, strict=True):
+            labels = cluster_candidates(pairs, scores, graph.view_index, threshold)
             predicted |= pair_set(labels, offset)
             actual |= pair_set(graph.person_index, offset)
             offset += graph.num_nodes
-        f1 = matching_scores(predicted, actual).f1
-        best = max(best, (f1, threshold))
+        best = max(best, (matching_scores(predicted, actual).f1, threshold))
     return best[1]
 
 
 def _cluster_labels(module: MMGModule, graph) -> torch.Tensor:
-    from mvgnn.models.association import cluster_candidates
-
     pairs, scores = module.pair_scores(graph)
     return cluster_candidates(pairs, scores, graph.view_index, module.hparams.threshold)
 
@@ -178,8 +177,9 @@ def main() -> None:
     ]
     report = {"command": "python experiments/table3_centres.py " + " ".join(flags), "datasets": {}}
     for dataset in args.datasets:
-        threshold = choose_epi_threshold(mmg, VALIDATION_RIG[dataset])
-        epi = MMGModule(matcher="epipolar", threshold=threshold, m=mmg.hparams.m)
+        epi = MMGModule(matcher="epipolar", m=mmg.hparams.m)
+        epi.hparams.threshold = choose_threshold(epi, VALIDATION_RIG[dataset])
+        mmg.hparams.threshold = choose_threshold(mmg, VALIDATION_RIG[dataset])
         rows = {
             "Epi+Triangulation": (epi, None),
             "MMG+Triangulation": (mmg, None),
@@ -193,7 +193,8 @@ def main() -> None:
         frames = test_frames(dataset, args.frames)
         report["datasets"][dataset] = {
             "frames": len(frames),
-            "epi_threshold": threshold,
+            "epi_threshold": epi.hparams.threshold,
+            "mmg_threshold": mmg.hparams.threshold,
             "rows": evaluate(rows, frames),
         }
         print(dataset, json.dumps(report["datasets"][dataset], indent=1))
@@ -207,7 +208,8 @@ def write(report: dict, out: Path) -> None:
     lines = ["# Table 3, centre columns", "", f"Command: `{report['command']}`", ""]
     for dataset, block in report["datasets"].items():
         lines += [
-            f"## {dataset} ({block['frames']} frames; Epi threshold {block['epi_threshold']})",
+            f"## {dataset} ({block['frames']} frames; thresholds chosen on synthetic validation "
+            f"scenes: Epi {block['epi_threshold']}, MMG {block['mmg_threshold']})",
             "",
             "| row | " + " | ".join(cols) + " | queries/frame | ms/frame |",
             "| --- |" + " ---: |" * (len(cols) + 2),
