@@ -7,7 +7,7 @@ detections are mapped to canonical15 candidate by candidate
 (:data:`mvgnn.data.noise.BODY25_TO_CANONICAL15_CANDIDATES`).
 
 The fit sees frames 0-149 only: the other frames are test data for later issues. It
-measures :func:`mvgnn.data.noise.detection_statistics` on the real evidence, sets each
+measures :func:`mvgnn.data.detection_stats.detection_statistics` on the real evidence, sets each
 parameter from the statistic it governs (a first guess in closed form), then corrects the
 parameters by simulation: synthetic evidence is drawn from the *same* ground-truth poses
 through the *same* rig, measured the same way, and each parameter is moved by the gap
@@ -35,14 +35,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mvgnn.data.detection_stats import HIGH_SCORE, detection_statistics
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import (
     BODY25_TO_CANONICAL15_CANDIDATES,
     DEFAULT_NOISE_MODEL_PATH,
-    HIGH_SCORE,
     DetectionNoiseModel,
     canonical15_candidates,
-    detection_statistics,
     synthesize_evidence,
 )
 from mvgnn.data.readers import (

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
+from mvgnn.data.detection_stats import detection_statistics
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import (
     BODY25_TO_CANONICAL15_CANDIDATES,
     DetectionNoiseModel,
     NoiseModelError,
     canonical15_candidates,
-    detection_statistics,
     occlusion_mask,
     synthesize_evidence,
 )
