@@ -20,8 +20,14 @@ measurement repeats a call enough times to last ``--target-ms``; per case we rep
 time of each variant and the median over rounds of the per-round ratios (the machine's speed
 drifts, a ratio within one round does not). Writes ``layers.json`` and ``layers.md``.
 
-    python experiments/bench_layers.py               # the default run, ~3 minutes on 2 cores
+    python experiments/bench_layers.py               # the default run, ~3 minutes
+    python experiments/bench_layers.py --threads 2   # both cores, on a quiet machine only
     python experiments/bench_layers.py --quick       # a smoke run
+
+Threads: one by default. The development machine has 2 cores shared with other jobs; with 2
+threads, any other busy process stalls every parallel region (measured 10-100x slow-downs),
+while a single thread only loses its share. The ``others`` column reports how much CPU other
+processes took during each row, so distorted rows can be told apart.
 """
 
 from __future__ import annotations
@@ -301,10 +307,12 @@ def markdown(rows: list[dict], info: dict, args: argparse.Namespace) -> str:
     lines = [
         "# EdgeConvE layer benchmark (CPU)",
         "",
-        f"{info['cpu']}, {info['cpu_count']} CPUs; torch {info['torch']} with "
-        f"{info['torch_threads']} threads, PyG {info['torch_geometric']}, Python "
-        f"{info['python']}; {info['date']}. Command: `python experiments/bench_layers.py "
-        f"{' '.join(args.argv)}`.",
+        f"{info['cpu']}, {info['cpu_count']} CPUs; torch {info['torch']}, torch threads: "
+        f"{info['torch_threads']}; PyG {info['torch_geometric']}; Python {info['python']}; "
+        f"{info['date']}; {info.get('elapsed_s')} s. Command: "
+        f"`{' '.join(['python experiments/bench_layers.py', *args.argv])}`.",
+        "",
+        *summary(rows),
         "",
         "Median milliseconds per call (variants interleaved round-robin); ratios are medians "
         "of per-round ratios. `fwd`: forward in inference mode; `fwd+bwd`: forward and "
@@ -357,6 +365,44 @@ def _cell(value: float | None) -> str:
     return "" if value is None else f"{value:.2f}"
 
 
+def summary(rows: list[dict]) -> list[str]:
+    """The goals, counted over the rows (medians of per-round ratios)."""
+    lines = [
+        "Goals, counted over the rows below (medians of per-round ratios). The factorisation "
+        "removes only the first layer's per-edge product; the rest of h (a second layer), the "
+        "max aggregation and its backward (PyG's scatter) cost the same on both paths, and "
+        "on small graphs a fixed per-call cost (~0.1 ms of Python and dispatch here) weighs "
+        "in, so the speed-up is largest for a 1-layer h, wide features and many edges per "
+        "node.",
+        "",
+    ]
+    cost = [r["ratios"]["E/EC"] for r in rows]
+    lines.append(
+        f"- EdgeConvE (default path) <= 1.1x EdgeConv: {sum(c <= 1.1 for c in cost)}/{len(cost)} "
+        f"rows (ratio {min(cost):.2f}-{max(cost):.2f})"
+    )
+    for layers in sorted({r["layers"] for r in rows}):
+        for pass_ in ("fwd", "fwd+bwd"):
+            picked = [
+                r
+                for r in rows
+                if r["layers"] == layers and r["pass"] == pass_ and r["graph"][:3] in ("MMG", "PRG")
+            ]
+            if not picked:
+                continue
+            speed = [r["ratios"]["naive/fact"] for r in picked]
+            missed = [
+                f"{r['graph']} w{r['width']}" for r in picked if r["ratios"]["naive/fact"] < 2
+            ]
+            lines.append(
+                f"- factorised >= 2x naive on MMG/PRG, {layers}-layer h, {pass_}: "
+                f"{sum(v >= 2 for v in speed)}/{len(speed)} rows "
+                f"({min(speed):.2f}-{max(speed):.2f}x)"
+                + (f"; below 2x: {', '.join(missed)}" if missed else "")
+            )
+    return lines
+
+
 def _rule(header: str) -> str:
     return "|" + "---|" * (header.count("|") - 1)
 
@@ -366,7 +412,12 @@ def _rule(header: str) -> str:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (1 by default: see the module docstring)",
+    )
     parser.add_argument("--widths", type=int, nargs="+", default=[128, 256, 512])
     parser.add_argument("--layers", type=int, nargs="+", default=[1, 2], help="h_theta depth")
     parser.add_argument("--rounds", type=int, default=9, help="most rounds per case")

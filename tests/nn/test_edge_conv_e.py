@@ -56,6 +56,29 @@ def _paths(conv, *args, **kwargs):
     return fast, naive
 
 
+def test_import_pulls_in_nothing_else_of_mvgnn():
+    import ast
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from mvgnn.nn import EdgeConvE; "
+        "print(sorted(m for m in sys.modules if m.startswith('mvgnn')))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, check=True
+    )
+    loaded = ast.literal_eval(result.stdout)  # a printed list of module names
+    # The layer and its two helper modules; nothing of data, geometry, models or backbone.
+    assert set(loaded) == {
+        "mvgnn",
+        "mvgnn.nn",
+        "mvgnn.nn.dense",
+        "mvgnn.nn.edge_conv_e",
+        "mvgnn.nn.factorized",
+    }
+
+
 def test_repr():
     conv = EdgeConvE(Seq(Lin(35, 16), ReLU(), Lin(16, 32)))
     assert str(conv) == (
