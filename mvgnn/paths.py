@@ -29,12 +29,25 @@ def data_root(override: str | os.PathLike | None = None) -> Path:
     return _REPO_ROOT.parent / "shared" / "data"
 
 
-def require_data(relative: str | os.PathLike, root: str | os.PathLike | None = None) -> Path:
-    """``relative`` under the data root; FileNotFoundError naming the setting if it is absent."""
-    path = data_root(root) / relative
+def require_data(
+    relative: str | os.PathLike,
+    root: str | os.PathLike | None = None,
+    *,
+    what: str = "data",
+) -> Path:
+    """The path of a data file: ``relative`` itself if it is absolute or exists from the
+    working directory, else ``relative`` under the data root (:func:`data_root`).
+
+    Raises FileNotFoundError naming ``what``, the path and the setting when it is absent.
+    """
+    candidate = Path(relative).expanduser()
+    if candidate.is_absolute() or candidate.exists():
+        path = candidate
+    else:
+        path = data_root(root) / candidate
     if not path.exists():
         raise FileNotFoundError(
-            f"{path} not found: set {ENV_VAR} to the folder that holds the real data "
-            f"(see shared/data/README.md), or pass the data root explicitly"
+            f"{what}: {path} not found (relative paths are read under the data root: the "
+            f"'root' setting, else ${ENV_VAR}, else ../shared/data; see shared/data/README.md)"
         )
     return path

@@ -41,6 +41,7 @@ from torch.utils.data import DataLoader, Dataset
 from mvgnn.data.frame import Frame
 from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, capture_space_from_cameras
 from mvgnn.geometry import Rig
+from mvgnn.paths import require_data
 
 __all__ = [
     "FrameLoader",
@@ -100,23 +101,6 @@ def _plain(value):
     return value
 
 
-def _resolve_path(path: str | os.PathLike, root, what: str) -> Path:
-    """``path`` itself if absolute or present, else under the data root; must exist."""
-    from mvgnn.paths import ENV_VAR, data_root
-
-    candidate = Path(path).expanduser()
-    if candidate.is_absolute() or candidate.exists():
-        resolved = candidate
-    else:
-        resolved = data_root(root) / candidate
-    if not resolved.exists():
-        raise FileNotFoundError(
-            f"{what}: {resolved} not found (relative paths are read under the data root: "
-            f"the 'root' setting, else ${ENV_VAR}, else ../shared/data)"
-        )
-    return resolved
-
-
 def load_rig(
     rig: str,
     *,
@@ -145,7 +129,9 @@ def load_rig(
                              "image_size / z_up")  # fmt: skip
         loaded = load_shipped_rig(rig)
     else:
-        path = _resolve_path(rig, root, f"rig {rig!r} (not a shipped name: {sorted(SHIPPED_RIGS)})")
+        path = require_data(
+            rig, root, what=f"rig {rig!r} (not a shipped name: {sorted(SHIPPED_RIGS)})"
+        )
         size = tuple(image_size) if isinstance(image_size, Sequence) and not isinstance(
             image_size, str
         ) else image_size  # fmt: skip
@@ -310,7 +296,7 @@ class SyntheticDataModule(_RigData):
         if pose_bank is not None:
             from mvgnn.data.pose_bank import load_pose_bank
 
-            bank = load_pose_bank(_resolve_path(pose_bank, root, "pose_bank"))
+            bank = load_pose_bank(require_data(pose_bank, root, what="pose_bank"))
         self.sampler = SceneSampler(
             self.rig.cameras,
             space_center=self.space_center,
@@ -456,7 +442,7 @@ class ShelfDataModule(_RigData):
         if gt_joints not in _SHELF_GT_JOINTS:
             raise ValueError(f"ShelfDataModule: gt_joints = {gt_joints!r}, expected one of "
                              f"{_SHELF_GT_JOINTS}")  # fmt: skip
-        self.folder = _resolve_path(folder, root, "ShelfDataModule folder")
+        self.folder = require_data(folder, root, what="ShelfDataModule folder")
         self.rig = load_rig(str(self.folder / "calibration.json"), cameras=_plain(cameras))
         self._set_space(space_center, space_size, space)
         self.gt_joints, self.min_score = gt_joints, float(min_score)
@@ -598,10 +584,10 @@ class PanopticDataModule(_RigData):
         if gt_joints not in _PANOPTIC_GT_JOINTS:
             raise ValueError(f"PanopticDataModule: gt_joints = {gt_joints!r}, expected one of "
                              f"{_PANOPTIC_GT_JOINTS}")  # fmt: skip
-        calibration_path = _resolve_path(calibration, root, "PanopticDataModule calibration")
+        calibration_path = require_data(calibration, root, what="PanopticDataModule calibration")
         self.rig = load_rig(str(calibration_path), cameras=_plain(cameras), z_up=True)
         self._set_space(space_center, space_size, space)
-        folder = _resolve_path(poses, root, "PanopticDataModule poses")
+        folder = require_data(poses, root, what="PanopticDataModule poses")
         self.files = sorted(folder.glob("body3DScene_*.json"))
         if not self.files:
             raise FileNotFoundError(f"{folder}: no body3DScene_*.json files")

@@ -89,6 +89,23 @@ def _empty_evidence(num_views: int, dtype: torch.dtype, extras: dict) -> Evidenc
     )  # fmt: skip
 
 
+def _with_centres(
+    table: torch.Tensor, view: torch.Tensor, joint: torch.Tensor, num_views: int, extras: dict
+) -> Evidence2D:
+    """canonical15 evidence whose person-centre candidates are its hip-centre candidates."""
+    is_centre = joint == HIP_CENTRE
+    return Evidence2D(
+        keypoints=table,
+        keypoint_view=view,
+        keypoint_joint=joint,
+        centres=table[is_centre].clone(),
+        centre_view=view[is_centre],
+        num_views=num_views,
+        joints="canonical15",
+        extras=extras,
+    )
+
+
 def evidence_from_openpose(
     frames: Sequence[OpenPoseFrame],
     *,
@@ -156,16 +173,7 @@ def evidence_from_openpose(
         "keypoint_source_index": source_index,
         "centre_source_index": source_index[is_centre],
     }
-    return Evidence2D(
-        keypoints=table,
-        keypoint_view=keypoint_view,
-        keypoint_joint=keypoint_joint,
-        centres=table[is_centre].clone(),
-        centre_view=keypoint_view[is_centre],
-        num_views=num_views,
-        joints="canonical15",
-        extras=extras,
-    )
+    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras)
 
 
 #: How :func:`evidence_from_coco` places head_centre: ``"ears"`` the ear midpoint (the
@@ -248,16 +256,8 @@ def evidence_from_coco(
     keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
     keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
     is_centre = keypoint_joint == HIP_CENTRE
-    return Evidence2D(
-        keypoints=table,
-        keypoint_view=keypoint_view,
-        keypoint_joint=keypoint_joint,
-        centres=table[is_centre].clone(),
-        centre_view=keypoint_view[is_centre],
-        num_views=num_views,
-        joints="canonical15",
-        extras={"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]},
-    )
+    extras = {"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]}
+    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras)
 
 
 def evidence_from_voxelpose_predictions(
