@@ -22,20 +22,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import torch
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 
-from mvgnn.metrics import centre_ap, matching_scores
-from mvgnn.models.association import cluster_candidates, label_centres_by_ground_truth
+from mvgnn.evaluation import localization_metrics
+from mvgnn.metrics import MatchingScores, matching_scores_from_labels
+from mvgnn.models.association import cluster_candidates
 from mvgnn.models.mmg import MMGModule
-from mvgnn.skeletons import mid_hip
 
 RESULTS = Path(__file__).resolve().parent / "results"
 THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
@@ -57,33 +54,6 @@ def test_frames(name: str, limit: int | None) -> list:
     return frames[:limit] if limit else frames
 
 
-def roots(frame) -> torch.Tensor:
-    if frame.poses is None or frame.poses.shape[0] == 0:
-        return torch.zeros(0, 3)
-    r = mid_hip(frame.poses, frame.pose_joints)
-    return r[torch.isfinite(r).all(-1)]
-
-
-def with_centre_labels(frame):
-    """The frame with its centre candidates labelled by ground-truth person where unknown."""
-    if frame.evidence.centre_person is not None:
-        return frame
-    labels = label_centres_by_ground_truth(
-        frame.evidence.centres, frame.evidence.centre_view, roots(frame), frame.cameras
-    )
-    return replace(frame, evidence=replace(frame.evidence, centre_person=labels))
-
-
-def pair_set(labels: torch.Tensor, offset: int) -> set:
-    out = set()
-    for label in labels.unique().tolist():
-        if label < 0:
-            continue
-        members = (torch.nonzero(labels == label).flatten() + offset).tolist()
-        out.update((a, b) for i, a in enumerate(members) for b in members[i + 1 :])
-    return out
-
-
 def choose_threshold(module: MMGModule, rig_data: str) -> float:
     """The clustering threshold with the best matching F1 on synthetic validation scenes of
     the rig (never on the test frames)."""
@@ -95,56 +65,12 @@ def choose_threshold(module: MMGModule, rig_data: str) -> float:
         scored = [module.pair_scores(g) for g in graphs]
     best = (-1.0, THRESHOLD_GRID[0])
     for threshold in THRESHOLD_GRID:
-        predicted, actual, offset = set(), set(), 0
+        match = MatchingScores(0, 0, 0)
         for graph, (pairs, scores) in zip(graphs, scored, strict=True):
             labels = cluster_candidates(pairs, scores, graph.view_index, threshold)
-            predicted |= pair_set(labels, offset)
-            actual |= pair_set(graph.person_index, offset)
-            offset += graph.num_nodes
-        best = max(best, (matching_scores(predicted, actual).f1, threshold))
+            match += matching_scores_from_labels(labels.numpy(), graph.person_index.numpy())
+        best = max(best, (match.f1, threshold))
     return best[1]
-
-
-def _cluster_labels(module: MMGModule, graph) -> torch.Tensor:
-    pairs, scores = module.pair_scores(graph)
-    return cluster_candidates(pairs, scores, graph.view_index, module.hparams.threshold)
-
-
-def evaluate(rows: dict, frames: list) -> dict:
-    out = {}
-    for name, (matcher, refiner) in rows.items():
-        centres, scores, truth = [], [], []
-        predicted, actual, offset, queries, elapsed = set(), set(), 0, [], 0.0
-        for frame in frames:
-            frame = with_centre_labels(frame)
-            start = time.perf_counter()
-            with torch.inference_mode():
-                graph = matcher.build_graph(frame)
-                labels = _cluster_labels(matcher, graph)
-                proposals = matcher.localize(frame)
-                if refiner is not None:
-                    result = refiner.refine(frame, proposals)
-                    c, s = result.centres, result.scores
-                    queries.append(int(result.queries))
-                else:
-                    c, s = proposals.centres, proposals.scores
-            elapsed += time.perf_counter() - start
-            predicted |= pair_set(labels, offset)
-            actual |= pair_set(graph.person_index, offset)
-            offset += graph.num_nodes
-            centres.append(c.double().numpy().reshape(-1, 3))
-            scores.append(s.double().numpy().reshape(-1))
-            truth.append(roots(frame).double().numpy())
-        result = centre_ap(centres, scores, truth)
-        match = matching_scores(predicted, actual)
-        out[name] = result.as_dict() | {
-            "match_precision": match.precision,
-            "match_recall": match.recall,
-            "match_f1": match.f1,
-            "queries_per_frame": float(np.mean(queries)) if queries else None,
-            "ms_per_frame": 1e3 * elapsed / max(len(frames), 1),
-        }
-    return out
 
 
 def main() -> None:
@@ -195,7 +121,10 @@ def main() -> None:
             "frames": len(frames),
             "epi_threshold": epi.hparams.threshold,
             "mmg_threshold": mmg.hparams.threshold,
-            "rows": evaluate(rows, frames),
+            "rows": {
+                name: localization_metrics(frames, matcher, refiner)
+                for name, (matcher, refiner) in rows.items()
+            },
         }
         print(dataset, json.dumps(report["datasets"][dataset], indent=1))
     write(report, Path(args.out))
@@ -216,6 +145,7 @@ def write(report: dict, out: Path) -> None:
         ]
         for name, row in block["rows"].items():
             q = row["queries_per_frame"]
+            q = None if q != q else q  # NaN without a refiner
             cells = [f"{row[c]:.2f}" for c in cols]
             lines.append(
                 f"| {name} | " + " | ".join(cells)

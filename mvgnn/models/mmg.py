@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import torch
 import torch.nn.functional as F
@@ -38,10 +39,20 @@ from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descri
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
 
-__all__ = ["MATCHERS", "MMGModule", "MMGNet"]
+__all__ = ["MATCHERS", "Association", "MMGModule", "MMGNet"]
 
 MATCHERS = ("learned", "epipolar", "ground_truth")
 CENTRE_SOURCES = ("gt_jitter", "evidence")
+
+
+class Association(NamedTuple):
+    """A frame's matching graph, its candidate pairs ``[2, M]`` with scores ``[M]``, and the
+    person label of each candidate ``[N]``."""
+
+    graph: MultiViewGraph
+    pairs: Tensor
+    scores: Tensor
+    labels: Tensor
 
 
 class MMGNet(nn.Module):
@@ -260,22 +271,26 @@ class MMGModule(FrameGraphModule):
         return symmetric_pair_scores(graph.edge_index, scores)
 
     @torch.inference_mode()
-    def localize(self, frame: Frame) -> CentreProposals:
-        """Coarse 3D person centres of one frame from its detected centre candidates."""
+    def associate(self, frame: Frame) -> Association:
+        """The matching graph of a frame's detected centres, its scored candidate pairs and
+        the clustering into people (at most one candidate per view in a person)."""
         graph = self.build_graph(frame)
         pairs, scores = self.pair_scores(graph)
         labels = cluster_candidates(pairs, scores, graph.view_index, self.hparams.threshold)
-        return triangulate_clusters(
-            graph.pixel, graph.view_index, labels, frame.cameras,
-            pair_scores=(pairs, scores), weights=graph.score,
-        )  # fmt: skip
+        return Association(graph, pairs, scores, labels)
 
     @torch.inference_mode()
+    def localize(self, frame: Frame, association: Association | None = None) -> CentreProposals:
+        """Coarse 3D person centres of one frame from its detected centre candidates (from
+        ``association`` when the caller already has it)."""
+        a = self.associate(frame) if association is None else association
+        return triangulate_clusters(
+            a.graph.pixel, a.graph.view_index, a.labels, frame.cameras,
+            pair_scores=(a.pairs, a.scores), weights=a.graph.score,
+        )  # fmt: skip
+
     def matching_quality(self, frame: Frame):
         """Same-person pair precision / recall / F1 of the clustering, against the frame's
         candidate labels (:func:`mvgnn.metrics.matching_scores_from_labels`)."""
-        graph = self.build_graph(frame)
-        pairs, scores = self.pair_scores(graph)
-        labels = cluster_candidates(pairs, scores, graph.view_index, self.hparams.threshold)
-        truth = graph.person_index.clone()
-        return matching_scores_from_labels(labels.numpy(), truth.numpy())
+        a = self.associate(frame)
+        return matching_scores_from_labels(a.labels.numpy(), a.graph.person_index.numpy())

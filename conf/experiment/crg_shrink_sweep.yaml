@@ -1,0 +1,16 @@
+# @package _global_
+# The CRG search sweep of issue 5, second half: the shrink factors of the ball radius
+# (gamma, the paper 0.6) and of the lattice step (gamma', the paper 0.25).
+#   mvgnn-eval -m experiment=crg_shrink_sweep mmg_checkpoint=MMG.ckpt refiner_checkpoint=CRG.ckpt
+defaults:
+  - override /data: synthetic_panoptic
+
+frames: 100
+data:
+  test_size: 100
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      search.radius_factor: 0.4,0.6,0.8
+      search.step_factor: 0.25,0.5

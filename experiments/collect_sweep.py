@@ -1,0 +1,66 @@
+"""Gather an ``mvgnn-eval -m`` sweep into one markdown table.
+
+Each job directory of a Hydra multirun holds ``metrics.json`` (written by ``mvgnn-eval``)
+and ``.hydra/overrides.yaml``; one row per job: its swept overrides, then centre AP, mAR,
+MPJPE, matching F1, CRG queries per frame and ms per frame.
+
+    python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/X.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import yaml
+
+COLUMNS = ("AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1")
+
+
+def collect(sweep: Path) -> tuple[list[str], list[list[str]]]:
+    jobs = sorted((p for p in sweep.iterdir() if (p / "metrics.json").exists()), key=_job_number)
+    if not jobs:
+        raise FileNotFoundError(f"{sweep}: no job directory with a metrics.json")
+    swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
+    keys = list(swept)
+    rows = []
+    for job in jobs:
+        overrides = dict(o.split("=", 1) for o in yaml.safe_load(
+            (job / ".hydra" / "overrides.yaml").read_text()
+        ))  # fmt: skip
+        m = json.loads((job / "metrics.json").read_text())["metrics"]
+        rows.append(
+            [overrides.get(k, "") for k in keys]
+            + [f"{m[c]:.2f}" for c in COLUMNS]
+            + [f"{m['queries_per_frame']:.0f}", f"{m['ms_per_frame']:.1f}"]
+        )
+    return keys, rows
+
+
+def _job_number(path: Path) -> int:
+    return int(path.name) if path.name.isdigit() else 10**9
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sweep", type=Path, help="the multirun directory")
+    parser.add_argument("--out", type=Path, default=None, help="write the table here (.md)")
+    parser.add_argument("--title", default="mvgnn-eval sweep")
+    parser.add_argument("--command", default="", help="the command that ran the sweep")
+    args = parser.parse_args()
+    keys, rows = collect(args.sweep)
+    header = [*keys, *COLUMNS, "queries/frame", "ms/frame"]
+    lines = [f"# {args.title}", ""]
+    if args.command:
+        lines += [f"Command: `{args.command}`", ""]
+    lines += ["| " + " | ".join(header) + " |", "|" + " ---: |" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    table = "\n".join(lines) + "\n"
+    print(table)
+    if args.out:
+        args.out.write_text(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""``mvgnn-eval``: score person localisation on a data group's test frames (``conf/eval.yaml``).
+
+``evaluate(cfg)`` is a plain function (tests call it with ``hydra.compose``); ``main`` the
+thin ``@hydra.main`` console script. The matcher is a trained MMG checkpoint or one of the
+baselines (``matcher=epipolar`` / ``ground_truth``), the optional refiner a trained CRG or
+MLP-Baseline checkpoint whose search settings the ``search`` keys override, so each row of
+the paper's Table 3 and each point of the search sweep is this one command.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+log = logging.getLogger(__name__)
+
+REFINERS = {
+    "crg": "mvgnn.models.crg.CRGModule",
+    "mlp_baseline": "mvgnn.models.mlp_baseline.MLPBaselineModule",
+}
+
+
+def _matcher(cfg: DictConfig):
+    from mvgnn.models.mmg import MATCHERS, MMGModule
+
+    if cfg.matcher not in MATCHERS:
+        raise ValueError(f"matcher: {cfg.matcher!r} is not one of {MATCHERS}")
+    if cfg.matcher == "learned":
+        if not cfg.get("mmg_checkpoint"):
+            raise ValueError("mmg_checkpoint: required with matcher=learned (or pick a baseline)")
+        module = MMGModule.load_from_checkpoint(cfg.mmg_checkpoint)
+    else:
+        module = MMGModule(matcher=cfg.matcher)
+    if cfg.get("threshold") is not None:
+        if not 0.0 <= float(cfg.threshold) <= 1.0:
+            raise ValueError(f"threshold: {cfg.threshold} is outside [0, 1]")
+        module.hparams.threshold = float(cfg.threshold)
+    return module.eval()
+
+
+def _refiner(cfg: DictConfig):
+    from hydra.utils import get_class
+
+    from mvgnn.models.crg import SEARCH_DEFAULTS, SEARCH_MODES
+
+    if not cfg.get("refiner_checkpoint"):
+        return None
+    if cfg.refiner not in REFINERS:
+        raise ValueError(f"refiner: {cfg.refiner!r} is not one of {sorted(REFINERS)}")
+    module = get_class(REFINERS[cfg.refiner]).load_from_checkpoint(cfg.refiner_checkpoint).eval()
+    overrides = {k: v for k, v in (cfg.get("search") or {}).items() if v is not None}
+    unknown = set(overrides) - set(SEARCH_DEFAULTS)
+    if unknown:
+        raise ValueError(
+            f"search: unknown keys {sorted(unknown)}; known: {sorted(SEARCH_DEFAULTS)}"
+        )
+    settings = {**module.search_settings, **overrides}
+    if settings["mode"] not in SEARCH_MODES:
+        raise ValueError(f"search.mode: {settings['mode']!r} is not one of {SEARCH_MODES}")
+    if settings["eps"] > settings["tau0"]:
+        raise ValueError(
+            f"search.eps: {settings['eps']} mm is larger than search.tau0 "
+            f"({settings['tau0']} mm): the search would stop before its first step"
+        )
+    module.search_settings = settings
+    return module
+
+
+def evaluate(cfg: DictConfig) -> dict[str, float]:
+    """Localisation metrics of the configured matcher (and refiner) on ``cfg.data``'s test
+    frames; also written to ``<output_dir>/metrics.json`` with the resolved settings."""
+    import torch
+    from hydra.utils import instantiate
+
+    from mvgnn.evaluation import localization_metrics
+
+    if cfg.get("torch_threads") is not None:
+        torch.set_num_threads(int(cfg.torch_threads))
+    if cfg.get("seed") is not None:
+        torch.manual_seed(int(cfg.seed))
+    matcher, refiner = _matcher(cfg), _refiner(cfg)
+    datamodule = instantiate(cfg.data)
+    datamodule.setup("test")
+    frames = list(datamodule.test_dataloader().dataset)
+    if cfg.get("frames"):
+        frames = frames[: int(cfg.frames)]
+    metrics = localization_metrics(frames, matcher, refiner)
+    report = {
+        "frames": len(frames),
+        "matcher": matcher.hparams.matcher,
+        "threshold": float(matcher.hparams.threshold),
+        "search": None if refiner is None else dict(refiner.search_settings),
+        "metrics": metrics,
+    }
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
+    keys = ["AP@25", "AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1"]
+    log.info("%d frames: %s", len(frames), ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
+    if refiner is not None:
+        log.info("CRG queries per frame: %.0f", metrics["queries_per_frame"])
+    return metrics
+
+
+def main() -> None:
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="eval")
+    def _run(cfg: DictConfig) -> float:
+        return evaluate(cfg)["mAP"]
+
+    _run()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""mvgnn-eval: localisation metrics from configs, bad settings named, the sweep presets."""
+
+from __future__ import annotations
+
+import json
+
+import lightning
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import open_dict
+
+from mvgnn.evaluate import evaluate
+from mvgnn.models.crg import CRGModule
+
+
+def _compose(overrides, tmp_path=None):
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        cfg = compose(config_name="eval", overrides=overrides, return_hydra_config=True)
+    if tmp_path is not None:
+        with open_dict(cfg):
+            cfg.paths.output_dir = str(tmp_path)
+    return cfg
+
+
+def _checkpoint(module, path):
+    torch.save(
+        {
+            "state_dict": module.state_dict(),
+            "hyper_parameters": dict(module.hparams),
+            "pytorch-lightning_version": lightning.__version__,
+        },
+        path,
+    )
+    return str(path)
+
+
+TINY = ["data=synthetic_panoptic", "data.test_size=3", "frames=3"]
+
+
+def test_baseline_matchers_score_and_write_metrics(tmp_path):
+    metrics = evaluate(_compose([*TINY, "matcher=ground_truth"], tmp_path))
+    assert metrics["match_f1"] == pytest.approx(100.0)
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["frames"] == 3 and report["matcher"] == "ground_truth"
+    assert set(report["metrics"]) >= {"mAP", "mAR", "MPJPE", "match_f1"}
+    epi = evaluate(_compose([*TINY, "matcher=epipolar", "threshold=0.7"], tmp_path))
+    assert 0.0 <= epi["mAP"] <= 100.0
+
+
+def test_refiner_with_search_overrides_counts_queries(tmp_path):
+    ckpt = _checkpoint(CRGModule(hidden_channels=8), tmp_path / "crg.ckpt")
+    base = [*TINY, "matcher=ground_truth", f"refiner_checkpoint={ckpt}"]
+    coarse = evaluate(_compose([*base, "search.tau0=300", "search.eps=100"], tmp_path))
+    fine = evaluate(_compose([*base, "search.tau0=200", "search.eps=50"], tmp_path))
+    # A smaller final step means more lattice points per proposal.
+    assert fine["queries_per_frame"] > coarse["queries_per_frame"] > 0
+    assert json.loads((tmp_path / "metrics.json").read_text())["search"]["eps"] == 50
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["matcher=learned"], "mmg_checkpoint: required"),
+        (["matcher=magic"], "matcher: 'magic'"),
+        (["matcher=epipolar", "threshold=2"], "threshold: 2"),
+        (["matcher=epipolar", "refiner=other", "refiner_checkpoint=x.ckpt"], "refiner: 'other'"),
+    ],
+)
+def test_bad_settings_name_the_key(overrides, message, tmp_path):
+    with pytest.raises(ValueError, match=message):
+        evaluate(_compose([*TINY, *overrides], tmp_path))
+
+
+def test_search_eps_larger_than_tau0_is_refused(tmp_path):
+    ckpt = _checkpoint(CRGModule(hidden_channels=8), tmp_path / "crg.ckpt")
+    cfg = _compose(
+        [*TINY, "matcher=epipolar", f"refiner_checkpoint={ckpt}", "search.eps=400"], tmp_path
+    )
+    with pytest.raises(ValueError, match=r"search\.eps: 400.* larger than search\.tau0"):
+        evaluate(cfg)
+
+
+@pytest.mark.parametrize("preset", ["crg_search_sweep", "crg_shrink_sweep"])
+def test_sweep_presets_compose_as_multiruns(preset):
+    cfg = _compose([f"experiment={preset}", "matcher=epipolar"])
+    assert cfg.hydra.mode.name == "MULTIRUN"
+    params = cfg.hydra.sweeper.params
+    assert all(key.startswith("search.") for key in params)
+    assert cfg.data._target_.endswith("SyntheticDataModule")
