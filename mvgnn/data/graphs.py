@@ -39,6 +39,7 @@ __all__ = [
     "MultiViewGraph",
     "camera_fields",
     "matching_graph",
+    "per_view",
     "pose_graphs",
     "query_graphs",
 ]
@@ -156,7 +157,7 @@ def matching_graph(
     keep = view_index[src] != view_index[dst]
     edge_index = torch.stack([src[keep], dst[keep]])
     # Undistort each view once, then score all edges with the essential matrix of their pair.
-    normalized = _per_view(
+    normalized = per_view(
         pixel, view_index, counts, num_views, lambda p: undistort_points(p, cameras)
     )
     essential = essential_matrix(cameras[:, None], cameras[None, :])  # [V, V, 3, 3]
@@ -176,7 +177,7 @@ def matching_graph(
         **camera_fields(cameras),
     )
     if features is not None:
-        graph.x = _per_view(pixel, view_index, counts, num_views, features.sample)
+        graph.x = per_view(pixel, view_index, counts, num_views, features.sample)
     if scores is not None:
         graph.score = torch.cat(
             [torch.as_tensor(s, dtype=cameras.dtype).reshape(-1) for s in scores]
@@ -193,9 +194,10 @@ def matching_graph(
     return graph
 
 
-def _per_view(pixel: Tensor, view_index: Tensor, counts: Tensor, num_views: int, fn) -> Tensor:
-    """Apply a per-view batched ``fn([V, n, 2]) -> [V, n, C]`` to ragged pixels ``[N, 2]``
-    (padded to the longest view), returning ``[N, C]`` in node order."""
+def per_view(pixel: Tensor, view_index: Tensor, counts: Tensor, num_views: int, fn) -> Tensor:
+    """Apply a per-view batched ``fn([V, n, 2]) -> [V, n, C]`` (e.g. a feature source's
+    ``sample``) to ragged per-view pixels ``[N, 2]`` (``counts [V]`` of them per view, in view
+    order; padded to the longest view), returning ``[N, C]`` in node order."""
     longest = int(counts.max()) if counts.numel() else 0
     padded = pixel.new_zeros(num_views, max(longest, 1), 2)
     slot = torch.arange(pixel.shape[0]) - (torch.cumsum(counts, 0) - counts)[view_index]

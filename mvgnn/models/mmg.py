@@ -25,7 +25,7 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch
 
 from mvgnn.data.frame import Frame
-from mvgnn.data.graphs import MultiViewGraph, matching_graph
+from mvgnn.data.graphs import MultiViewGraph, matching_graph, per_view
 from mvgnn.geometry import project
 from mvgnn.metrics import matching_scores_from_labels
 from mvgnn.models.association import (
@@ -216,11 +216,10 @@ class MMGModule(FrameGraphModule):
         )
         source = frame_features(frame)
         counts = torch.tensor([int(c.shape[0]) for c in centres])
-        longest = max(int(counts.max()) if counts.numel() else 0, 1)
-        padded = graph.pixel.new_zeros(frame.num_views, longest, 2)
-        slot = torch.arange(graph.num_nodes) - (torch.cumsum(counts, 0) - counts)[graph.view_index]
-        padded[graph.view_index, slot] = graph.pixel
-        desc = sample_descriptor(source, padded, self.offsets)[graph.view_index, slot]
+        desc = per_view(
+            graph.pixel, graph.view_index, counts, frame.num_views,
+            lambda pixels: sample_descriptor(source, pixels, self.offsets),
+        )  # fmt: skip
         graph.x = torch.cat([desc, graph.score[:, None]], dim=-1).float()
         graph.edge_attr = graph.edge_attr.float()
         return graph
