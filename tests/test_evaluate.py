@@ -37,7 +37,8 @@ def _checkpoint(module, path):
     return str(path)
 
 
-TINY = ["data=synthetic_panoptic", "data.test_size=3", "frames=3"]
+# The shipped Shelf rig: these tests need nothing outside the repo.
+TINY = ["data=synthetic_shelf", "data.test_size=3", "frames=3"]
 
 
 def test_baseline_matchers_score_and_write_metrics(tmp_path):
