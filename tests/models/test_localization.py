@@ -23,3 +23,21 @@ def test_crg_refines_mmg_proposals_in_both_search_modes():
     without = paper.refine(frame, proposals.centres).queries
     assert proposals.ray_origin.shape[0] > 0  # the frame has unmatched (false) candidates
     assert with_rays > without
+
+
+def test_crg_trained_on_shelf_runs_unchanged_on_campus():
+    torch.manual_seed(0)
+    shelf = _frames("shelf", 3, seed=11)
+    crg = CRGModule(hidden_channels=16, queries_per_frame=64)
+    optimizer = torch.optim.Adam(crg.parameters(), lr=3e-3)
+    for _ in range(20):
+        loss, _ = crg.loss(crg.training_batch(shelf))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    crg.eval()
+    campus = _frames("campus", 1, seed=12)[0]
+    assert campus.num_views == 3 != shelf[0].num_views
+    result = crg.refine(campus, MMGModule(matcher="ground_truth").localize(campus))
+    assert result.queries > 0 and torch.isfinite(result.scores).all()
+    assert ((result.scores >= 0) & (result.scores <= 1)).all()
