@@ -1,9 +1,10 @@
 """``mvgnn-demo``: the README's main job, showing what is built so far.
 
-1. Embedded default (nothing outside the package): people in a standing template pose are
-   placed in the shipped Shelf rig's space, projected through its 5 real cameras with pixel
-   noise and outlier views, then triangulated back (weighted DLT and the robust variant);
-   MPJPE and PCP3D against the known truth are printed.
+1. Embedded default (nothing outside the package): real motion-capture poses from the
+   shipped pose bank are placed in the shipped Shelf rig's space by the scene sampler,
+   projected through its 5 real cameras with pixel noise and outlier views, then triangulated
+   back (weighted DLT and the robust variant); MPJPE and PCP3D against the known truth (on
+   Shelf-14 joints, 4D-Association's head mapping) are printed.
 2. When the real data is found (``$MVGNN_DATA``, default ``../shared/data``): the projected
    Shelf ground truth against the real OpenPose candidates, and the reference check of the
    Shelf scorer on 4D-Association's own output (PCP 96.3 expected).
@@ -14,59 +15,31 @@ The learned pipeline (MMG, CRG, PRG) replaces part 1 as it lands.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
-
-# Anatomy of a 1.75 m person standing, arms hanging (Shelf-14 order; x lateral, y forward,
-# z up, mm). A demo stand-in until the shipped pose bank replaces it; nothing is tuned on data.
-_TEMPLATE_SHELF14 = np.array(
-    [
-        [-100, 0, 80],  # right ankle
-        [-100, 20, 500],  # right knee
-        [-100, 0, 950],  # right hip
-        [100, 0, 950],  # left hip
-        [100, 20, 500],  # left knee
-        [100, 0, 80],  # left ankle
-        [-250, 30, 850],  # right wrist
-        [-230, 0, 1130],  # right elbow
-        [-190, 0, 1420],  # right shoulder
-        [190, 0, 1420],  # left shoulder
-        [230, 0, 1130],  # left elbow
-        [250, 30, 850],  # left wrist
-        [0, 20, 1500],  # bottom head
-        [0, 20, 1750],  # top head
-    ],
-    dtype=np.float64,
-)
-
-
-def _place_people(num_people: int, rng: np.random.Generator) -> np.ndarray:
-    """``[P, 14, 3]`` template people, randomly turned, >= 1 m apart, in Shelf's space (mm)."""
-    placed: list[np.ndarray] = []
-    while len(placed) < num_people:
-        root = rng.uniform([-1500, -1800, 0], [2300, 1200, 0])
-        if any(np.linalg.norm(root[:2] - p[2, :2]) < 1000 for p in placed):
-            continue
-        yaw = rng.uniform(-math.pi, math.pi)
-        c, s = math.cos(yaw), math.sin(yaw)
-        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        placed.append(_TEMPLATE_SHELF14 @ rot.T + root)
-    return np.stack(placed)
 
 
 def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: int) -> None:
     import torch
 
     from mvgnn.data.readers import load_shipped_rig
+    from mvgnn.data.synthetic import SceneSampler, capture_space_from_cameras
     from mvgnn.geometry import project, triangulate, triangulate_robust
     from mvgnn.metrics import shelf_pcp3d
+    from mvgnn.skeletons import get_mapping
 
     rig = load_shipped_rig("shelf", dtype=torch.float64)
     print(f"Shipped rig: {rig}")
     rng = np.random.default_rng(seed)
-    people = _place_people(num_people, rng)  # [P, 14, 3]
+    center, size = capture_space_from_cameras(rig.cameras)
+    sampler = SceneSampler(
+        rig.cameras, space_center=center, space_size=size, min_people=num_people,
+        max_people=num_people, min_distance=1000.0,
+    )  # fmt: skip
+    scene = sampler.sample(rng)  # canonical15 poses from the shipped bank
+    to_shelf = get_mapping("canonical15_to_shelf14_4da")
+    people = to_shelf(scene.poses.double().numpy())  # [P, 14, 3] mm
     points = torch.from_numpy(people.reshape(-1, 3))
     pixels = project(points, rig.cameras)  # [V, P*14, 2]
     noisy = pixels + torch.from_numpy(rng.normal(0, noise_px, pixels.shape))
@@ -80,7 +53,8 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     robust = triangulate_robust(noisy, rig.cameras, mask=visible, threshold=20.0).points
     elapsed_ms = (time.perf_counter() - start) * 1e3
     print(
-        f"{num_people} people x 14 joints through {len(rig)} views, {noise_px:g} px noise, "
+        f"{num_people} people (shipped pose bank) x 14 joints through {len(rig)} views, "
+        f"{noise_px:g} px noise, "
         f"{outlier.float().mean():.0%} outlier observations (60-150 px off)"
     )
     truth = [dict(enumerate(people))]
