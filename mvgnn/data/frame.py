@@ -18,7 +18,22 @@ from torch import Tensor
 
 from mvgnn.geometry import Camera
 
-__all__ = ["Evidence2D", "Frame"]
+__all__ = ["Evidence2D", "Frame", "ranks_in_groups"]
+
+
+def ranks_in_groups(group: Tensor, num_groups: int) -> tuple[Tensor, Tensor]:
+    """The rank of each row within its group, and the group sizes.
+
+    For flat candidate tables scattered into padded ``[groups, Kmax]`` tables (e.g. a group
+    per (view, joint)): ``rank [N]`` (0 for the first row of a group, in row order) and
+    ``counts [num_groups]``.
+    """
+    counts = torch.bincount(group, minlength=num_groups)
+    order = torch.sort(group, stable=True).indices
+    first = torch.cumsum(counts, 0) - counts
+    rank = torch.empty_like(group)
+    rank[order] = torch.arange(group.numel(), device=group.device) - first[group[order]]
+    return rank, counts
 
 
 @dataclass

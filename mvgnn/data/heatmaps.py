@@ -37,7 +37,7 @@ import torch
 from torch import Tensor
 
 from mvgnn.data.features import FeatureMaps
-from mvgnn.data.frame import Evidence2D
+from mvgnn.data.frame import Evidence2D, ranks_in_groups
 from mvgnn.skeletons import get_skeleton
 
 __all__ = [
@@ -331,14 +331,8 @@ class AnalyticHeatmaps:
         xy, score, sig, view, channel = _all_candidates(evidence, sigma)
         group = view * NUM_CHANNELS + channel
         slots = num_views * NUM_CHANNELS
-        counts = torch.bincount(group, minlength=slots)
+        rank, counts = ranks_in_groups(group, slots)  # slot of each candidate in its group
         kmax = max(1, int(counts.max()) if group.numel() else 1)
-        # Rank of each candidate within its (view, channel): stable sort by group, then the
-        # position minus the group's first position.
-        order = torch.sort(group, stable=True).indices
-        first = torch.cumsum(counts, 0) - counts
-        rank = torch.empty_like(group)
-        rank[order] = torch.arange(group.numel()) - first[group[order]]
         table = torch.zeros(slots, kmax, 4, dtype=torch.float64)
         table[group, rank] = torch.stack(
             [xy[:, 0], xy[:, 1], score, 1.0 / (2.0 * sig**2)], dim=1

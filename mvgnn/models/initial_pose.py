@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from mvgnn.data.frame import Frame
+from mvgnn.data.frame import Frame, ranks_in_groups
 from mvgnn.geometry import project, triangulate
 from mvgnn.skeletons import get_skeleton
 
@@ -41,12 +41,8 @@ def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor]:
     ev = frame.evidence
     group = ev.keypoint_view * num_joints + ev.keypoint_joint
     slots = ev.num_views * num_joints
-    counts = torch.bincount(group, minlength=slots)
+    rank, counts = ranks_in_groups(group, slots)
     kmax = max(int(counts.max()) if group.numel() else 0, 1)
-    order = torch.sort(group, stable=True).indices
-    first = torch.cumsum(counts, 0) - counts
-    rank = torch.empty_like(group)
-    rank[order] = torch.arange(group.numel()) - first[group[order]]
     table = ev.keypoints.new_zeros(slots, kmax, 3)
     valid = torch.zeros(slots, kmax, dtype=torch.bool)
     table[group, rank] = ev.keypoints
