@@ -161,19 +161,27 @@ class MMGModule(FrameGraphModule):
         self.net = MMGNet(in_channels, hidden_channels, 1, num_layers, edge_in_classifier)
 
     # --- graphs ------------------------------------------------------------------------------
+    @staticmethod
+    def _detected_centres(frame: Frame) -> tuple[list[Tensor], list[Tensor] | None, list[Tensor]]:
+        """Per view: the detected centre candidates' pixels, persons (``None`` where the
+        frame does not know them) and scores."""
+        ev = frame.evidence
+        views = [ev.centre_view == v for v in range(ev.num_views)]
+        person = ev.centre_person
+        return (
+            [ev.centres[m, :2] for m in views],
+            None if person is None else [person[m] for m in views],
+            [ev.centres[m, 2] for m in views],
+        )
+
     def _training_centres(self, frame: Frame) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         """Per view: centre pixels, their person (-1 false) and scores, as configured."""
-        ev, cams = frame.evidence, frame.cameras
+        cams = frame.cameras
         if self.hparams.centre_source == "evidence" or frame.poses is None:
-            views = [ev.centre_view == v for v in range(ev.num_views)]
-            person = ev.centre_person
-            if person is None:
-                person = torch.full_like(ev.centre_view, -1)
-            return (
-                [ev.centres[m, :2] for m in views],
-                [person[m] for m in views],
-                [ev.centres[m, 2] for m in views],
-            )
+            centres, persons, scores = self._detected_centres(frame)
+            if persons is None:
+                persons = [torch.full((c.shape[0],), -1, dtype=torch.long) for c in centres]
+            return centres, persons, scores
         roots = mid_hip(frame.poses, frame.pose_joints).to(cams.dtype)  # [P, 3]
         pixels, depth = project(roots, cams, return_depth=True)  # [V, P, 2]
         size = cams.image_size.to(pixels.dtype)[:, None, :]
@@ -200,12 +208,7 @@ class MMGModule(FrameGraphModule):
         if training:
             centres, persons, scores = self._training_centres(frame)
         else:
-            ev = frame.evidence
-            views = [ev.centre_view == v for v in range(ev.num_views)]
-            person = ev.centre_person
-            centres = [ev.centres[m, :2] for m in views]
-            scores = [ev.centres[m, 2] for m in views]
-            persons = None if person is None else [person[m] for m in views]
+            centres, persons, scores = self._detected_centres(frame)
         graph = matching_graph(
             centres,
             frame.cameras,
