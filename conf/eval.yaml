@@ -1,6 +1,7 @@
-# mvgnn-eval: score person localisation (MMG + triangulation, or + CRG) on a data group's
-# test frames; prints the table and writes metrics.json into the run directory.
-#   mvgnn-eval data=shelf mmg_checkpoint=MMG.ckpt crg_checkpoint=CRG.ckpt
+# mvgnn-eval: score person localisation (MMG + triangulation, or + CRG) and the poses
+# (initial estimator, + PRG) on a data group's test frames; prints the tables and writes
+# metrics.json and predictions.json into the run directory.
+#   mvgnn-eval data=shelf mmg_checkpoint=MMG.ckpt refiner_checkpoint=CRG.ckpt prg_checkpoint=PRG.ckpt
 #   mvgnn-eval data=synthetic_panoptic matcher=epipolar threshold=0.7
 #   mvgnn-eval -m experiment=crg_search_sweep mmg_checkpoint=... crg_checkpoint=...
 defaults:
@@ -28,3 +29,10 @@ search:                 # CRG search settings to override (null: the checkpoint'
   eps: null
   nms_distance: null
   score_threshold: null
+estimator:              # initial poses of the people found (null: localisation only)
+  name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
+prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses)
+person_threshold: null  # with PRG: drop people below this confidence (null: the checkpoint's)
+# From the estimators' canonical15 joints to the ground truth's where they differ; on Shelf
+# the head rule is fixed in advance: 4D-Association's, from the shoulders and head centre.
+pose_mapping: canonical15_to_shelf14_4da

@@ -1,10 +1,15 @@
-"""``mvgnn-eval``: score person localisation on a data group's test frames (``conf/eval.yaml``).
+"""``mvgnn-eval``: score localisation and 3D poses on a data group's test frames
+(``conf/eval.yaml``).
 
 ``evaluate(cfg)`` is a plain function (tests call it with ``hydra.compose``); ``main`` the
 thin ``@hydra.main`` console script. The matcher is a trained MMG checkpoint or one of the
 baselines (``matcher=epipolar`` / ``ground_truth``), the optional refiner a trained CRG or
 MLP-Baseline checkpoint whose search settings the ``search`` keys override, so each row of
-the paper's Table 3 and each point of the search sweep is this one command.
+the paper's Table 3 and each point of the search sweep is this one command. With
+``estimator`` set (the default), the people found also get poses (the initial estimator, then
+a trained PRG if ``prg_checkpoint`` is given): pose AP / mAR / MPJPE before and after PRG and,
+on Shelf, PCP3D join ``metrics.json``, and the poses are written to ``predictions.json``
+(in the ground truth's joints, through ``pose_mapping`` where they differ).
 """
 
 from __future__ import annotations
@@ -69,40 +74,87 @@ def _refiner(cfg: DictConfig):
     return module
 
 
+def _pose_stage(cfg: DictConfig):
+    """The initial estimator and the optional PRG, or ``(None, None)`` without poses."""
+    from omegaconf import OmegaConf
+
+    from mvgnn.models.estimators import build_estimator
+
+    if cfg.get("estimator") is None:
+        if cfg.get("prg_checkpoint"):
+            raise ValueError("prg_checkpoint: PRG refines initial poses; set an estimator")
+        return None, None
+    spec = OmegaConf.to_container(cfg.estimator, resolve=True)
+    estimator = build_estimator(spec)
+    prg = None
+    if cfg.get("prg_checkpoint"):
+        from mvgnn.models.prg import PRGModule
+
+        prg = PRGModule.load_from_checkpoint(cfg.prg_checkpoint, map_location="cpu").eval()
+        if cfg.get("person_threshold") is not None:
+            prg.hparams.person_threshold = float(cfg.person_threshold)
+    return estimator, prg
+
+
 def evaluate(cfg: DictConfig) -> dict[str, float]:
-    """Localisation metrics of the configured matcher (and refiner) on ``cfg.data``'s test
-    frames; also written to ``<output_dir>/metrics.json`` with the resolved settings."""
+    """Localisation (and pose) metrics of the configured chain on ``cfg.data``'s test frames;
+    written to ``<output_dir>/metrics.json`` with the resolved settings, the poses to
+    ``<output_dir>/predictions.json``."""
     import torch
     from hydra.utils import instantiate
 
-    from mvgnn.evaluation import localization_metrics
+    from mvgnn.data.predictions import write_predictions
+    from mvgnn.evaluation import localization_metrics, pose_metrics
+    from mvgnn.pipeline import PosePipeline
 
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     if cfg.get("seed") is not None:
         torch.manual_seed(int(cfg.seed))
     matcher, refiner = _matcher(cfg), _refiner(cfg)
+    estimator, prg = _pose_stage(cfg)
     datamodule = instantiate(cfg.data)
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
     if cfg.get("frames"):
         frames = frames[: int(cfg.frames)]
     metrics = localization_metrics(frames, matcher, refiner)
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if estimator is not None:
+        pipeline = PosePipeline(matcher, estimator, refiner=refiner, prg=prg)
+        poses = pose_metrics(frames, pipeline, mapping=cfg.get("pose_mapping"))
+        metrics |= {k: v for k, v in poses.metrics.items() if k != "ms_per_frame"}
+        metrics["pose_ms_per_frame"] = poses.metrics["ms_per_frame"]
+        joints = frames[0].pose_joints if frames else "canonical15"
+        write_predictions(out / "predictions.json", poses.predictions, joints=joints)
+        if poses.pcp is not None:
+            log.info("Shelf PCP3D:\n%s", poses.pcp)
     report = {
         "frames": len(frames),
         "matcher": matcher.hparams.matcher,
         "threshold": float(matcher.hparams.threshold),
         "search": None if refiner is None else dict(refiner.search_settings),
+        "estimator": None if estimator is None else _plain(cfg.estimator),
+        "prg_checkpoint": cfg.get("prg_checkpoint"),
+        "pose_mapping": cfg.get("pose_mapping"),
         "metrics": metrics,
     }
-    out = Path(cfg.paths.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
     keys = ["AP@25", "AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1"]
     log.info("%d frames: %s", len(frames), ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
     if refiner is not None:
         log.info("CRG queries per frame: %.0f", metrics["queries_per_frame"])
+    if estimator is not None:
+        keys = ["pose/mAP", "pose/mAR", "pose/MPJPE", "initial/MPJPE"]
+        log.info("poses: %s", ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
     return metrics
+
+
+def _plain(node):
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(node, resolve=True)
 
 
 def main() -> None:

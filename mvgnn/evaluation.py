@@ -1,25 +1,40 @@
-"""Scoring person localisation (MMG + triangulation or CRG) on a list of frames.
+"""Scoring person localisation (MMG + triangulation or CRG) and 3D poses on a list of frames.
 
 Shared by ``mvgnn-eval`` and the experiment scripts, so every table row is computed by the
 same code: the matcher's clustering (precision / recall / F1 of same-person candidate pairs
 against the ground-truth association), the centres it yields (centre AP at 25..150 mm, mAR,
-MPJPE, recall@500) and, with a refiner, the CRG queries per frame.
+MPJPE, recall@500) and, with a refiner, the CRG queries per frame. :func:`pose_metrics` scores
+a :class:`~mvgnn.pipeline.PosePipeline`'s poses before and after PRG (pose AP, mAR, MPJPE and,
+on Shelf, PCP3D) and keeps them for ``predictions.json``.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 
 from mvgnn.data.frame import Frame
-from mvgnn.metrics import MatchingScores, centre_ap, matching_scores_from_labels
+from mvgnn.data.predictions import FramePredictions
+from mvgnn.metrics import (
+    MatchingScores,
+    centre_ap,
+    matching_scores_from_labels,
+    pose_ap,
+    shelf_pcp3d,
+)
 from mvgnn.models.association import label_centres_by_ground_truth
-from mvgnn.skeletons import mid_hip
+from mvgnn.skeletons import get_mapping, mid_hip
 
-__all__ = ["ground_truth_centres", "localization_metrics", "with_centre_labels"]
+__all__ = [
+    "PoseEvaluation",
+    "ground_truth_centres",
+    "localization_metrics",
+    "pose_metrics",
+    "with_centre_labels",
+]
 
 
 def ground_truth_centres(frame: Frame) -> torch.Tensor:
@@ -78,3 +93,85 @@ def localization_metrics(frames: list[Frame], matcher, refiner=None) -> dict[str
         "queries_per_frame": float(np.mean(queries)) if queries else float("nan"),
         "ms_per_frame": 1e3 * elapsed / max(len(frames), 1),
     }
+
+
+@dataclass
+class PoseEvaluation:
+    """What :func:`pose_metrics` measured.
+
+    Attributes:
+        metrics: ``pose/...`` (after PRG, or the initial poses without one) and
+            ``initial/...`` entries of :meth:`~mvgnn.metrics.DetectionResult.as_dict`, on
+            Shelf ``pcp/...`` and ``initial_pcp/...`` (actors and average), and
+            ``ms_per_frame`` plus ``ms/<stage>`` (means over the frames, this machine).
+        predictions: per frame, the final poses in the ground truth's joint set, for
+            :func:`~mvgnn.data.predictions.write_predictions`.
+        pcp: the Shelf :class:`~mvgnn.metrics.PCPResult` of the final poses (else ``None``).
+    """
+
+    metrics: dict[str, float]
+    predictions: list[FramePredictions]
+    pcp: object | None = None
+
+
+def _to_ground_truth_joints(poses: np.ndarray, frame: Frame, mapping: str | None) -> np.ndarray:
+    if frame.pose_joints == frame.evidence.joints:
+        return poses
+    if mapping is None:
+        raise ValueError(
+            f"pose_metrics: frame {frame.index} of {frame.source!r} has ground truth in "
+            f"{frame.pose_joints!r} and poses in {frame.evidence.joints!r}: give the mapping "
+            "(e.g. canonical15_to_shelf14_4da)"
+        )
+    mapped = np.asarray(get_mapping(mapping)(poses), dtype=np.float64)
+    return mapped.reshape(poses.shape[0], frame.poses.shape[1], 3)
+
+
+def pose_metrics(
+    frames: list[Frame],
+    pipeline,
+    *,
+    mapping: str | None = None,
+    oracle_centres: bool = False,
+) -> PoseEvaluation:
+    """Pose metrics of ``pipeline`` (a :class:`~mvgnn.pipeline.PosePipeline`) on ``frames``.
+
+    Args:
+        mapping: the :func:`~mvgnn.skeletons.get_mapping` name from the poses' joints to the
+            ground truth's where they differ (Shelf: the head rule, fixed in advance).
+        oracle_centres: estimate the poses at the ground-truth roots instead of the
+            pipeline's centres (the pose stage alone).
+    """
+    final, initial, truth, kept = [], [], [], []
+    timings: dict[str, list[float]] = {}
+    for frame in frames:
+        if oracle_centres:
+            centres = ground_truth_centres(frame).to(frame.cameras.dtype)
+            out = pipeline.poses_at(frame, centres)
+        else:
+            out = pipeline(frame)
+        for stage, ms in out.milliseconds.items():
+            timings.setdefault(stage, []).append(ms)
+        scores = out.scores.double().numpy()
+        poses = _to_ground_truth_joints(out.poses.double().numpy(), frame, mapping)
+        start = _to_ground_truth_joints(out.initial.double().numpy(), frame, mapping)
+        final.append((poses, scores))
+        initial.append((start, scores))
+        kept.append(FramePredictions(int(frame.index), poses, scores))
+        people = frame.poses.double().numpy() if frame.poses is not None else np.zeros((0, 0, 3))
+        ids = [] if frame.person_ids is None else frame.person_ids.tolist()
+        truth.append({int(i): p for i, p in zip(ids or range(len(people)), people, strict=True)})
+    metrics: dict[str, float] = {}
+    pcp = None
+    for prefix, rows in (("pose", final), ("initial", initial)):
+        result = pose_ap([r[0] for r in rows], [r[1] for r in rows], truth)
+        metrics |= {f"{prefix}/{k}": v for k, v in result.as_dict().items()}
+    if frames and all(f.pose_joints == "shelf14" for f in frames):
+        for prefix, rows in (("pcp", final), ("initial_pcp", initial)):
+            result = shelf_pcp3d([r[0] for r in rows], truth)
+            metrics |= {f"{prefix}/{k}": v for k, v in result.as_dict().items()}
+            pcp = result if prefix == "pcp" else pcp
+    for stage, values in timings.items():
+        metrics[f"ms/{stage}"] = float(np.mean(values))
+    metrics["ms_per_frame"] = float(sum(np.mean(v) for v in timings.values()))
+    return PoseEvaluation(metrics, kept, pcp)

@@ -1,4 +1,5 @@
-"""mvgnn-eval: localisation metrics from configs, bad settings named, the sweep presets."""
+"""mvgnn-eval: localisation and pose metrics from configs, predictions.json, bad settings named,
+the sweep presets."""
 
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import open_dict
 
+from mvgnn.data.predictions import read_predictions
 from mvgnn.evaluate import evaluate
 from mvgnn.models.crg import CRGModule
+from mvgnn.models.prg import PRGModule
 
 
 def _compose(overrides, tmp_path=None):
@@ -61,9 +64,28 @@ def test_refiner_with_search_overrides_counts_queries(tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["search"]["eps"] == 50
 
 
+def test_poses_with_prg_are_scored_and_written(tmp_path):
+    prg = PRGModule(hidden_channels=8, visual_embed=8, head_hidden=8,
+                    initial_estimator={"name": "ground_truth"})  # fmt: skip
+    ckpt = _checkpoint(prg, tmp_path / "prg.ckpt")
+    overrides = [*TINY, "matcher=ground_truth", f"prg_checkpoint={ckpt}"]
+    metrics = evaluate(_compose([*overrides, "estimator.name=ground_truth"], tmp_path))
+    # An untrained PRG starts at a zero offset: the oracle poses come back exact.
+    assert metrics["pose/MPJPE"] == pytest.approx(0.0, abs=1e-3)
+    assert metrics["initial/MPJPE"] == pytest.approx(0.0, abs=1e-3)
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["prg_checkpoint"] == ckpt and report["estimator"] == {"name": "ground_truth"}
+    predictions = read_predictions(tmp_path / "predictions.json", num_frames=None)
+    assert predictions.joints == "canonical15" and len(predictions.frames) == 3
+    none = evaluate(_compose([*TINY, "matcher=epipolar", "estimator=null"], tmp_path))
+    assert "pose/mAP" not in none
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
+        (["matcher=epipolar", "estimator=null", "prg_checkpoint=x.ckpt"], "prg_checkpoint: PRG"),
+        (["matcher=epipolar", "estimator.name=magic"], "name .magic. is not one of"),
         (["matcher=learned"], "mmg_checkpoint: required"),
         (["matcher=magic"], "matcher: 'magic'"),
         (["matcher=epipolar", "threshold=2"], "threshold: 2"),

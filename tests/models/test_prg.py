@@ -1,0 +1,204 @@
+"""PRG: graph inputs, masking, view invariance, the template fill, training by overfitting,
+Lightning runs, checkpoints, inference with any number of views, and the estimator registry."""
+
+from __future__ import annotations
+
+import lightning as L
+import pytest
+import torch
+
+from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.models.estimators import GroundTruthPoseEstimator, build_estimator
+from mvgnn.models.initial_pose import InitialPoses, TriangulationPoseEstimator
+from mvgnn.models.prg import (
+    PRGModule,
+    _false_centres,
+    fill_missing_joints,
+    joint_height_template,
+)
+from mvgnn.skeletons import get_skeleton, mid_hip
+
+SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=32,
+             visual_embed=32, head_hidden=32)  # fmt: skip
+
+
+def _datamodule(n: int = 4, batch_size: int = 2) -> SyntheticDataModule:
+    return SyntheticDataModule(
+        "shelf", noise="generic", sampler={"max_people": 3}, train_size=n, val_size=2,
+        test_size=2, batch_size=batch_size,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def frames():
+    dataset = _datamodule().dataset("train")
+    return [dataset.frame(i) for i in range(3)]
+
+
+def _net_inputs(model, batch, **replace):
+    fields = dict(
+        x=batch.x, joint_type=batch.joint_type, xyz=batch.xyz, mask=batch.mask,
+        edge_index=batch.edge_index, edge_attr=batch.edge_attr, pool_index=batch.pool_index,
+        skeleton_edge_index=batch.skeleton_edge_index, num_pooled=int(batch.num_pooled_total),
+        prior=batch.prior, camera=batch.camera,
+    )  # fmt: skip
+    fields.update(replace)
+    return fields
+
+
+def _randomise_heads(model):
+    # The offset head starts at zero (keep the initial pose); tests of what the network
+    # sees need it to say something.
+    torch.nn.init.normal_(model.net.offset_head[-1].weight, std=0.5)
+
+
+def test_batch_fields_and_targets(frames):
+    model = PRGModule(false_proposals=2, **SMALL)
+    batch = model.training_batch(frames)
+    num_joints, num_views = 15, frames[0].num_views
+    people = sum(f.num_people for f in frames)
+    assert batch.num_people == people + int((~batch.is_person).sum())
+    assert int(batch.is_person.sum()) == people and (~batch.is_person).sum() >= 1
+    assert batch.num_nodes == batch.num_people * num_views * num_joints
+    assert batch.x.shape == (batch.num_nodes, 16 * 5)
+    assert batch.prior.shape == (batch.num_nodes, 2) and batch.camera.shape == (batch.num_nodes, 7)
+    assert batch.num_pooled_total == batch.num_people * num_joints
+    assert int(batch.pool_index.max()) == batch.num_pooled_total - 1
+    # The target is the ground truth minus the initial pose, for the true people only.
+    truth = torch.cat([f.poses for f in frames])
+    start = batch.initial.view(-1, num_joints, 3)[batch.is_person]
+    target = batch.target.view(-1, num_joints, 3)[batch.is_person]
+    torch.testing.assert_close(start + target, truth.to(start), rtol=0, atol=1e-3)
+    assert not batch.target_valid.view(-1, num_joints)[~batch.is_person].any()
+
+
+def test_false_proposals_keep_away_from_everyone(frames):
+    frame = frames[2]
+    roots = mid_hip(frame.poses, frame.pose_joints).double()
+    generator = torch.Generator().manual_seed(0)
+    false = _false_centres(frame, roots, 6, generator)
+    assert false.shape == (6, 3)
+    assert torch.cdist(false, roots).min() >= 1000.0
+    half = frame.space_size.double() / 2
+    assert ((false[:, :2] - frame.space_center[:2]).abs() <= half[:2]).all()
+    assert _false_centres(frame, roots, 0, generator).shape == (0, 3)
+
+
+def test_missing_joints_start_from_the_template():
+    template = joint_height_template()
+    head = get_skeleton("canonical15").index("head_centre")
+    ankle = get_skeleton("canonical15").index("left_ankle")
+    assert template[head] > 400 and template[ankle] < -700  # mm above / below the root
+    poses = torch.zeros(2, 15, 3, dtype=torch.float64)
+    poses[0, head] = float("nan")
+    centres = torch.tensor([[100.0, 200.0, 900.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    filled, missing = fill_missing_joints(poses, centres, template)
+    assert missing.sum() == 1 and missing[0, head]
+    torch.testing.assert_close(filled[0, head], centres[0] + torch.tensor([0, 0, template[head]]))
+    torch.testing.assert_close(filled[1], poses[1])
+
+
+def test_masked_nodes_change_nothing(frames):
+    torch.manual_seed(0)
+    model = PRGModule(**SMALL).eval()
+    _randomise_heads(model)
+    # A person near the edge of the space, so that some joints leave some views.
+    frame = frames[0]
+    batch = model.training_batch([frame], validation=True)
+    batch.mask[::7] = False  # whatever the geometry, some masked nodes
+    base = model.net(**_net_inputs(model, batch))
+    noisy = {k: getattr(batch, k).clone() for k in ("x", "xyz", "prior", "camera")}
+    for t in noisy.values():
+        t[~batch.mask] += 100.0 * torch.randn_like(t[~batch.mask])
+    again = model.net(**_net_inputs(model, batch, **noisy))
+    torch.testing.assert_close(again[0], base[0])
+    torch.testing.assert_close(again[1], base[1])
+    seen = {k: getattr(batch, k).clone() for k in ("x",)}
+    seen["x"][batch.mask] += torch.randn_like(seen["x"][batch.mask])
+    moved = model.net(**_net_inputs(model, batch, **seen))
+    assert (moved[0] - base[0]).abs().max() > 1e-4
+
+
+def test_view_order_invariance_and_another_view_count(frames):
+    torch.manual_seed(1)
+    model = PRGModule(**SMALL).eval()
+    _randomise_heads(model)
+    frame = frames[1]
+    centres = mid_hip(frame.poses, frame.pose_joints).double()
+    initial = GroundTruthPoseEstimator()(frame, centres + 30.0)
+    initial = InitialPoses(initial.poses + 20.0, initial.confidence)
+    base = model.refine(frame, centres, initial)
+    perm = [3, 0, 4, 2, 1]
+    permuted = model.refine(frame.subset_views(perm), centres, initial)
+    torch.testing.assert_close(permuted.poses, base.poses)
+    torch.testing.assert_close(permuted.joint_confidence, base.joint_confidence)
+    # Trained on 5 views, it runs on 3 as it is.
+    three = model.refine(frame.subset_views([0, 2, 4]), centres, initial)
+    assert three.poses.shape == base.poses.shape and three.poses.isfinite().all()
+    assert (three.poses - base.poses).abs().max() > 1e-6
+
+
+def test_overfits_a_small_batch(frames):
+    torch.manual_seed(0)
+    model = PRGModule(false_proposals=1, pose_jitter=40.0, **SMALL)
+    batch = model.training_batch(frames)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = model.losses(batch)
+    for _ in range(150):
+        out = model.losses(batch)
+        optimizer.zero_grad()
+        out["loss"].backward()
+        optimizer.step()
+    last = model.losses(batch)
+    assert first["mpjpe_after"] == pytest.approx(first["mpjpe_before"].item())  # zero start
+    assert last["mpjpe_after"] < 0.3 * last["mpjpe_before"], (last["mpjpe_before"],
+                                                              last["mpjpe_after"])  # fmt: skip
+    assert last["confidence_bce"] < first["confidence_bce"]
+
+
+def test_fast_dev_run_checkpoint_round_trip_and_refine(tmp_path, frames):
+    model = PRGModule(false_proposals=1, person_threshold=0.0, **SMALL)
+    trainer = L.Trainer(
+        fast_dev_run=True, accelerator="cpu", logger=False, enable_progress_bar=False,
+        enable_model_summary=False, default_root_dir=tmp_path,
+    )  # fmt: skip
+    trainer.fit(model, datamodule=_datamodule(n=2))
+    metrics = trainer.callback_metrics
+    assert torch.isfinite(metrics["train/loss"]) and "val/mpjpe_after_mm" in metrics
+    path = tmp_path / "prg.ckpt"
+    trainer.save_checkpoint(path)
+    again = PRGModule.load_from_checkpoint(path)
+    assert again.hparams == model.hparams
+    assert isinstance(again.estimator, TriangulationPoseEstimator)
+    frame = frames[0]
+    centres = mid_hip(frame.poses, frame.pose_joints)
+    model.eval()
+    ours, theirs = model.refine(frame, centres), again.refine(frame, centres)
+    torch.testing.assert_close(theirs.poses, ours.poses)
+    assert ours.poses.shape == (frame.num_people, 15, 3)
+    assert ((ours.person_confidence >= 0) & (ours.person_confidence <= 1)).all()
+    none = model.refine(frame, torch.zeros(0, 3))
+    assert none.poses.shape == (0, 15, 3)
+    strict = PRGModule(person_threshold=1.01, **SMALL)
+    assert strict.refine(frame, centres).poses.shape[0] == 0  # nobody is that sure
+
+
+def test_estimator_registry_and_bad_settings(frames):
+    frame = frames[0]
+    truth = mid_hip(frame.poses, frame.pose_joints)
+    oracle = build_estimator("ground_truth")(frame, truth + 10.0)
+    torch.testing.assert_close(oracle.poses, frame.poses.to(oracle.poses))
+    assert isinstance(build_estimator({"name": "triangulation", "threshold_px": 15}),
+                      TriangulationPoseEstimator)  # fmt: skip
+    with pytest.raises(ValueError, match="not one of"):
+        build_estimator({"name": "magic"})
+    with pytest.raises(ValueError, match="needs a checkpoint"):
+        build_estimator({"name": "volumetric"})
+    with pytest.raises(ValueError, match="centre_jitter"):
+        PRGModule(centre_jitter=-1.0)
+    with pytest.raises(ValueError, match="offset_scale"):
+        PRGModule(offset_scale=0.0)
+    model = PRGModule(**SMALL)
+    wrong = InitialPoses(torch.zeros(5, 15, 3), torch.ones(5, 15))
+    with pytest.raises(ValueError, match="5 initial poses for"):
+        model.refine(frame, truth, wrong)

@@ -1,0 +1,98 @@
+"""The pose pipeline and its scoring: stages chained, PRG optional, oracle rows, mappings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.evaluation import pose_metrics
+from mvgnn.models.estimators import GroundTruthPoseEstimator
+from mvgnn.models.initial_pose import InitialPoses, TriangulationPoseEstimator
+from mvgnn.models.mmg import MMGModule
+from mvgnn.models.prg import PRGModule
+from mvgnn.pipeline import PosePipeline
+from mvgnn.skeletons import mid_hip
+
+SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=16,
+             visual_embed=16, head_hidden=16)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def frames():
+    dm = SyntheticDataModule(
+        "shelf", noise="generic", sampler={"max_people": 3}, train_size=2, val_size=2,
+        test_size=4,
+    )  # fmt: skip
+    dataset = dm.dataset("test")
+    return [dataset.frame(i) for i in range(4)]
+
+
+class _Shifted:
+    """An estimator 30 mm off the ground truth on every joint, one joint missing."""
+
+    def __call__(self, frame, centres):
+        out = GroundTruthPoseEstimator()(frame, centres)
+        poses = out.poses + 30.0
+        poses[:, 1] = float("nan")
+        return InitialPoses(poses, out.confidence)
+
+
+def test_oracle_chain_scores_perfectly(frames):
+    pipeline = PosePipeline(MMGModule(matcher="ground_truth"), GroundTruthPoseEstimator())
+    result = pose_metrics(frames, pipeline)
+    m = result.metrics
+    # Centres triangulated from noisy 2D candidates still find each person's exact pose:
+    # whoever is localised is exact, so AP does not grow with the threshold.
+    assert m["pose/MPJPE"] == pytest.approx(0.0, abs=1e-6)
+    assert m["pose/AP@25"] == pytest.approx(m["pose/AP@150"]) and m["pose/AP@25"] > 50.0
+    assert m["ms_per_frame"] > 0 and "ms/localise" in m and "ms/initial_poses" in m
+    assert [p.frame for p in result.predictions] == [f.index for f in frames]
+    assert result.pcp is None  # not Shelf-14 ground truth
+
+
+def test_prg_stage_initial_and_final_are_both_scored(frames):
+    prg = PRGModule(**SMALL).eval()  # offsets start at zero: the filled initial pose
+    pipeline = PosePipeline(MMGModule(matcher="ground_truth"), _Shifted(), prg=prg)
+    m = pose_metrics(frames, pipeline, oracle_centres=True).metrics
+    assert m["pose/MPJPE"] == pytest.approx(m["initial/MPJPE"], rel=1e-6)
+    assert np.isfinite(m["initial/MPJPE"]) and m["initial/MPJPE"] > 30.0  # the filled joint
+    assert "ms/prg" in m
+    # Without PRG the missing joint starts from the same template, flagged, confidence 0.
+    bare = PosePipeline(None, _Shifted())
+    m_bare = pose_metrics(frames, bare, oracle_centres=True).metrics
+    assert m_bare["pose/MPJPE"] == pytest.approx(m["initial/MPJPE"], rel=1e-6)
+    frame = frames[0]
+    out = bare.poses_at(frame, mid_hip(frame.poses, frame.pose_joints))
+    assert (
+        out.poses.isfinite().all()
+        and out.missing[:, 1].all()
+        and out.missing.sum() == len(out.missing)
+    )
+    assert (out.joint_confidence[:, 1] == 0).all()
+
+
+def test_person_threshold_drops_people_and_their_centres(frames):
+    frame = frames[0]
+    strict = PRGModule(person_threshold=1.01, **SMALL).eval()
+    pipeline = PosePipeline(None, TriangulationPoseEstimator(), prg=strict)
+    truth = mid_hip(frame.poses, frame.pose_joints)
+    out = pipeline.poses_at(frame, truth)
+    assert out.poses.shape[0] == out.centres.shape[0] == out.scores.shape[0] == 0
+    relaxed = PRGModule(person_threshold=0.0, **SMALL).eval()
+    out = PosePipeline(None, TriangulationPoseEstimator(), prg=relaxed).poses_at(frame, truth)
+    assert out.poses.shape == (frame.num_people, 15, 3)
+    assert ((out.scores > 0) & (out.scores <= 1)).all()
+
+
+def test_other_ground_truth_joints_need_a_mapping(frames):
+    from dataclasses import replace
+
+    frame = frames[0]
+    shelf = replace(frame, poses=frame.poses[:, :14], pose_joints="shelf14")
+    pipeline = PosePipeline(MMGModule(matcher="epipolar"), TriangulationPoseEstimator())
+    with pytest.raises(ValueError, match="give the mapping"):
+        pose_metrics([shelf], pipeline)
+    result = pose_metrics([shelf], pipeline, mapping="canonical15_to_shelf14_4da")
+    assert result.pcp is not None and "pcp/average" in result.metrics
+    assert all(p.poses.shape[1:] == (14, 3) for p in result.predictions)
