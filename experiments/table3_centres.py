@@ -73,6 +73,40 @@ def choose_threshold(module: MMGModule, rig_data: str) -> float:
     return best[1]
 
 
+def table3_rows(dataset: str, mmg: MMGModule, crg=None, mlp=None) -> tuple[MMGModule, dict]:
+    """The epipolar matcher and the rows ``name -> (matcher, refiner)`` of Table 3 on
+    ``dataset``, both clustering thresholds chosen on synthetic validation scenes of the rig."""
+    epi = MMGModule(matcher="epipolar", m=mmg.hparams.m)
+    epi.hparams.threshold = choose_threshold(epi, VALIDATION_RIG[dataset])
+    mmg.hparams.threshold = choose_threshold(mmg, VALIDATION_RIG[dataset])
+    rows = {
+        "Epi+Triangulation": (epi, None),
+        "MMG+Triangulation": (mmg, None),
+        "GT+Triangulation": (MMGModule(matcher="ground_truth"), None),
+    }
+    if mlp is not None:
+        rows["MMG+MLP-Baseline"] = (mmg, mlp)
+    if crg is not None:
+        rows["Epi+CRG"] = (epi, crg)
+        rows["MMG+CRG"] = (mmg, crg)
+    return epi, rows
+
+
+def load_modules(args) -> tuple[MMGModule, object, object]:
+    """The trained MMG and, where given, CRG and MLP-Baseline of ``args``."""
+    mmg = MMGModule.load_from_checkpoint(args.mmg).eval()
+    crg = mlp = None
+    if args.crg:
+        from mvgnn.models.crg import CRGModule
+
+        crg = CRGModule.load_from_checkpoint(args.crg).eval()
+    if args.mlp:
+        from mvgnn.models.mlp_baseline import MLPBaselineModule
+
+        mlp = MLPBaselineModule.load_from_checkpoint(args.mlp).eval()
+    return mmg, crg, mlp
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mmg", required=True, help="trained MMG checkpoint")
@@ -84,17 +118,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    mmg = MMGModule.load_from_checkpoint(args.mmg).eval()
-    gt = MMGModule(matcher="ground_truth")
-    crg = mlp = None
-    if args.crg:
-        from mvgnn.models.crg import CRGModule
-
-        crg = CRGModule.load_from_checkpoint(args.crg).eval()
-    if args.mlp:
-        from mvgnn.models.mlp_baseline import MLPBaselineModule
-
-        mlp = MLPBaselineModule.load_from_checkpoint(args.mlp).eval()
+    mmg, crg, mlp = load_modules(args)
 
     flags = [
         f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
@@ -103,19 +127,7 @@ def main() -> None:
     ]
     report = {"command": "python experiments/table3_centres.py " + " ".join(flags), "datasets": {}}
     for dataset in args.datasets:
-        epi = MMGModule(matcher="epipolar", m=mmg.hparams.m)
-        epi.hparams.threshold = choose_threshold(epi, VALIDATION_RIG[dataset])
-        mmg.hparams.threshold = choose_threshold(mmg, VALIDATION_RIG[dataset])
-        rows = {
-            "Epi+Triangulation": (epi, None),
-            "MMG+Triangulation": (mmg, None),
-            "GT+Triangulation": (gt, None),
-        }
-        if mlp is not None:
-            rows["MMG+MLP-Baseline"] = (mmg, mlp)
-        if crg is not None:
-            rows["Epi+CRG"] = (epi, crg)
-            rows["MMG+CRG"] = (mmg, crg)
+        epi, rows = table3_rows(dataset, mmg, crg, mlp)
         frames = test_frames(dataset, args.frames)
         report["datasets"][dataset] = {
             "frames": len(frames),

@@ -145,6 +145,8 @@ def pose_metrics(
     final, initial, truth, kept = [], [], [], []
     timings: dict[str, list[float]] = {}
     for frame in frames:
+        if frame.poses is not None:
+            frame = with_centre_labels(frame)  # for the ground-truth matcher on real frames
         if oracle_centres:
             centres = ground_truth_centres(frame).to(frame.cameras.dtype)
             out = pipeline.poses_at(frame, centres)

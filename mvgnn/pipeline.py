@@ -27,9 +27,10 @@ __all__ = ["FramePoses", "PosePipeline"]
 class FramePoses:
     """The people found in one frame.
 
-    Every pose is complete: a joint the initial estimator did not find starts from a
-    template at the person's centre (:func:`~mvgnn.models.prg.fill_missing_joints`, the
-    start PRG refines), is flagged in ``missing`` and, without PRG, has confidence 0.
+    Every pose is complete: a joint the initial estimator did not find starts at its
+    nearest found joint, or from a template at the person's centre when nothing of the
+    person was found (:func:`~mvgnn.models.prg.fill_missing_joints`, the start PRG
+    refines); it is flagged in ``missing`` and, without PRG, has confidence 0.
 
     Attributes:
         poses: ``[P, J, 3]`` mm (world) in ``joints``.
@@ -105,7 +106,9 @@ class PosePipeline:
         start = time.perf_counter()
         initial = self.estimator(frame, centres)
         ms["initial_poses"] = 1e3 * (time.perf_counter() - start)
-        start_poses, missing = fill_missing_joints(initial.poses.to(dtype), centres, self.template)
+        start_poses, missing = fill_missing_joints(
+            initial.poses.to(dtype), centres, self.template, frame.evidence.joints
+        )
         confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
         poses = start_poses
         if self.prg is not None:

@@ -8,6 +8,7 @@ folder: shelf/4d_association   # calibration.json, detection/{view}.txt, gt.txt 
 cameras: null              # views to use, in order; null: all 5
 gt_joints: shelf14         # shelf14 (the PCP protocol) | shelf15 (as stored) | canonical15
 min_score: 0.0             # drop detections scoring below it
+parse: true                # group candidates into 2D people by their PAFs (false: ungrouped)
 space_center: null         # capture box (mm); null: derived as for synthetic_shelf
 space_size: null
 space:

@@ -371,8 +371,9 @@ class ShelfFrames(Dataset):
     """
 
     def __init__(self, rig: Rig, views, ground_truth, *, gt_joints: str, min_score: float,
-                 space_center, space_size, source: str):  # fmt: skip
+                 space_center, space_size, source: str, parse: bool = True):  # fmt: skip
         self.rig, self.views, self.ground_truth = rig, views, ground_truth
+        self.parse = bool(parse)
         self.gt_joints, self.min_score, self.source = gt_joints, float(min_score), source
         self.space_center, self.space_size = space_center, space_size
 
@@ -387,6 +388,7 @@ class ShelfFrames(Dataset):
         evidence = evidence_from_openpose(
             [view[k] for view in self.views],
             min_score=self.min_score,
+            parse=self.parse,
             source=f"{self.source}: frame {k}",
         )
         poses, ids = _shelf_gt(self.ground_truth[k], self.gt_joints)
@@ -416,6 +418,10 @@ class ShelfDataModule(_RigData):
             :func:`mvgnn.metrics.shelf_pcp3d` scores), ``"shelf15"`` (as stored, with the
             mid-hip) or ``"canonical15"``.
         min_score: detections scoring below it are dropped.
+        parse: group each view's candidates into 2D people with the PAF scores
+            (:func:`~mvgnn.data.real_evidence.evidence_from_openpose`): person centres from
+            the parsed people, head centres from their ears; ``False``: ungrouped candidates,
+            the MidHip candidates as centres.
         space_center, space_size, space: the capture box, as for :class:`SyntheticDataModule`
             (derived from the same cameras by default, so it matches ``synthetic_shelf``).
         frames: frame indices to keep (0..300), all if None.
@@ -429,6 +435,7 @@ class ShelfDataModule(_RigData):
         cameras: Sequence[str | int] | None = None,
         gt_joints: str = "shelf14",
         min_score: float = 0.0,
+        parse: bool = True,
         space_center: Sequence[float] | None = None,
         space_size: Sequence[float] | None = None,
         space: Mapping | None = None,
@@ -445,7 +452,7 @@ class ShelfDataModule(_RigData):
         self.folder = require_data(folder, root, what="ShelfDataModule folder")
         self.rig = load_rig(str(self.folder / "calibration.json"), cameras=_plain(cameras))
         self._set_space(space_center, space_size, space)
-        self.gt_joints, self.min_score = gt_joints, float(min_score)
+        self.gt_joints, self.min_score, self.parse = gt_joints, float(min_score), bool(parse)
         self.frames = None if frames is None else [int(f) for f in _plain(frames)]
         self._dataset: Dataset | None = None
 
@@ -464,6 +471,7 @@ class ShelfDataModule(_RigData):
         dataset: Dataset = ShelfFrames(
             self.rig, views, ground_truth, gt_joints=self.gt_joints, min_score=self.min_score,
             space_center=self.space_center, space_size=self.space_size, source=str(self.folder),
+            parse=self.parse,
         )  # fmt: skip
         if self.frames is not None:
             bad = [f for f in self.frames if not 0 <= f < len(dataset)]

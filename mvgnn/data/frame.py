@@ -51,6 +51,11 @@ class Evidence2D:
         keypoint_person: ``[K]`` long, the ground-truth person of each candidate where known
             (synthetic scenes), ``-1`` for a false positive or unknown; ``None`` if unknown.
         centre_person: ``[C]`` long, likewise for the centre candidates.
+        keypoint_group: ``[K]`` long, the 2D person of each candidate within its view as a
+            2D parse found it (e.g. :func:`mvgnn.data.paf_parse.parse_view`; ids count from 0
+            in each view), ``-1`` for a candidate the parse left ungrouped; ``None`` where no
+            parse was made.
+        centre_group: ``[C]`` long, likewise: the 2D person a centre candidate was made from.
         extras: anything a source wants to pass along (e.g. real OpenPose PAF matrices).
     """
 
@@ -64,6 +69,8 @@ class Evidence2D:
     keypoint_person: Tensor | None = None
     centre_person: Tensor | None = None
     extras: dict = field(default_factory=dict)
+    keypoint_group: Tensor | None = None
+    centre_group: Tensor | None = None
 
     def __post_init__(self) -> None:
         k, c = self.keypoints.shape[0], self.centres.shape[0]
@@ -78,6 +85,10 @@ class Evidence2D:
             checks.append(("keypoint_person", tuple(self.keypoint_person.shape), (k,)))
         if self.centre_person is not None:
             checks.append(("centre_person", tuple(self.centre_person.shape), (c,)))
+        if self.keypoint_group is not None:
+            checks.append(("keypoint_group", tuple(self.keypoint_group.shape), (k,)))
+        if self.centre_group is not None:
+            checks.append(("centre_group", tuple(self.centre_group.shape), (c,)))
         for name, got, want in checks:
             if got != want:
                 raise ValueError(f"Evidence2D: {name} has shape {got}, expected {want}")
@@ -113,6 +124,8 @@ class Evidence2D:
             num_views=len(views),
             keypoint_person=None if self.keypoint_person is None else self.keypoint_person[kp],
             centre_person=None if self.centre_person is None else self.centre_person[ce],
+            keypoint_group=None if self.keypoint_group is None else self.keypoint_group[kp],
+            centre_group=None if self.centre_group is None else self.centre_group[ce],
         )
 
 

@@ -419,6 +419,7 @@ def synthesize_evidence(
     generator: np.random.Generator,
     *,
     false_person_poses: Tensor | None = None,
+    groups: bool = True,
 ) -> Evidence2D:
     """Draw one frame of 2D evidence that a detector like ``model`` would give.
 
@@ -430,6 +431,10 @@ def synthesize_evidence(
         false_person_poses: ``[M, 15, 3]`` poses (mm, z up) to draw false persons from, e.g.
             pose-bank samples; default: the scene's own poses, or a standing template when
             the scene is empty.
+        groups: also give each candidate its 2D person (``keypoint_group``, ``centre_group``)
+            as an ideal 2D parse would (the real Shelf parse, :mod:`mvgnn.data.paf_parse`, is
+            99.2 % pure): a true candidate's person, a false person's own id, ``-1`` for the
+            scattered false candidates. Draws nothing from ``generator``.
 
     Returns:
         :class:`Evidence2D` with ``joints="canonical15"``; candidates grouped by view, then
@@ -471,8 +476,10 @@ def synthesize_evidence(
     parts.append(_false_candidates(pixels, visible, sizes, model, rng))
     if model.false_person_rate > 0:
         pool = false_person_poses if false_person_poses is not None else poses
-        parts.append(_false_persons(pool, cameras, sizes, model, rng))
-    xy, score, view, joint, person = (np.concatenate(col) for col in zip(*parts, strict=True))
+        parts.append(_false_persons(pool, cameras, sizes, model, rng, first_group=P))
+    xy, score, view, joint, person, group = (
+        np.concatenate(col) for col in zip(*parts, strict=True)
+    )
 
     # Shuffle first so that true candidates do not come before false ones in a group.
     order = rng.permutation(len(view))
@@ -482,6 +489,7 @@ def synthesize_evidence(
     view_t = torch.from_numpy(view[order])
     joint_t = torch.from_numpy(joint[order])
     person_t = torch.from_numpy(person[order])
+    group_t = torch.from_numpy(group[order]) if groups else None
     is_root = joint_t == ROOT
     return Evidence2D(
         keypoints=keypoints,
@@ -493,6 +501,8 @@ def synthesize_evidence(
         joints=JOINTS,
         keypoint_person=person_t,
         centre_person=person_t[is_root],
+        keypoint_group=group_t,
+        centre_group=None if group_t is None else group_t[is_root],
     )
 
 
@@ -525,7 +535,7 @@ def _true_candidates(pixels, depth, visible, sizes, focal, model, rng):
 
     v, p, j = np.nonzero(detected)
     xy = _clip_to_image(noisy[v, p, j], sizes[v])
-    return xy, score[v, p, j], v, j, p
+    return xy, score[v, p, j], v, j, p, p
 
 
 def _false_candidates(pixels, visible, sizes, model, rng):
@@ -545,16 +555,16 @@ def _false_candidates(pixels, visible, sizes, model, rng):
     uniform_xy = rng.random((n, 2)) * (sizes[view] - 1.0)
     xy = _clip_to_image(np.where(near[:, None], near_xy, uniform_xy), sizes[view])
     score = _beta(rng, model.false_score_mean, model.false_score_concentration, n)
-    return xy, score, view, joint, np.full(n, -1, dtype=np.int64)
+    return xy, score, view, joint, np.full(n, -1, dtype=np.int64), np.full(n, -1, dtype=np.int64)
 
 
-def _false_persons(pool, cameras, sizes, model, rng):
+def _false_persons(pool, cameras, sizes, model, rng, first_group: int):
     V = sizes.shape[0]
     view = np.repeat(np.arange(V), rng.poisson(model.false_person_rate, V))
     n = len(view)
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64))
     if n == 0:
-        return (*empty, np.zeros(0, np.int64))
+        return (*empty, np.zeros(0, np.int64), np.zeros(0, np.int64))
     pool = torch.as_tensor(pool).detach().cpu().double().numpy()
     pool = _STANDING_TEMPLATE[None] if pool.shape[0] == 0 else pool
     shape = pool[rng.integers(0, len(pool), n)]
@@ -586,7 +596,10 @@ def _false_persons(pool, cameras, sizes, model, rng):
     score = _beta(rng, model.true_score_mean, model.true_score_concentration, (n, J))
     f, j = np.nonzero(keep)
     xy = _clip_to_image(noisy[f, j], sizes[view[f]])
-    return xy, score[f, j], view[f], j, np.full(len(f), -1, dtype=np.int64)
+    # No ground-truth person; as a 2D person each false one is its own, numbered after the
+    # scene's people.
+    none = np.full(len(f), -1, dtype=np.int64)
+    return xy, score[f, j], view[f], j, none, first_group + f
 
 
 # --- real detections in canonical15 -------------------------------------------------------

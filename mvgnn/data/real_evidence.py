@@ -4,15 +4,17 @@
   4D-Association, read by :func:`~mvgnn.data.readers.read_4dassoc_detection_views`), mapped
   candidate by candidate: each canonical joint takes the candidates of one BODY_25 joint
   (:data:`mvgnn.data.noise.BODY25_TO_CANONICAL15_CANDIDATES`: limbs by name,
-  shoulder_centre <- Neck, hip_centre <- MidHip, head_centre <- one head joint). Candidates
-  are not grouped into people (that is the models' job), so nothing is averaged; the PAF
+  shoulder_centre <- Neck, hip_centre <- MidHip, head_centre <- one head joint), with the
+  hip_centre candidates as the person centres. With ``parse=True`` each view is first parsed
+  into people with its PAF scores (:func:`~mvgnn.data.paf_parse.parse_view`): every
+  candidate carries its 2D person (``keypoint_group``), head_centre is each person's ear
+  midpoint and the person-centre candidates are the parsed people's centres. The PAF
   matrices travel in ``extras`` for whoever wants them.
 * :func:`evidence_from_coco`: top-down COCO-17 poses (VoxelPose's ``pred_*.pkl``, read by
   :func:`~mvgnn.data.readers.read_voxelpose_predictions`): each detected person's joints
   become candidates; as the 2D pose groups them, the three centres are that person's
-  midpoints (shoulders, hips, ears or the nose), scored by the weaker of the two ends.
-
-In both, the person-centre candidates are the hip_centre candidates.
+  midpoints (shoulders, hips, ears or the nose), scored by the weaker of the two ends, and
+  the person-centre candidates are the hip_centre candidates.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from mvgnn.skeletons import get_skeleton
 
 __all__ = [
     "COCO_HEAD_MODES",
+    "OPENPOSE_HEAD_MODES",
     "body25_candidate_sources",
     "evidence_from_coco",
     "evidence_from_openpose",
@@ -90,9 +93,15 @@ def _empty_evidence(num_views: int, dtype: torch.dtype, extras: dict) -> Evidenc
 
 
 def _with_centres(
-    table: torch.Tensor, view: torch.Tensor, joint: torch.Tensor, num_views: int, extras: dict
+    table: torch.Tensor,
+    view: torch.Tensor,
+    joint: torch.Tensor,
+    num_views: int,
+    extras: dict,
+    group: torch.Tensor | None = None,
 ) -> Evidence2D:
-    """canonical15 evidence whose person-centre candidates are its hip-centre candidates."""
+    """canonical15 evidence whose person-centre candidates are its hip-centre candidates
+    (with their 2D person ``group [K]`` where given)."""
     is_centre = joint == HIP_CENTRE
     return Evidence2D(
         keypoints=table,
@@ -103,13 +112,81 @@ def _with_centres(
         num_views=num_views,
         joints="canonical15",
         extras=extras,
+        keypoint_group=group,
+        centre_group=None if group is None else group[is_centre],
     )
+
+
+#: Where :func:`evidence_from_openpose` takes head_centre from: ``"ears"`` each parsed
+#: person's ear midpoint (the canonical definition; needs ``parse``), ``"mapping"`` the
+#: candidates of the mapping's BODY_25 head joint, one by one.
+OPENPOSE_HEAD_MODES = ("ears", "mapping")
+
+_NECK, _MID_HIP = BODY25.index("neck"), BODY25.index("mid_hip")
+_EARS = BODY25.indices(("right_ear", "left_ear"))
+_SHOULDERS = BODY25.indices(("right_shoulder", "left_shoulder"))
+_ELBOWS = BODY25.indices(("right_elbow", "left_elbow"))
+# Typical adult lengths (mm): neck to mid-hip, neck to a shoulder, shoulder to elbow. Their
+# ratios turn a person's apparent neck-shoulder or upper-arm length into a torso length.
+_TORSO_MM, _NECK_SHOULDER_MM, _UPPER_ARM_MM = 500.0, 185.0, 290.0
+# A lone ear stands for the ear midpoint (the other ear is hidden because the head is seen
+# in profile, where both project close together), but less surely; a neck-derived centre is
+# a guess of the hips' place.
+LONE_EAR_WEIGHT = 0.5
+NECK_CENTRE_WEIGHT = 0.5
+
+
+def _midpoint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(x, y, score) midpoint of two candidates, scored by the weaker one."""
+    return np.array([(a[0] + b[0]) / 2, (a[1] + b[1]) / 2, min(a[2], b[2])])
+
+
+def _parsed_head(cands, row) -> tuple[np.ndarray, int, int] | None:
+    """A parsed person's head_centre (x, y, score) and its BODY_25 source (joint, row),
+    ``-1, -1`` for a midpoint; ``None`` without ears."""
+    ears = [(j, int(row[j])) for j in _EARS if row[j] >= 0]
+    if len(ears) == 2:
+        return _midpoint(cands[ears[0][0]][ears[0][1]], cands[ears[1][0]][ears[1][1]]), -1, -1
+    if len(ears) == 1:
+        j, r = ears[0]
+        point = cands[j][r].copy()
+        point[2] *= LONE_EAR_WEIGHT
+        return point, j, r
+    return None
+
+
+def _parsed_centre(cands, row) -> tuple[np.ndarray, int, int] | None:
+    """A parsed person's centre candidate (x, y, score) and its BODY_25 source (joint, row;
+    ``-1, -1`` when constructed): its MidHip, else a point one torso length below its neck
+    (the torso length from its neck-shoulder or upper-arm lengths, the longer estimate:
+    foreshortening only shortens them); ``None`` if neither. (The hips hang from the MidHip
+    in the BODY_25 tree, so a parsed person without a MidHip has no hips either.)"""
+    if row[_MID_HIP] >= 0:
+        return cands[_MID_HIP][row[_MID_HIP]].copy(), _MID_HIP, int(row[_MID_HIP])
+    if row[_NECK] < 0:
+        return None
+    neck = cands[_NECK][row[_NECK]]
+    torso = []
+    for shoulder, elbow in zip(_SHOULDERS, _ELBOWS, strict=True):
+        if row[shoulder] >= 0:
+            s = cands[shoulder][row[shoulder]]
+            torso.append(np.linalg.norm(s[:2] - neck[:2]) * _TORSO_MM / _NECK_SHOULDER_MM)
+            if row[elbow] >= 0:
+                e = cands[elbow][row[elbow]]
+                torso.append(np.linalg.norm(e[:2] - s[:2]) * _TORSO_MM / _UPPER_ARM_MM)
+    if not torso:
+        return None
+    # Image down: people stand upright before upright cameras.
+    return np.array([neck[0], neck[1] + max(torso), neck[2] * NECK_CENTRE_WEIGHT]), -1, -1
 
 
 def evidence_from_openpose(
     frames: Sequence[OpenPoseFrame],
     *,
     mapping=None,
+    parse: bool = False,
+    head: str | None = None,
+    parse_options: Mapping | None = None,
     min_score: float = 0.0,
     source: str = "openpose",
     dtype: torch.dtype = torch.float32,
@@ -122,7 +199,21 @@ def evidence_from_openpose(
             :func:`~mvgnn.data.readers.read_4dassoc_detection_views`).
         mapping: the BODY_25 joint of each canonical joint (see
             :func:`body25_candidate_sources`).
-        min_score: candidates scoring below it are dropped (0 keeps every candidate).
+        parse: group each view's candidates into people with the PAF scores
+            (:func:`~mvgnn.data.paf_parse.parse_view`): ``keypoint_group`` /
+            ``centre_group`` give each candidate's 2D person (``-1`` ungrouped), and the
+            centre candidates are the parsed people's centres (their MidHip, else one torso
+            length below their neck at half its score: see :func:`_parsed_centre`).
+            ``False`` (the default here; :class:`~mvgnn.data.datamodules.ShelfDataModule`
+            parses unless told not to): the candidates stay ungrouped (``keypoint_group`` None) and
+            the centres are the hip_centre candidates.
+        head: :data:`OPENPOSE_HEAD_MODES`, by default ``"ears"`` with ``parse`` and
+            ``"mapping"`` without; with ``"ears"`` a parsed person's head_centre candidate is
+            the midpoint of its ears (scored by the weaker), or its one ear at half its
+            score; ungrouped ears give none.
+        parse_options: keyword arguments of :func:`~mvgnn.data.paf_parse.parse_view`.
+        min_score: candidates scoring below it are dropped (0 keeps every candidate); the
+            parse sees every candidate.
         source: named in error messages (e.g. the detection folder and frame).
         dtype: of the pixel tables.
 
@@ -131,12 +222,26 @@ def evidence_from_openpose(
     :data:`~mvgnn.data.readers.BODY25_PAF_PAIRS`), ``paf_pairs``, and per keypoint
     candidate ``keypoint_source_joint [K]`` (its BODY_25 joint) and
     ``keypoint_source_index [K]`` (its row among that joint's candidates in the file, i.e.
-    its row / column in the PAF matrices); ``centre_source_index [C]`` likewise.
-    Scores are clamped to [0, 1] (OpenPose's can exceed 1 slightly).
+    its row / column in the PAF matrices; both ``-1`` for a constructed midpoint);
+    ``centre_source_index [C]`` likewise. Scores are clamped to [0, 1] (OpenPose's can
+    exceed 1 slightly).
     """
+    from mvgnn.data.paf_parse import parse_view
+
+    if head is None:
+        head = "ears" if parse else "mapping"
+    if head not in OPENPOSE_HEAD_MODES:
+        raise ValueError(
+            f"evidence_from_openpose: head {head!r}, expected one of {OPENPOSE_HEAD_MODES}"
+        )
+    if head == "ears" and not parse:
+        raise ValueError("evidence_from_openpose: head 'ears' needs parse=True (ears by person)")
     sources = body25_candidate_sources(mapping)
+    head_joint = CANONICAL.index("head_centre")
     num_views = len(frames)
-    rows, views, joints, src_joint, src_index, pafs = [], [], [], [], [], []
+    kp_rows, kp_meta = [], []  # meta: view, canonical joint, source joint, source row, group
+    ce_rows, ce_meta = [], []
+    pafs = []
     for v, frame in enumerate(frames):
         where = f"{source}: view {v}"
         if len(frame.joints) != BODY25.num_joints:
@@ -148,32 +253,67 @@ def evidence_from_openpose(
             raise ValueError(
                 f"{where}: {len(frame.pafs)} PAF matrices, expected {len(BODY25_PAF_PAIRS)}"
             )
+        cands = [
+            _as_candidates(frame.joints[b], f"{where}, BODY_25 joint {b} ({BODY25.joints[b]})")
+            for b in range(BODY25.num_joints)
+        ]
+        parsed = parse_view(cands, frame.pafs, **dict(parse_options or {})) if parse else None
         for c, b in enumerate(sources):
-            cand = _as_candidates(
-                frame.joints[b], f"{where}, BODY_25 joint {b} ({BODY25.joints[b]})"
-            )
-            keep = np.flatnonzero(cand[:, 2] >= min_score)
-            rows.append(cand[keep])
-            views.append(np.full(keep.size, v))
-            joints.append(np.full(keep.size, c))
-            src_joint.append(np.full(keep.size, b))
-            src_index.append(keep)
+            if c == head_joint and head == "ears":
+                continue
+            group = parsed.person[b] if parsed else np.full(len(cands[b]), -1)
+            for r in np.flatnonzero(cands[b][:, 2] >= min_score).tolist():
+                kp_rows.append(cands[b][r])
+                kp_meta.append((v, c, b, r, int(group[r])))
+        if parsed is None:
+            b = sources[HIP_CENTRE]
+            for r in np.flatnonzero(cands[b][:, 2] >= min_score).tolist():
+                ce_rows.append(cands[b][r])
+                ce_meta.append((v, r, -1))
+            pafs.append(list(frame.pafs))
+            continue
+        for p, row in enumerate(parsed.people):
+            found = _parsed_head(cands, row) if head == "ears" else None
+            if found is not None and found[0][2] >= min_score:
+                kp_rows.append(found[0])
+                kp_meta.append((v, head_joint, found[1], found[2], p))
+            found = _parsed_centre(cands, row)
+            if found is not None and found[0][2] >= min_score:
+                ce_rows.append(found[0])
+                ce_meta.append((v, found[2] if found[1] == _MID_HIP else -1, p))
         pafs.append(list(frame.pafs))
     extras = {"pafs": pafs, "paf_pairs": BODY25_PAF_PAIRS}
-    if not rows:
-        return _empty_evidence(num_views, dtype, extras)
-    table = torch.as_tensor(np.concatenate(rows), dtype=dtype)
-    table[:, 2].clamp_(0.0, 1.0)
-    keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
-    keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
-    source_index = torch.as_tensor(np.concatenate(src_index), dtype=torch.long)
-    is_centre = keypoint_joint == HIP_CENTRE
+    if not kp_rows and not ce_rows:
+        empty = _empty_evidence(num_views, dtype, extras)
+        if parse:
+            empty.keypoint_group = empty.centre_group = torch.zeros(0, dtype=torch.long)
+        return empty
+
+    def table(rows) -> torch.Tensor:
+        t = torch.as_tensor(np.asarray(rows, dtype=np.float64).reshape(-1, 3), dtype=dtype)
+        t[:, 2].clamp_(0.0, 1.0)
+        return t
+
+    def column(meta, k) -> torch.Tensor:
+        return torch.as_tensor([m[k] for m in meta], dtype=torch.long)
+
     extras |= {
-        "keypoint_source_joint": torch.as_tensor(np.concatenate(src_joint), dtype=torch.long),
-        "keypoint_source_index": source_index,
-        "centre_source_index": source_index[is_centre],
+        "keypoint_source_joint": column(kp_meta, 2),
+        "keypoint_source_index": column(kp_meta, 3),
+        "centre_source_index": column(ce_meta, 1),
     }
-    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras)
+    return Evidence2D(
+        keypoints=table(kp_rows),
+        keypoint_view=column(kp_meta, 0),
+        keypoint_joint=column(kp_meta, 1),
+        centres=table(ce_rows),
+        centre_view=column(ce_meta, 0),
+        num_views=num_views,
+        joints="canonical15",
+        extras=extras,
+        keypoint_group=column(kp_meta, 4) if parse else None,
+        centre_group=column(ce_meta, 2) if parse else None,
+    )
 
 
 #: How :func:`evidence_from_coco` places head_centre: ``"ears"`` the ear midpoint (the
@@ -222,8 +362,9 @@ def evidence_from_coco(
     hips, head_centre by ``head`` (:data:`COCO_HEAD_MODES`); a midpoint scores the minimum
     of its two ends. The centres are the hip_centre candidates. ``extras["keypoint_group"]
     [K]`` and ``extras["centre_group"] [C]`` give the detection index within its view (so
-    :class:`~mvgnn.data.heatmaps.SigmaRule` sizes its Gaussians by the detection's extent);
-    ``keypoint_person`` stays unknown (``None``): a detection is not a ground-truth person.
+    :class:`~mvgnn.data.heatmaps.SigmaRule` sizes its Gaussians by the detection's extent),
+    as do the ``keypoint_group`` / ``centre_group`` fields; ``keypoint_person`` stays
+    unknown (``None``): a detection is not a ground-truth person.
     """
     if head not in COCO_HEAD_MODES:
         raise ValueError(f"evidence_from_coco: head {head!r}, expected one of {COCO_HEAD_MODES}")
@@ -257,7 +398,7 @@ def evidence_from_coco(
     keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
     is_centre = keypoint_joint == HIP_CENTRE
     extras = {"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]}
-    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras)
+    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras, keypoint_group)
 
 
 def evidence_from_voxelpose_predictions(

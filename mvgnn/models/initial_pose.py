@@ -1,30 +1,227 @@
 """Initial 3D poses of localised people (the first stage of paper section 3.4).
 
-:class:`TriangulationPoseEstimator` is the learning-free estimator: for each person centre
-and each joint, the candidates of that joint near the person in each view are triangulated
-robustly. Every (pair of views, candidate in each) is a hypothesis; the one whose point
-reprojects within ``threshold_px`` of a candidate in the most views (each weighted by the
-candidate's score and by ``1 - distance / threshold_px``), within ``reach_mm`` of the centre,
-wins, and is refitted by a score-weighted DLT on those inlier candidates. People claim joints
-greedily, best hypothesis first (ties go to the person whose centre is nearer), and a
-candidate goes to one person only. All hypotheses of a frame are scored in one batched
-computation.
+:class:`TriangulationPoseEstimator` is the learning-free estimator. It has two ways to the
+joints of a person centre:
 
-The volumetric regressor and the heatmap-fusion estimator of issue 6 join this module.
+* **From parsed 2D people**, where the evidence has them (``Evidence2D.keypoint_group``,
+  e.g. the PAF parse of real OpenPose detections, :mod:`mvgnn.data.paf_parse`). The centres
+  are first put back on the people the 2D centres support (:func:`_centre_clusters`: a
+  matcher's centre can be pulled far off by one wrong view in its cluster); each centre
+  takes, per view, the 2D person whose centre lies nearest its projection, every joint is
+  triangulated from those people robustly (pair-of-views hypotheses, inliers within
+  ``inlier_mm``, a confidence-weighted DLT on the inliers: outlier views are dropped); then
+  each centre takes, per view, the 2D person nearest the projection of that first pose and
+  the joints are triangulated again. A 2D person belongs to one 3D person.
+* **From the candidates one by one** (evidence without groups, e.g. synthetic scenes, and
+  the joints the first way finds in fewer than two views): every (pair of views, candidate
+  in each) near the person is a hypothesis; the one whose point reprojects within
+  ``threshold_px`` of a candidate in the most views (each weighted by the candidate's score
+  and by ``1 - distance / threshold_px``), within ``reach_mm`` of the centre, wins, and is
+  refitted by a score-weighted DLT on those inlier candidates. People claim joints
+  greedily, best hypothesis first (ties go to the person whose centre is nearer), and a
+  candidate goes to one person only. All hypotheses of a frame are scored in one batched
+  computation.
+
+:func:`complete_poses` fills the joints an estimator did not find, for scorers that need
+complete poses. The volumetric regressor and the heatmap-fusion estimator of issue 6 join
+this module.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
 
 from mvgnn.data.frame import Frame, ranks_in_groups
-from mvgnn.geometry import project, triangulate
+from mvgnn.geometry import pixel_rays, project, triangulate, triangulate_midpoint
+from mvgnn.geometry.projection import DEFAULT_UNDISTORT_ITERATIONS
 from mvgnn.skeletons import get_skeleton
 
-__all__ = ["InitialPoses", "TriangulationPoseEstimator"]
+__all__ = ["InitialPoses", "TriangulationPoseEstimator", "complete_poses"]
+
+
+def _undistort_iterations(cams) -> int:
+    """None for cameras without distortion: undistortion is most of the time of a small
+    triangulation."""
+    return DEFAULT_UNDISTORT_ITERATIONS if bool((cams.dist != 0).any()) else 0
+
+
+def _triangulate(pixels: Tensor, cams, **kwargs):
+    """:func:`~mvgnn.geometry.triangulate` with :func:`_undistort_iterations`."""
+    return triangulate(pixels, cams, iterations=_undistort_iterations(cams), **kwargs)
+
+
+def _rays(pixels: Tensor, cams):
+    """World rays of pixels ``[V, N, 2]`` (origin, direction ``[V, N, 3]``)."""
+    return pixel_rays(pixels, cams, iterations=_undistort_iterations(cams))
+
+
+def complete_poses(poses: Tensor, joints: str) -> Tensor:
+    """``poses [P, J, 3]`` (mm, NaN where a joint was not found) with each missing joint
+    placed at its nearest found joint along the skeleton's limbs (fewest limbs, then the
+    lower index); a pose with no joint found stays NaN.
+
+    For scorers that take one complete pose per person (Shelf PCP3D takes the pose of least
+    mean joint error: one NaN joint would make a person's pose lose to any other person's):
+    a missing wrist at its elbow fails its own limb only.
+    """
+    skeleton = get_skeleton(joints)
+    num_joints = skeleton.num_joints
+    neighbours = [[] for _ in range(num_joints)]
+    for a, b in skeleton.limbs:
+        neighbours[a].append(b)
+        neighbours[b].append(a)
+    # Breadth-first order of every joint from each joint: its nearest joints first.
+    nearest = []
+    for start in range(num_joints):
+        order, seen, frontier = [], {start}, [start]
+        while frontier:
+            nxt = sorted({n for j in frontier for n in neighbours[j] if n not in seen})
+            seen.update(nxt)
+            order.extend(nxt)
+            frontier = nxt
+        nearest.append(order)
+    out = poses.clone()
+    found = torch.isfinite(poses).all(-1)  # [P, J]
+    for p, j in torch.nonzero(~found).tolist():
+        for k in nearest[j]:
+            if found[p, k]:
+                out[p, j] = poses[p, k]
+                break
+    return out
+
+
+class _People(NamedTuple):
+    """The parsed 2D people of a frame: ``joints [N, J, 3]`` (x px, y px, score; score 0
+    where the person has no candidate of the joint), ``view [N]``, ``centre [N, 3]`` (the
+    person's centre candidate, score 0 where it has none) and the 2D person of each keypoint
+    candidate ``of_keypoint [K]`` (``-1`` ungrouped)."""
+
+    joints: Tensor
+    view: Tensor
+    centre: Tensor
+    of_keypoint: Tensor
+
+
+def _people_table(ev, num_joints: int) -> _People:
+    """The 2D people of evidence with ``keypoint_group``; of two candidates of one joint in
+    one person, the better scoring. A person's centre is its centre candidate
+    (``centre_group``), else its hip_centre candidate."""
+    grouped = ev.keypoint_group >= 0
+    num_groups = int(ev.keypoint_group.max()) + 1 if ev.keypoint_group.numel() else 0
+    if ev.centre_group is not None and ev.centre_group.numel():
+        num_groups = max(num_groups, int(ev.centre_group.max()) + 1)
+    key = ev.keypoint_view[grouped] * num_groups + ev.keypoint_group[grouped]
+    keys, person = torch.unique(key, return_inverse=True)
+    rows = ev.keypoints[grouped]
+    slot = person * num_joints + ev.keypoint_joint[grouped]
+    # Best score first within each slot: sort by score, then (stably) by slot.
+    order = torch.argsort(rows[:, 2], descending=True, stable=True)
+    order = order[torch.argsort(slot[order], stable=True)]
+    rank, _ = ranks_in_groups(slot[order], keys.numel() * num_joints)
+    first = order[rank == 0]
+    joints = ev.keypoints.new_zeros(keys.numel() * num_joints, 3)
+    joints[slot[first]] = rows[first]
+    joints = joints.view(keys.numel(), num_joints, 3)
+    view = torch.div(keys, max(num_groups, 1), rounding_mode="floor")
+    centre = joints[:, get_skeleton(ev.joints).index("hip_centre")].clone()
+    if ev.centre_group is not None and ev.centre_group.numel() and keys.numel():
+        ok = ev.centre_group >= 0
+        ckey = ev.centre_view[ok] * num_groups + ev.centre_group[ok]
+        where = torch.searchsorted(keys, ckey).clamp_max(keys.numel() - 1)
+        known = keys[where] == ckey  # a centre of a person with no keypoint is left out
+        centre[where[known]] = ev.centres[ok][known].to(centre.dtype)
+    of_keypoint = torch.full_like(ev.keypoint_group, -1)
+    of_keypoint[grouped] = person
+    return _People(joints, view, centre, of_keypoint)
+
+
+def _centre_clusters(people: _People, cams, inlier_mm: float) -> Tensor:
+    """3D centres ``[Q, 3]`` (mm) supported by the parsed 2D people's centres, best first.
+
+    Every pair of 2D centres in two views is a hypothesis (the midpoint of their rays),
+    supported by the views whose best 2D centre lies within ``inlier_mm`` of its projection
+    (each by its score times ``1 - distance / inlier_mm``, the distance measured in mm at
+    the point's depth). The best supported hypothesis is refitted on its inliers (a
+    score-weighted DLT) and its 2D centres are claimed; the hypotheses are scored again
+    without them, until none has two views left: a 2D centre belongs to one 3D centre.
+    """
+    dtype = cams.dtype
+    num_views = int(cams.K.shape[0])
+    focal = cams.K[:, 0, 0].to(dtype)
+    index = torch.nonzero(people.centre[:, 2] > 0).flatten()
+    pix = people.centre[index].to(dtype)  # [n, 3]
+    view = people.view[index]
+    a, b = torch.triu_indices(index.numel(), index.numel(), offset=1)
+    other = view[a] != view[b]
+    a, b = a[other], b[other]
+    if a.numel() == 0:
+        return pix.new_zeros(0, 3)
+    rays = _rays(pix[:, None, :2], cams[view])  # [n, 1, 3] each
+    origin, direction = rays.origin[:, 0], rays.direction[:, 0]
+    hyp = triangulate_midpoint(origin[a], direction[a], origin[b], direction[b]).point
+    ok = torch.isfinite(hyp).all(-1)
+    points = torch.where(ok[:, None], hyp, 0.0)
+    proj, depth = project(points, cams, return_depth=True)  # [V, H, 2], [V, H]
+    d = (proj[view].transpose(0, 1) - pix[None, :, :2]).norm(dim=-1)  # [H, n]
+    d = d * depth[view].T / focal[view][None]
+    inlier = (d < inlier_mm) & (depth[view].T > 0) & ok[:, None]
+    gain = (1 - d / inlier_mm).clamp_min(0) * pix[None, :, 2] * inlier  # [H, n]
+    free = torch.ones(index.numel(), dtype=torch.bool)
+    alive = ok.clone()
+    members = []  # per found centre, its 2D centres [n] bool
+    while bool(alive.any()):
+        g = gain * free[None]
+        best_gain = g.new_zeros(g.shape[0], num_views).scatter_reduce(
+            1, view[None].expand(g.shape[0], -1), g, "amax"
+        )  # [H, V]
+        views = (best_gain > 0).sum(-1)
+        score = torch.where(alive & (views >= 2), best_gain.sum(-1), 0.0)
+        h = int(score.argmax())
+        if not score[h] > 0:
+            break
+        chosen = (g[h] > 0) & (g[h] >= best_gain[h][view])  # the best 2D centre per view
+        members.append(chosen)
+        free &= ~chosen
+        alive &= free[a] & free[b]
+        alive[h] = False
+    if not members:
+        return pix.new_zeros(0, 3)
+    member = torch.stack(members, 1)  # [n, Q]
+    fit_px = pix.new_zeros(num_views, member.shape[1], 2)
+    fit_w = pix.new_zeros(num_views, member.shape[1])
+    n, q = torch.nonzero(member, as_tuple=True)
+    fit_px[view[n], q] = pix[n, :2]
+    fit_w[view[n], q] = pix[n, 2]
+    refit = _triangulate(fit_px, cams, weights=fit_w, mask=fit_w > 0)
+    good = refit.valid & torch.isfinite(refit.points).all(-1)
+    return refit.points[good]
+
+
+def _assign_people(cost: Tensor, view: Tensor, num_views: int, gate: float) -> Tensor:
+    """Greedy exclusive matching of 3D people to 2D people, cheapest first.
+
+    ``cost [P, N]`` (inf: no match), ``view [N]`` the 2D people's views. Each 2D person goes
+    to at most one 3D person, each 3D person takes at most one 2D person per view, and only
+    pairs cheaper than ``gate``. Returns ``[P, V]``: the 2D person per view, ``-1`` none.
+    """
+    num_people = cost.shape[0]
+    chosen = torch.full((num_people, num_views), -1, dtype=torch.long)
+    p, n = torch.nonzero(cost < gate, as_tuple=True)
+    order = torch.argsort(cost[p, n], stable=True)
+    taken = set()
+    views = view.tolist()
+    table = chosen.tolist()
+    for i in order.tolist():
+        a, b = int(p[i]), int(n[i])
+        if b in taken or table[a][views[b]] >= 0:
+            continue
+        table[a][views[b]] = b
+        taken.add(b)
+    return torch.as_tensor(table, dtype=torch.long).view(num_people, num_views)
 
 
 @dataclass
@@ -36,18 +233,20 @@ class InitialPoses:
     confidence: Tensor
 
 
-def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor]:
-    """Padded candidates ``[V, J, K, 3]`` (x, y, score) and their validity ``[V, J, K]``."""
+def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor, Tensor]:
+    """Padded candidates ``[V, J, K, 3]`` (x, y, score), their validity ``[V, J, K]`` and
+    their row in the evidence's keypoint table ``[V, J, K]`` (``-1`` padding)."""
     ev = frame.evidence
     group = ev.keypoint_view * num_joints + ev.keypoint_joint
     slots = ev.num_views * num_joints
     rank, counts = ranks_in_groups(group, slots)
     kmax = max(int(counts.max()) if group.numel() else 0, 1)
     table = ev.keypoints.new_zeros(slots, kmax, 3)
-    valid = torch.zeros(slots, kmax, dtype=torch.bool)
+    row = torch.full((slots, kmax), -1, dtype=torch.long)
     table[group, rank] = ev.keypoints
-    valid[group, rank] = True
-    return table.view(ev.num_views, num_joints, kmax, 3), valid.view(ev.num_views, num_joints, kmax)
+    row[group, rank] = torch.arange(group.numel())
+    shape = (ev.num_views, num_joints, kmax)
+    return table.view(*shape, 3), (row >= 0).view(shape), row.view(shape)
 
 
 class TriangulationPoseEstimator:
@@ -61,6 +260,14 @@ class TriangulationPoseEstimator:
             this close to the hypothesis' projection.
         reach_mm: a joint lies at most this far from its person's centre.
         refinements: refits on the candidates nearest the previous fit.
+        use_groups: use the evidence's parsed 2D people where it has them
+            (``keypoint_group``; :meth:`_grouped_poses`).
+        centre_match_mm: a parsed 2D person's centre matches a 3D centre when it lies this
+            close to the centre's projection (measured at the centre's depth, in mm).
+        pose_match_mm: a parsed 2D person matches a first 3D pose when the median distance
+            of its joints to the pose's projection is below this (mm at the joints' depth).
+        inlier_mm: a view's joint is an inlier of a triangulated joint when it lies this close
+            to the joint's projection (mm at the joint's depth).
     """
 
     def __init__(
@@ -69,16 +276,27 @@ class TriangulationPoseEstimator:
         threshold_px: float = 20.0,
         reach_mm: float = 1200.0,
         refinements: int = 1,
+        use_groups: bool = True,
+        centre_match_mm: float = 250.0,
+        pose_match_mm: float = 150.0,
+        inlier_mm: float = 100.0,
     ):
-        if not (radius_mm > 0 and threshold_px > 0 and reach_mm > 0):
-            raise ValueError(
-                f"TriangulationPoseEstimator: radius_mm {radius_mm}, threshold_px "
-                f"{threshold_px} and reach_mm {reach_mm} must be positive"
-            )
+        lengths = {
+            "radius_mm": radius_mm, "threshold_px": threshold_px, "reach_mm": reach_mm,
+            "centre_match_mm": centre_match_mm, "pose_match_mm": pose_match_mm,
+            "inlier_mm": inlier_mm,
+        }  # fmt: skip
+        bad = {k: v for k, v in lengths.items() if not v > 0}
+        if bad:
+            raise ValueError(f"TriangulationPoseEstimator: {bad} must be positive")
         self.radius_mm = float(radius_mm)
         self.threshold_px = float(threshold_px)
         self.reach_mm = float(reach_mm)
         self.refinements = int(refinements)
+        self.use_groups = bool(use_groups)
+        self.centre_match_mm = float(centre_match_mm)
+        self.pose_match_mm = float(pose_match_mm)
+        self.inlier_mm = float(inlier_mm)
 
     @staticmethod
     def _assign(rank, person, joint, inlier, best_k, num_people, num_joints):
@@ -134,7 +352,38 @@ class TriangulationPoseEstimator:
     @torch.inference_mode()
     def __call__(self, frame: Frame, centres: Tensor) -> InitialPoses:
         """Initial poses ``[P, J, 3]`` of the people at ``centres [P, 3]`` (mm) in the frame's
-        evidence joint set (``frame.evidence.joints``)."""
+        evidence joint set (``frame.evidence.joints``).
+
+        With parsed 2D people (``frame.evidence.keypoint_group``) and ``use_groups``, the
+        joints come from the people (:meth:`_grouped_poses`); the joints that finds in fewer
+        than two views, and every joint of evidence without groups, come from the candidates
+        one by one (:meth:`_candidate_poses`), leaving out the candidates of the 2D people
+        that serve another person."""
+        centres = torch.as_tensor(centres, dtype=frame.cameras.dtype).reshape(-1, 3)
+        ev = frame.evidence
+        if not self.use_groups or ev.keypoint_group is None or not (ev.keypoint_group >= 0).any():
+            return self._candidate_poses(frame, centres)
+        grouped, owner = self._grouped_poses(frame, centres)
+        found = torch.isfinite(grouped.poses).all(-1)
+        if found.all():
+            return grouped
+        out = self._candidate_poses(frame, centres, needed=~found, owner=owner)
+        return InitialPoses(
+            torch.where(found[..., None], grouped.poses, out.poses),
+            torch.where(found, grouped.confidence, out.confidence),
+        )
+
+    def _candidate_poses(
+        self,
+        frame: Frame,
+        centres: Tensor,
+        needed: Tensor | None = None,
+        owner: Tensor | None = None,
+    ) -> InitialPoses:
+        """Poses from the candidates of each joint one by one (see the module docstring);
+        only the (person, joint) of ``needed [P, J]`` where given (NaN elsewhere), and
+        with ``owner [K]`` (the person of each keypoint candidate, ``-1`` none) only from
+        candidates of no other person."""
         cams = frame.cameras
         dtype = cams.dtype
         num_joints = get_skeleton(frame.evidence.joints).num_joints
@@ -144,7 +393,7 @@ class TriangulationPoseEstimator:
         nan = torch.full((num_people, num_joints, 3), float("nan"), dtype=dtype)
         if num_people == 0 or num_views < 2 or frame.evidence.keypoints.shape[0] == 0:
             return InitialPoses(nan, torch.zeros(num_people, num_joints, dtype=dtype))
-        table, valid = _candidate_table(frame, num_joints)  # [V, J, K, 3], [V, J, K]
+        table, valid, row = _candidate_table(frame, num_joints)  # [V, J, K, 3], [V, J, K] x2
         table = table.to(dtype)
         kmax = table.shape[2]
 
@@ -154,6 +403,11 @@ class TriangulationPoseEstimator:
         offset = table[None, :, :, :, :2] - centre_px.transpose(0, 1)[:, :, None, None, :]
         near = offset.norm(dim=-1) < radius_px.T[:, :, None, None]  # [P, V, J, K]
         near &= valid[None] & (depth.T > 0)[:, :, None, None]
+        if owner is not None:
+            # A candidate another person already owns is not this person's.
+            own = torch.where(row >= 0, owner[row.clamp_min(0)], -1)  # [V, J, K]
+            mine = torch.arange(num_people)[:, None, None, None]
+            near &= (own[None] < 0) | (own[None] == mine)
 
         # Hypotheses: person p, joint j, views va < vb, candidates ka, kb.
         va, vb = torch.triu_indices(num_views, num_views, offset=1)  # [M]
@@ -166,13 +420,15 @@ class TriangulationPoseEstimator:
         p, j, m, k = p.reshape(-1), j.reshape(-1), m.reshape(-1), k.reshape(-1)
         view_a, view_b, cand_a, cand_b = va[m], vb[m], ka[k], kb[k]
         usable = near[p, view_a, j, cand_a] & near[p, view_b, j, cand_b]
+        if needed is not None:
+            usable &= needed[p, j]
         p, j, view_a, view_b = p[usable], j[usable], view_a[usable], view_b[usable]
         cand_a, cand_b = cand_a[usable], cand_b[usable]
         if p.numel() == 0:
             return InitialPoses(nan, torch.zeros(num_people, num_joints, dtype=dtype))
         pixels = torch.stack([table[view_a, j, cand_a, :2], table[view_b, j, cand_b, :2]], 1)
         pair_cams = cams[torch.stack([view_a, view_b], 1)]  # [H, 2]
-        points = triangulate(pixels[:, :, None, :], pair_cams).points[:, 0]  # [H, 3]
+        points = _triangulate(pixels[:, :, None, :], pair_cams).points[:, 0]  # [H, 3]
 
         # Score each hypothesis by the views that see one of the person's candidates near it.
         best_k, inlier, cand_score, agreement = self._support(points, p, j, table, near, cams)
@@ -202,7 +458,7 @@ class TriangulationPoseEstimator:
             obs = torch.zeros(num_views, slots.numel(), 2, dtype=dtype)
             obs[:] = chosen[..., :2].transpose(0, 1)
             w = (chosen[..., 2] * inlier[h]).transpose(0, 1)
-            refit = triangulate(obs, cams, weights=w, mask=w > 0)
+            refit = _triangulate(obs, cams, weights=w, mask=w > 0)
             good = refit.valid & torch.isfinite(refit.points).all(-1)
             poses[slots] = torch.where(good[:, None], refit.points, float("nan"))
             weight[:, slots] = w * good
@@ -214,3 +470,153 @@ class TriangulationPoseEstimator:
             poses.view(num_people, num_joints, 3),
             confidence.clamp(0, 1).view(num_people, num_joints),
         )
+
+    # --- parsed 2D people ---------------------------------------------------------------
+    def _grouped_poses(self, frame: Frame, centres: Tensor) -> tuple[InitialPoses, Tensor]:
+        """Poses from the parsed 2D people: each 3D centre takes, per view, the parsed person
+        whose centre lies nearest its projection; the joints are triangulated robustly from
+        those people (:meth:`_triangulate_people`); then each centre takes, per view, the
+        parsed person nearest the projection of that first pose (median over their common
+        joints) and the joints are triangulated again. A 2D person serves one 3D person and
+        a 3D person one 2D person per view (greedy, best match first). Also returns the
+        3D person owning each keypoint candidate ``[K]`` (through its 2D person; ``-1``
+        none)."""
+        cams = frame.cameras
+        dtype = cams.dtype
+        num_joints = get_skeleton(frame.evidence.joints).num_joints
+        num_views, num_people = frame.num_views, centres.shape[0]
+        people = _people_table(frame.evidence, num_joints)
+        nan = torch.full((num_people, num_joints, 3), float("nan"), dtype=dtype)
+        owner = torch.full_like(people.of_keypoint, -1)
+        if num_people == 0 or num_views < 2 or people.view.numel() == 0:
+            return InitialPoses(nan, torch.zeros(num_people, num_joints, dtype=dtype)), owner
+        obs = people.joints.to(dtype)  # [N, J, 3]
+        focal = cams.K[:, 0, 0].to(dtype)
+
+        centres = self._refine_centres(centres, people, cams)
+        # First match: 2D person centres against the projected 3D centres.
+        centre_px, depth = project(centres, cams, return_depth=True)  # [V, P, 2], [V, P]
+        px_c = centre_px[people.view]  # [N, P, 2]
+        mm_per_px = (depth / focal[:, None])[people.view]  # [N, P]
+        cost = (px_c - people.centre[:, None, :2].to(dtype)).norm(dim=-1) * mm_per_px
+        usable = (people.centre[:, None, 2] > 0) & (depth[people.view] > 0)
+        cost = torch.where(usable, cost, torch.full_like(cost, float("inf")))
+        chosen = _assign_people(cost.T, people.view, num_views, self.centre_match_mm)
+        poses, weight = self._triangulate_people(obs, chosen, cams, centres)
+
+        # Second match: 2D people against the first poses' projections.
+        flat = poses.reshape(-1, 3)
+        finite = torch.isfinite(flat).all(-1)
+        joint_px, joint_depth = project(torch.where(finite[:, None], flat, 0.0), cams,
+                                        return_depth=True)  # fmt: skip
+        joint_px = joint_px.view(num_views, num_people, num_joints, 2)[people.view]
+        joint_depth = joint_depth.view(num_views, num_people, num_joints)[people.view]
+        # [N, P, J]: each 2D person's joints against each pose's projection, in mm.
+        dist = (joint_px - obs[:, None, :, :2]).norm(dim=-1)
+        dist = dist * joint_depth / focal[people.view][:, None, None]
+        common = (obs[:, None, :, 2] > 0) & finite.view(1, num_people, num_joints)
+        common &= joint_depth > 0
+        dist = torch.where(common, dist, torch.full_like(dist, float("nan")))
+        cost = dist.nanmedian(dim=-1).values
+        cost = torch.where(common.sum(-1) >= 3, cost, torch.full_like(cost, float("inf")))
+        chosen = _assign_people(cost.T, people.view, num_views, self.pose_match_mm)
+        poses, weight = self._triangulate_people(obs, chosen, cams, centres)
+        confidence = (weight.sum(1) / num_views).clamp(0, 1)
+        person_of = torch.full((people.view.numel() + 1,), -1, dtype=torch.long)  # [-1] -> -1
+        taken = chosen >= 0
+        person_of[chosen[taken]] = torch.nonzero(taken)[:, 0]
+        confidence = torch.where(torch.isfinite(poses).all(-1), confidence, 0.0)
+        return InitialPoses(poses, confidence), person_of[people.of_keypoint]
+
+    def _refine_centres(self, centres: Tensor, people: _People, cams) -> Tensor:
+        """Each centre ``[P, 3]`` moved onto the nearest 3D centre that the parsed 2D people's
+        centres support (:func:`_centre_clusters`), within ``radius_mm``; a 3D centre goes to
+        one given centre only, nearest first, and centres with none stay where they are.
+
+        A matcher's centre can be pulled hundreds of mm off by one wrong view in its cluster
+        (an epipolar confusion); the robust clusters put it back on the person."""
+        clusters = _centre_clusters(people, cams, self.inlier_mm)
+        if clusters.shape[0] == 0 or centres.shape[0] == 0:
+            return centres
+        dist = torch.cdist(centres, clusters.to(centres.dtype))  # [P, Q]
+        refined = centres.clone()
+        p, q = torch.nonzero(dist < self.radius_mm, as_tuple=True)
+        used_p, used_q = set(), set()
+        for i in torch.argsort(dist[p, q], stable=True).tolist():
+            a, b = int(p[i]), int(q[i])
+            if a in used_p or b in used_q:
+                continue
+            used_p.add(a)
+            used_q.add(b)
+            refined[a] = clusters[b]
+        return refined
+
+    def _triangulate_people(
+        self, obs: Tensor, chosen: Tensor, cams, centres: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """Each person's joints from its chosen 2D people, robustly.
+
+        ``obs [N, J, 3]`` the 2D people's joints (score 0 where absent), ``chosen [P, V]``
+        the 2D person of each person in each view (``-1`` none). Per joint, every pair of
+        views is a hypothesis scored by the views whose joint lies within ``inlier_mm`` of
+        its projection (each by its score times ``1 - distance / inlier_mm``), within
+        ``reach_mm`` of the centre; the best is refitted by a score-weighted DLT on its
+        inliers, then on the inliers of the refit (``refinements`` times). Views that are
+        no inlier are dropped: a wrong joint in one view (a parse error, a confusion of
+        sides) does not pull the point. Returns poses ``[P, J, 3]`` (NaN with fewer than
+        two inlier views) and the inlier weights ``[P, V, J]``.
+        """
+        num_people, num_views = chosen.shape
+        num_joints = obs.shape[1]
+        dtype = obs.dtype
+        focal = cams.K[:, 0, 0].to(dtype)
+        # Observations [V, P J, 3], score 0 where the view has no 2D person or no joint.
+        table = obs.new_zeros(num_views, num_people, num_joints, 3)
+        has = chosen >= 0
+        table[has.T] = obs[chosen.T[has.T]]
+        table = table.view(num_views, num_people * num_joints, 3)
+        seen = table[..., 2] > 0  # [V, PJ]
+        pj = num_people * num_joints
+        centre_of = centres.repeat_interleave(num_joints, 0)  # [PJ, 3]
+
+        def support(points):  # [Q, PJ, 3] -> inlier [Q, V, PJ], agreement [Q, V, PJ]
+            q = points.shape[0]
+            ok = torch.isfinite(points).all(-1)
+            safe = torch.where(ok[..., None], points, centre_of)
+            px, depth = project(safe.reshape(-1, 3), cams, return_depth=True)
+            px, depth = px.view(num_views, q, pj, 2), depth.view(num_views, q, pj)
+            dist = (px.transpose(0, 1) - table[None, ..., :2]).norm(dim=-1)  # [Q, V, PJ]
+            dist = dist * depth.transpose(0, 1) / focal[None, :, None]
+            reach = (safe - centre_of).norm(dim=-1) < self.reach_mm  # [Q, PJ]
+            inlier = seen[None] & (depth.transpose(0, 1) > 0) & (dist < self.inlier_mm)
+            inlier &= (ok & reach)[:, None, :]
+            agreement = (1 - dist / self.inlier_mm).clamp_min(0) * inlier
+            return inlier, agreement
+
+        va, vb = torch.triu_indices(num_views, num_views, offset=1)  # [M]
+        rays = _rays(table[..., :2], cams)  # [V, PJ, 3] each
+        points = triangulate_midpoint(
+            rays.origin[va], rays.direction[va], rays.origin[vb], rays.direction[vb]
+        ).point  # [M, PJ, 3]
+        two = seen[va] & seen[vb]  # [M, PJ]
+        points = torch.where(two[..., None], points, float("nan"))
+        inlier, agreement = support(points)
+        score = (agreement * table[None, ..., 2]).sum(1)  # [M, PJ]
+        best = score.argmax(0)  # [PJ]
+        keep = inlier[best, :, torch.arange(pj)].T  # [V, PJ]
+        found = score.max(0).values > 0
+        poses = torch.full((pj, 3), float("nan"), dtype=dtype)
+        weight = torch.zeros(num_views, pj, dtype=dtype)
+        for _ in range(1 + self.refinements):
+            w = table[..., 2] * keep
+            refit = _triangulate(table[..., :2], cams, weights=w, mask=keep)
+            good = found & refit.valid & (keep.sum(0) >= 2) & torch.isfinite(refit.points).all(-1)
+            poses = torch.where(good[:, None], refit.points, float("nan"))
+            weight = w * good
+            new_keep, _ = support(poses[None])
+            new_keep = new_keep[0]
+            # Keep the previous inliers where the refit lost support (fewer than two views).
+            enough = new_keep.sum(0) >= 2
+            keep = torch.where(enough[None], new_keep, keep)
+        weight = weight.view(num_views, num_people, num_joints).transpose(0, 1)
+        return poses.view(num_people, num_joints, 3), weight

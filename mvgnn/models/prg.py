@@ -48,7 +48,7 @@ from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.data.pose_bank import load_pose_bank
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
-from mvgnn.models.initial_pose import InitialPoses
+from mvgnn.models.initial_pose import InitialPoses, complete_poses
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import get_skeleton, mid_hip
 
@@ -78,18 +78,24 @@ class RefinedPoses:
 
 def joint_height_template() -> Tensor:
     """Each canonical15 joint's mean height above the root in the shipped pose bank ``[15]``
-    (mm): where a joint the initial estimator missed starts, above or below the centre."""
+    (mm): where the joints of a person the initial estimator found nothing of start, above
+    or below the centre."""
     poses = torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)  # [N, 15, 3]
     return (poses[..., 2] - poses[:, ROOT : ROOT + 1, 2]).mean(0)
 
 
-def fill_missing_joints(poses: Tensor, centres: Tensor, template: Tensor) -> tuple[Tensor, Tensor]:
-    """Missing (NaN) joints of ``poses [P, J, 3]`` -> the person's centre ``[P, 3]`` raised by
-    the joint's ``template [J]`` height (mm); returns the filled poses and ``missing [P, J]``."""
+def fill_missing_joints(
+    poses: Tensor, centres: Tensor, template: Tensor, joints: str = "canonical15"
+) -> tuple[Tensor, Tensor]:
+    """Missing (NaN) joints of ``poses [P, J, 3]`` (mm) -> their nearest found joint along
+    the skeleton (:func:`~mvgnn.models.initial_pose.complete_poses`: a missing wrist starts
+    at its elbow); a person with no joint found -> its centre ``[P, 3]`` raised by each
+    joint's ``template [J]`` height. Returns the filled poses and ``missing [P, J]``."""
     missing = ~torch.isfinite(poses).all(-1)
+    filled = complete_poses(poses, joints)
     guess = centres[:, None, :].expand_as(poses).clone()
     guess[..., 2] = guess[..., 2] + template.to(poses)[None, :]
-    return torch.where(missing[..., None], guess, poses), missing
+    return torch.where(torch.isfinite(filled), filled, guess), missing
 
 
 class PRGNet(nn.Module):
@@ -399,7 +405,7 @@ class PRGModule(FrameGraphModule):
     def _graphs(self, frame: Frame, initial: InitialPoses, centres: Tensor) -> Batch:
         dtype = frame.cameras.dtype
         poses, missing = fill_missing_joints(
-            initial.poses.to(dtype), centres.to(dtype), self.template.cpu()
+            initial.poses.to(dtype), centres.to(dtype), self.template.cpu(), frame.evidence.joints
         )
         confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
         return pose_batch(frame, poses, confidence, missing, self.offsets.cpu(), self.limbs)

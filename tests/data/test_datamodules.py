@@ -251,11 +251,25 @@ def test_shelf_frames_hold_the_real_detections_and_ground_truth(shelf_data, data
         assert frame.person_ids.tolist() == ids
         expected = np.stack([gt[k][i][:14] for i in ids]) if ids else np.zeros((0, 14, 3))
         np.testing.assert_allclose(frame.poses.numpy(), expected, atol=1e-3)
-        # The person-centre candidates are the MidHip (BODY_25 joint 8) detections.
+        # Parsed by default: each person-centre candidate is a parsed 2D person's, at its
+        # MidHip (BODY_25 joint 8) detection where it has one.
+        ev = frame.evidence
+        assert ev.keypoint_group is not None and ev.centre_group is not None
         for v in range(5):
-            np.testing.assert_allclose(frame.evidence.view(v)[2][:, :2].numpy(),
+            centres = ev.centres[ev.centre_view == v, :2].numpy()
+            groups = ev.centre_group[ev.centre_view == v]
+            assert len(set(groups.tolist())) == len(groups) and (groups >= 0).all()
+            midhips = views[v][k].joints[8][:, :2]
+            if len(centres) and len(midhips):
+                nearest = np.linalg.norm(centres[:, None] - midhips[None], axis=-1).min(1)
+                assert (nearest < 1e-3).mean() >= 0.5
+        assert ev.keypoint_person is None  # real: the people are unknown
+        # Unparsed: the centre candidates are exactly the MidHip detections.
+        raw = ShelfDataModule(parse=False, frames=[k]).dataset[0].evidence
+        assert raw.keypoint_group is None
+        for v in range(5):
+            np.testing.assert_allclose(raw.view(v)[2][:, :2].numpy(),
                                        views[v][k].joints[8][:, :2], atol=1e-3)  # fmt: skip
-        assert frame.evidence.keypoint_person is None  # real: the people are unknown
     batch = next(iter(shelf_data.test_dataloader()))
     assert isinstance(batch, list) and batch[0].index == 0
 

@@ -140,6 +140,27 @@ def test_deterministic_for_a_seed(shelf):
     assert a.keypoints.shape != c.keypoints.shape or not torch.equal(a.keypoints, c.keypoints)
 
 
+def test_two_d_groups_are_the_people_an_ideal_parse_finds(shelf):
+    poses = scene(3, np.random.default_rng(4))
+    model = DetectionNoiseModel.default().replace(false_person_rate=1.0, false_rate=(0.5,) * J)
+    evidence = synthesize_evidence(poses, shelf, model, np.random.default_rng(2))
+    group, person = evidence.keypoint_group, evidence.keypoint_person
+    true = person >= 0
+    assert torch.equal(group[true], person[true])
+    # False candidates: scattered ones ungrouped, each false person one group of its own.
+    false_people = group[~true][group[~true] >= 0]
+    assert (~true).any() and (group[~true] == -1).any() and (false_people >= 3).all()
+    for g in false_people.unique():
+        assert evidence.keypoint_view[group == g].unique().numel() == 1
+        assert torch.bincount(evidence.keypoint_joint[group == g]).max() == 1
+    roots = evidence.keypoint_joint == ROOT
+    assert torch.equal(evidence.centre_group, group[roots])
+    # Without groups: the same draw, no group fields.
+    bare = synthesize_evidence(poses, shelf, model, np.random.default_rng(2), groups=False)
+    assert bare.keypoint_group is None and bare.centre_group is None
+    assert torch.equal(bare.keypoints, evidence.keypoints)
+
+
 def test_exact_detector_reports_every_visible_joint(shelf):
     poses = scene(3, np.random.default_rng(2))
     evidence = synthesize_evidence(poses, shelf, EXACT, np.random.default_rng(0))

@@ -8,6 +8,7 @@ import torch
 
 from mvgnn.data.heatmaps import SigmaRule, candidate_sigmas
 from mvgnn.data.noise import BODY25_TO_CANONICAL15_CANDIDATES
+from mvgnn.data.paf_parse import parse_view
 from mvgnn.data.readers import (
     BODY25_PAF_PAIRS,
     OpenPoseFrame,
@@ -43,13 +44,18 @@ def openpose_frame(seed: int, counts=None) -> OpenPoseFrame:
 
 
 # --- OpenPose -------------------------------------------------------------------------------
+UNPARSED = {}  # the default: candidates one by one, as ShelfDataModule reads them
+PARSED = {"parse": True}
+
+
 def test_openpose_candidates_map_one_by_one():
     frames = [openpose_frame(0), openpose_frame(1), openpose_frame(2, counts=[0] * 25)]
-    evidence = evidence_from_openpose(frames)
+    evidence = evidence_from_openpose(frames, **UNPARSED)
     sources = body25_candidate_sources()
     assert sources == BODY25_TO_CANONICAL15_CANDIDATES
     assert evidence.joints == "canonical15" and evidence.num_views == 3
     assert evidence.keypoint_person is None and evidence.centre_person is None
+    assert evidence.keypoint_group is None and evidence.centre_group is None
     for v, frame in enumerate(frames):
         kp, joint, centres = evidence.view(v)
         for c, b in enumerate(sources):
@@ -77,7 +83,7 @@ def test_openpose_mapping_by_name_min_score_and_errors():
     frame = openpose_frame(3, counts=[3] * 25)
     names = {j: j for j in CANONICAL.joints[3:]}
     names |= {"shoulder_centre": "neck", "head_centre": "nose", "hip_centre": "mid_hip"}
-    evidence = evidence_from_openpose([frame], mapping=names, min_score=0.5)
+    evidence = evidence_from_openpose([frame], mapping=names, min_score=0.5, **UNPARSED)
     kept = sum(int((frame.joints[b][:, 2] >= 0.5).sum()) for b in body25_candidate_sources(names))
     assert evidence.keypoints.shape[0] == kept and evidence.keypoints[:, 2].min() >= 0.5
     head = evidence.keypoints[evidence.keypoint_joint == 1, :2].double().numpy()
@@ -94,6 +100,107 @@ def test_openpose_mapping_by_name_min_score_and_errors():
         body25_candidate_sources({"neck": 1})
     with pytest.raises(ValueError, match="14 entries"):
         body25_candidate_sources(list(range(14)))
+    with pytest.raises(ValueError, match="head 'ears' needs parse=True"):
+        evidence_from_openpose([frame], head="ears")
+    with pytest.raises(ValueError, match="head 'nose', expected one of"):
+        evidence_from_openpose([frame], parse=True, head="nose")
+    # parse with the mapping's head: the nose candidates, grouped.
+    grouped = evidence_from_openpose([frame], mapping=names, parse=True, head="mapping")
+    assert grouped.keypoint_group is not None
+    assert int((grouped.keypoint_joint == 1).sum()) == len(frame.joints[0])
+
+
+def parsed_people_frame():
+    """One view, three people (PAF 0.9 within a person, 0 across): person 0 whole; person 1
+    without a MidHip and a right ear (its legs, hanging from the MidHip, come apart as two
+    more parsed people); person 2 only a right arm. Plus one lone candidate of each joint
+    that no limb reaches (ungrouped). Returns the frame and each candidate's person."""
+    rng = np.random.default_rng(5)
+    right_arm = set(BODY25.indices(("right_shoulder", "right_elbow", "right_wrist")))
+    present = {0: set(range(25)), 1: set(range(25)) - set(BODY25.indices(("mid_hip",
+               "right_ear"))), 2: right_arm}  # fmt: skip
+    joints, owner = [], []
+    for j in range(25):
+        rows, who = [], []
+        for p in range(3):
+            if j in present[p]:
+                rows.append([200.0 * p + rng.uniform(0, 100), rng.uniform(0, 400), 0.8])
+                who.append(p)
+        rows.append([900.0, 900.0, 0.5])  # the lone candidate
+        who.append(-1)
+        joints.append(np.array(rows))
+        owner.append(np.array(who))
+    pafs = [
+        np.where((owner[a][:, None] == owner[b][None]) & (owner[a][:, None] >= 0), 0.9, 0.0)
+        for a, b in BODY25_PAF_PAIRS
+    ]
+    return OpenPoseFrame(joints, pafs), owner
+
+
+def test_openpose_parsed_people_group_candidates_heads_and_centres():
+    frame, owner = parsed_people_frame()
+    parse = parse_view(frame.joints, frame.pafs)
+    evidence = evidence_from_openpose([frame], **PARSED)
+    neck, mid_hip = BODY25.index("neck"), BODY25.index("mid_hip")
+    r_ear, l_ear = BODY25.index("right_ear"), BODY25.index("left_ear")
+    # Person 0, person 1's upper body, its two legs, person 2's arm.
+    assert parse.num_people == 5
+    first = parse.person[neck][0]  # the parse id of person 0
+    upper = parse.person[neck][1]  # person 1's upper body
+    group = evidence.keypoint_group
+    source_joint = evidence.extras["keypoint_source_joint"]
+    source_row = evidence.extras["keypoint_source_index"]
+    head = CANONICAL.index("head_centre")
+    # Limb and trunk candidates: as unparsed, one by one, each with its parsed person; the
+    # lone candidates ungrouped.
+    limbs = evidence.keypoint_joint != head
+    sources = body25_candidate_sources()
+    assert int(limbs.sum()) == sum(len(frame.joints[b]) for c, b in enumerate(sources) if c != 1)
+    for k in torch.nonzero(limbs).flatten().tolist():
+        b, r = int(source_joint[k]), int(source_row[k])
+        assert b == sources[int(evidence.keypoint_joint[k])]
+        assert int(group[k]) == parse.person[b][r]
+        assert (int(group[k]) == -1) == (owner[b][r] == -1)
+        np.testing.assert_allclose(
+            evidence.keypoints[k].double().numpy(), frame.joints[b][r], rtol=1e-6
+        )
+    # Heads: person 0 the midpoint of its ears (the weaker score), person 1 its one ear at
+    # half its score; none for the legs, the arm or the lone ears.
+    heads = torch.nonzero(~limbs).flatten().tolist()
+    assert sorted(int(group[k]) for k in heads) == sorted([first, upper])
+    for k in heads:
+        row = parse.people[int(group[k])]
+        if int(group[k]) == first:
+            ends = frame.joints[r_ear][row[r_ear]], frame.joints[l_ear][row[l_ear]]
+            want = [*(ends[0][:2] + ends[1][:2]) / 2, min(ends[0][2], ends[1][2])]
+            assert int(source_joint[k]) == -1 and int(source_row[k]) == -1
+        else:
+            ear = frame.joints[l_ear][row[l_ear]]
+            want = [*ear[:2], ear[2] / 2]
+            assert (int(source_joint[k]), int(source_row[k])) == (l_ear, row[l_ear])
+        np.testing.assert_allclose(evidence.keypoints[k].double().numpy(), want, rtol=1e-6)
+    # Centres: person 0 its MidHip; person 1 a torso length (500 mm, from its longest
+    # neck-shoulder (185 mm) or upper-arm (290 mm) length) below its neck, at half the neck's
+    # score; none for the legs or the arm.
+    assert evidence.centre_group.tolist() == [first, upper]
+    centres = evidence.centres.double().numpy()
+    row = parse.people[first]
+    np.testing.assert_allclose(centres[0], frame.joints[mid_hip][row[mid_hip]], rtol=1e-6)
+    assert evidence.extras["centre_source_index"].tolist() == [row[mid_hip], -1]
+    row = parse.people[upper]
+    at = {j: frame.joints[j][row[j], :2] for j in range(25) if row[j] >= 0}
+    cues = []
+    for shoulder, elbow in ((2, 3), (5, 6)):
+        cues.append(np.linalg.norm(at[shoulder] - at[neck]) * 500 / 185)
+        cues.append(np.linalg.norm(at[elbow] - at[shoulder]) * 500 / 290)
+    np.testing.assert_allclose(centres[1, :2], at[neck] + [0, max(cues)], rtol=1e-6)
+    assert centres[1, 2] == pytest.approx(frame.joints[neck][row[neck], 2] / 2, rel=1e-6)
+    # The same frame unparsed: no groups, the head from the left-ear candidates, the MidHip
+    # candidates as the centres.
+    plain = evidence_from_openpose([frame], **UNPARSED)
+    assert plain.keypoint_group is None
+    assert int((plain.keypoint_joint == head).sum()) == len(frame.joints[l_ear])
+    np.testing.assert_allclose(plain.centres.double().numpy(), frame.joints[mid_hip], rtol=1e-6)
 
 
 # --- COCO -----------------------------------------------------------------------------------
@@ -168,13 +275,27 @@ def test_the_301_shelf_frames_convert_with_the_files_candidate_counts(shelf):
     assert len(views[0]) == 301
     for f in range(301):
         frames = [views[v][f] for v in range(len(rig))]
-        evidence = evidence_from_openpose(frames, source=f"shelf frame {f}")
+        want = torch.tensor([[len(fr.joints[b]) for b in sources] for fr in frames])
+        evidence = evidence_from_openpose(frames, source=f"shelf frame {f}", **UNPARSED)
         counts = torch.bincount(
             evidence.keypoint_view * 15 + evidence.keypoint_joint, minlength=5 * 15
         ).view(5, 15)
-        want = torch.tensor([[len(fr.joints[b]) for b in sources] for fr in frames])
         assert torch.equal(counts, want), f"frame {f}"
         assert evidence.centres.shape[0] == sum(len(fr.joints[8]) for fr in frames)
+        if f % 10:
+            continue
+        # Parsed: the same limb and trunk candidates; at most one head and one centre per
+        # parsed person.
+        parsed = evidence_from_openpose(frames, **PARSED)
+        counts = torch.bincount(
+            parsed.keypoint_view * 15 + parsed.keypoint_joint, minlength=5 * 15
+        ).view(5, 15)
+        people = torch.tensor([parse_view(fr.joints, fr.pafs).num_people for fr in frames])
+        keep = torch.arange(15) != 1
+        assert torch.equal(counts[:, keep], want[:, keep]), f"frame {f}"
+        assert (counts[:, 1] <= people).all() and (counts[:, 1] >= 1).all()
+        assert (torch.bincount(parsed.centre_view, minlength=5) <= people).all()
+        assert (parsed.centre_group >= 0).all()
 
 
 def _nearest_same_joint(evidence, pixels: np.ndarray) -> np.ndarray:
@@ -213,6 +334,48 @@ def test_projected_shelf_ground_truth_lies_near_the_mapped_candidates(shelf):
     assert median < 25.0, median  # measured: 14.3 px over the 12 limb joints
     # The sides are right: the mirrored pose lies much farther from its "same" joints.
     assert float(np.median(mirrored)) > 2 * median, float(np.median(mirrored))
+
+
+def _nearest_px(evidence, points, joint: int | None) -> np.ndarray:
+    """Per view and point of ``points [V, P, 2]``: the distance to the nearest centre
+    candidate (``joint`` None) or keypoint candidate of ``joint`` in that view."""
+    out = []
+    for v in range(points.shape[0]):
+        if joint is None:
+            cand = evidence.centres[evidence.centre_view == v, :2]
+        else:
+            cand = evidence.keypoints[(evidence.keypoint_view == v) & (evidence.keypoint_joint
+                                                                       == joint), :2]  # fmt: skip
+        d = np.linalg.norm(points[v][:, None] - cand.double().numpy()[None], axis=-1)
+        out.append(d.min(1) if d.shape[1] else np.full(points.shape[1], np.inf))
+    return np.concatenate(out)
+
+
+def test_parsed_shelf_centres_and_heads_lie_near_the_ground_truth(shelf):
+    rig, views, gt = shelf
+    cameras = rig.cameras.to(torch.float64)
+    found = {"parsed": ([], []), "unparsed": ([], [])}
+    for f in range(0, 301, 5):
+        if not gt[f]:
+            continue
+        poses = torch.as_tensor(np.stack(list(gt[f].values())))  # shelf15
+        roots = project(poses[:, 14], cameras).numpy()  # [V, P, 2]: the mid-hip
+        heads = project((poses[:, 12] + poses[:, 13]) / 2, cameras).numpy()
+        frames = [views[v][f] for v in range(len(rig))]
+        for name, options in (("parsed", PARSED), ("unparsed", UNPARSED)):
+            evidence = evidence_from_openpose(frames, **options)
+            found[name][0].append(_nearest_px(evidence, roots, None))
+            found[name][1].append(_nearest_px(evidence, heads, CANONICAL.index("head_centre")))
+    (centre, head), (centre_0, head_0) = (
+        [np.concatenate(x) for x in found[name]] for name in ("parsed", "unparsed")
+    )
+    # Every fifth frame, measured: the parsed people's centres are the MidHip candidates
+    # of the people (median 22 px from the projected mid-hip, 75 % within 30 px, as all
+    # MidHip candidates); the ear midpoint lies a median 18 px from the middle of Shelf's
+    # head segment (84 % within 30 px), the left-ear candidates 27 px (57 %).
+    assert np.median(centre) < 30 and np.mean(centre < 30) >= np.mean(centre_0 < 30) - 0.01
+    assert np.median(head) < 22 and np.median(head) < 0.8 * np.median(head_0)
+    assert np.mean(head < 30) > np.mean(head_0 < 30) + 0.15
 
 
 def test_voxelpose_coco_predictions_convert(data_dir):

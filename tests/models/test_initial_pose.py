@@ -5,12 +5,13 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import synthesize_evidence
-from mvgnn.geometry import project
-from mvgnn.models.initial_pose import TriangulationPoseEstimator
+from mvgnn.geometry import project, triangulate
+from mvgnn.models.initial_pose import TriangulationPoseEstimator, complete_poses
 from tests.data.test_noise import EXACT
 from tests.models.test_mmg import _frames
 
@@ -105,3 +106,128 @@ def test_no_people_no_candidates_and_too_few_views():
     assert torch.isnan(out.poses).all() and (out.confidence == 0).all()
     one_view = frame.subset_views([0])
     assert torch.isnan(estimator(one_view, frame.poses[:, 2]).poses).all()
+
+
+# --- parsed 2D people -------------------------------------------------------------------------
+def _parsed(frame):
+    """Exact evidence whose candidates are grouped into their true 2D people (the parse a
+    perfect PAF parser would give): ``keypoint_group`` = the ground-truth person."""
+    ev = _exact(frame).evidence
+    return replace(
+        frame,
+        evidence=replace(ev, keypoint_group=ev.keypoint_person, centre_group=ev.centre_person),
+    )
+
+
+def _separated(n: int, seed: int):
+    return _frames(
+        "shelf", n, seed=seed, min_distance=1800.0, near_probability=0.0, near_distance=2000.0
+    )
+
+
+def test_parsed_people_are_triangulated_from_their_own_2d_people():
+    estimator = TriangulationPoseEstimator()
+    for frame in _separated(3, 31):
+        frame = _parsed(frame)
+        (grouped, owner) = estimator._grouped_poses(frame, frame.poses[:, 2].double())
+        error = (grouped.poses - frame.poses.double()).norm(dim=-1)
+        seen = _seen_twice(frame)
+        # The parsed people alone find every joint that two views see, exactly.
+        assert (error[seen] < 1.0).all() and torch.isnan(grouped.poses[~seen]).all()
+        assert (grouped.confidence[seen] > 0).all() and (grouped.confidence[~seen] == 0).all()
+        # Each candidate is owned by its own person (through its 2D person).
+        assert torch.equal(owner, frame.evidence.keypoint_person)
+        out = estimator(frame, frame.poses[:, 2])
+        torch.testing.assert_close(out.poses[seen], grouped.poses[seen])
+
+
+def test_centres_far_off_are_put_back_on_their_people():
+    estimator = TriangulationPoseEstimator()
+    rng = torch.Generator().manual_seed(1)
+    for frame in _separated(2, 32):
+        frame = _parsed(frame)
+        seen = _seen_twice(frame)
+        # Centres 450 mm off in a random horizontal direction: a centre a matcher pulled off
+        # with one wrong view in its cluster.
+        angle = torch.rand(frame.num_people, generator=rng) * 2 * torch.pi
+        off = frame.poses[:, 2].double().clone()
+        off[:, 0] += 450 * angle.cos()
+        off[:, 1] += 450 * angle.sin()
+        grouped, _ = estimator._grouped_poses(frame, off)  # no fallback to the candidates
+        error = (grouped.poses - frame.poses.double()).norm(dim=-1)
+        assert (error[seen] < 1.0).all()
+
+
+def test_a_wrong_joint_in_one_2d_person_is_dropped_where_views_outvote_it():
+    frame = _parsed(_separated(1, 33)[0])
+    ev = frame.evidence
+    estimator = TriangulationPoseEstimator()
+    clean = estimator(frame, frame.poses[:, 2])
+    # Joints four views see: the three others outvote a wrong one (with three, a wrong
+    # joint moved along an epipolar line would tie with the right pair).
+    decided = _seen_twice(frame, views=4)
+    person = int(decided.sum(-1).argmax())
+    view = int(torch.bincount(ev.keypoint_view[ev.keypoint_group == person]).argmax())
+    # In that view the wrists and the right knee move 60 px (~200 mm at Shelf depths) off,
+    # still in the person's 2D person: a parse that joined wrong candidates to it.
+    joints = torch.tensor([5, 11, 13])
+    moved = ev.keypoints.clone()
+    bad = (ev.keypoint_view == view) & (ev.keypoint_group == person)
+    bad &= torch.isin(ev.keypoint_joint, joints)
+    moved[bad, 0] += 60.0
+    wrong = replace(frame, evidence=replace(ev, keypoints=moved))
+    out = estimator(wrong, frame.poses[:, 2])
+    error = (out.poses - clean.poses).norm(dim=-1)[person][decided[person]]
+    assert error.numel() > 5 and (error < 0.01).all(), error  # float32 DLT noise
+    # A plain score-weighted DLT over all the person's views would move those joints.
+    for k in torch.nonzero(bad).flatten().tolist():
+        j = int(ev.keypoint_joint[k])
+        rows = (ev.keypoint_group == person) & (ev.keypoint_joint == j)
+        pixels = torch.zeros(ev.num_views, 1, 2)
+        weights = torch.zeros(ev.num_views, 1)
+        pixels[ev.keypoint_view[rows], 0] = moved[rows, :2]
+        weights[ev.keypoint_view[rows], 0] = moved[rows, 2]
+        plain = triangulate(pixels, frame.cameras, weights=weights, mask=weights > 0).points[0]
+        assert (plain.double() - frame.poses[person, j].double()).norm() > 5
+
+
+def test_a_2d_person_serves_one_3d_person_and_groups_can_be_ignored():
+    frame = _parsed(_separated(1, 34)[0])
+    estimator = TriangulationPoseEstimator()
+    centre = frame.poses[:1, 2]
+    # The same person proposed twice: its 2D people (and their candidates) go to one.
+    out = estimator(frame, torch.cat([centre, centre + torch.tensor([0.0, 0.0, 100.0])]))
+    seen = _seen_twice(frame)[0]
+    error = (out.poses[0] - frame.poses[0].double()).norm(dim=-1)
+    assert (error[seen] < 1.0).all() and torch.isnan(out.poses[1]).all()
+    # use_groups=False: the candidates one by one, as for evidence without groups.
+    plain = TriangulationPoseEstimator(use_groups=False)
+    ungrouped = replace(frame.evidence, keypoint_group=None, centre_group=None)
+    torch.testing.assert_close(
+        plain(frame, frame.poses[:, 2]).poses,
+        estimator(replace(frame, evidence=ungrouped), frame.poses[:, 2]).poses,
+        equal_nan=True,
+    )
+
+
+def test_complete_poses_fill_missing_joints_from_their_nearest_found_joint():
+    poses = torch.arange(3 * 15 * 3, dtype=torch.float64).view(3, 15, 3)
+    missing = poses.clone()
+    # canonical15: 0 shoulder_centre, 1 head_centre, 3 / 4 / 5 left shoulder / elbow / wrist.
+    missing[0, [4, 5]] = float("nan")  # the elbow and the wrist: both -> the shoulder
+    missing[1, 1] = float("nan")  # the head -> the shoulder centre
+    missing[2] = float("nan")  # nothing found: stays missing
+    out = complete_poses(missing, "canonical15")
+    torch.testing.assert_close(out[0, 4], poses[0, 3])
+    torch.testing.assert_close(out[0, 5], poses[0, 3])
+    torch.testing.assert_close(out[1, 1], poses[1, 0])
+    keep = torch.isfinite(missing).all(-1)
+    torch.testing.assert_close(out[keep], poses[keep])
+    assert torch.isnan(out[2]).all() and torch.isnan(missing[0, 5]).all()  # input untouched
+
+
+def test_bad_settings_name_the_argument():
+    with pytest.raises(ValueError, match="inlier_mm"):
+        TriangulationPoseEstimator(inlier_mm=0)
+    with pytest.raises(ValueError, match="radius_mm"):
+        TriangulationPoseEstimator(radius_mm=-1)

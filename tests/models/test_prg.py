@@ -84,18 +84,23 @@ def test_false_proposals_keep_away_from_everyone(frames):
     assert _false_centres(frame, roots, 0, generator).shape == (0, 3)
 
 
-def test_missing_joints_start_from_the_template():
+def test_missing_joints_start_at_a_neighbour_or_the_template():
+    skeleton = get_skeleton("canonical15")
     template = joint_height_template()
-    head = get_skeleton("canonical15").index("head_centre")
-    ankle = get_skeleton("canonical15").index("left_ankle")
+    head, neck = skeleton.index("head_centre"), skeleton.index("shoulder_centre")
+    ankle = skeleton.index("left_ankle")
     assert template[head] > 400 and template[ankle] < -700  # mm above / below the root
-    poses = torch.zeros(2, 15, 3, dtype=torch.float64)
+    poses = torch.arange(3 * 15 * 3, dtype=torch.float64).view(3, 15, 3)
     poses[0, head] = float("nan")
-    centres = torch.tensor([[100.0, 200.0, 900.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    poses[2] = float("nan")  # nothing found of this one
+    centres = torch.tensor([[100.0, 200.0, 900.0], [0, 0, 0], [50, 60, 1000]]).double()
     filled, missing = fill_missing_joints(poses, centres, template)
-    assert missing.sum() == 1 and missing[0, head]
-    torch.testing.assert_close(filled[0, head], centres[0] + torch.tensor([0, 0, template[head]]))
+    assert missing[0].sum() == 1 and missing[0, head] and missing[2].all()
+    torch.testing.assert_close(filled[0, head], poses[0, neck])  # its one neighbour
     torch.testing.assert_close(filled[1], poses[1])
+    expected = centres[2].expand(15, 3).clone()
+    expected[:, 2] += template
+    torch.testing.assert_close(filled[2], expected)
 
 
 def test_masked_nodes_change_nothing(frames):
