@@ -33,7 +33,7 @@ def main() -> None:
     from table3_centres import load_modules, table3_rows, test_frames
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--mmg", required=True, help="trained MMG checkpoint")
+    parser.add_argument("--mmg", default=None, help="trained MMG checkpoint (required)")
     parser.add_argument("--crg", default=None, help="trained CRG checkpoint")
     parser.add_argument("--mlp", default=None, help="trained MLP-Baseline checkpoint")
     parser.add_argument("--estimator", default="triangulation", help="initial estimator name")
@@ -42,7 +42,14 @@ def main() -> None:
     parser.add_argument("--datasets", nargs="+", default=["shelf", "synthetic_panoptic"])
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--out", default=str(RESULTS / "table3_poses"))
+    parser.add_argument("--rewrite", action="store_true", help="only rewrite the .md from .json")
     args = parser.parse_args()
+    if args.rewrite:
+        out = Path(args.out)
+        write(json.loads(out.with_suffix(".json").read_text()), out)
+        return
+    if not args.mmg:
+        parser.error("--mmg is required")
     torch.set_num_threads(1)
 
     mmg, crg, mlp = load_modules(args)
@@ -89,13 +96,16 @@ def write(report: dict, out: Path) -> None:
             f"## {dataset} ({block['frames']} frames; thresholds chosen on synthetic validation "
             f"scenes: Epi {block['epi_threshold']}, MMG {block['mmg_threshold']})",
             "",
-            "| row | " + " | ".join(cols) + (" | PCP3D" if shelf else "") + " | ms/frame |",
-            "| --- |" + " ---: |" * (len(cols) + 1 + shelf),
-        ]
+            "| row | " + " | ".join(cols)
+            + (" | PCP actor 0 | actor 1 | actor 2 | PCP avg (before PRG)" if shelf else "")
+            + " | ms/frame |",
+            "| --- |" + " ---: |" * (len(cols) + 1 + 4 * shelf),
+        ]  # fmt: skip
         for name, row in block["rows"].items():
             cells = [f"{row['pose/' + c]:.2f}" for c in cols]
             if shelf:
-                cells.append(f"{row['pcp/average']:.1f}")
+                cells += [f"{row[f'pcp/actor {a}']:.1f}" for a in range(3)]
+                cells.append(f"**{row['pcp/average']:.1f}** ({row['initial_pcp/average']:.1f})")
             cells.append(f"{row['ms_per_frame']:.1f}")
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")

@@ -8,7 +8,8 @@ and after PRG, the improvement in mm and %, and on Shelf the PCP3D average befor
 Two localisations: the people's ground-truth roots (the pose stage alone) and the epipolar
 matcher + triangulated centres (learning-free; its threshold chosen on synthetic validation
 scenes of the rig). "Before" is the initial pose exactly as PRG receives it (a joint the
-estimator did not find starts from the template at the person's centre).
+estimator did not find starts at its nearest found joint). Last, PRG's person-confidence
+option: pose mAP with the Epi localisation when people below a confidence are dropped.
 
     python experiments/table4_prg.py --prg triangulation=PRG_T.ckpt \
         [heatmap_fusion=PRG_H.ckpt] [volumetric=PRG_V.ckpt] [--volumetric VOL.ckpt] \
@@ -44,6 +45,7 @@ def main() -> None:
     parser.add_argument("--volumetric", default=None, help="VolumetricPoseModule checkpoint")
     parser.add_argument("--datasets", nargs="+", default=["shelf", "synthetic_panoptic"])
     parser.add_argument("--frames", type=int, default=None)
+    parser.add_argument("--person-thresholds", nargs="+", type=float, default=[0.2, 0.4])
     parser.add_argument("--out", default=str(RESULTS / "table4_prg"))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -51,7 +53,7 @@ def main() -> None:
     checkpoints = dict(item.split("=", 1) for item in args.prg)
     report = {
         "command": "python experiments/table4_prg.py " + " ".join(
-            f"--{k} {' '.join(v) if isinstance(v, list) else v}"
+            f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
             for k, v in vars(args).items() if v and k != "out"
         ),
         "machine": f"{platform.machine()} CPU, {torch.get_num_threads()} torch thread",
@@ -85,6 +87,12 @@ def main() -> None:
                     row["pcp_after"] = m["pcp/average"]
                 block["rows"][f"{name} | {localisation}"] = row
                 print(dataset, name, localisation, json.dumps(row))
+            block.setdefault("person_threshold", {})[name] = {"none": row["after_mAP"]}
+            for threshold in args.person_thresholds:
+                prg.hparams.person_threshold = threshold
+                m = pose_metrics(frames, pipeline, mapping=MAPPING).metrics
+                block["person_threshold"][name][f"{threshold:g}"] = m["pose/mAP"]
+            prg.hparams.person_threshold = None
         report["datasets"][dataset] = block
     write(report, Path(args.out))
 
@@ -125,6 +133,19 @@ def write(report: dict, out: Path) -> None:
             cells += [f"{row['ms_initial']:.1f}", f"{row['ms_prg']:.1f}"]
             lines.append(f"| {estimator} | {centres} | " + " | ".join(cells) + " |")
         lines.append("")
+        drops = block.get("person_threshold", {})
+        if drops:
+            keys = list(next(iter(drops.values())))
+            lines += [
+                "PRG's person confidence: pose mAP (Epi+Tri centres) when people below the "
+                "threshold are dropped:",
+                "",
+                "| estimator | " + " | ".join(f"threshold {k}" for k in keys) + " |",
+                "| --- |" + " ---: |" * len(keys),
+            ]
+            for name, values in drops.items():
+                lines.append(f"| {name} | " + " | ".join(f"{values[k]:.1f}" for k in keys) + " |")
+            lines.append("")
     lines.append("Paper (Panoptic, VoxelPose PRN at 32^3 / 48^3 / 64^3): 7.3-8.2 % improvement.")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
