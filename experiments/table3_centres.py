@@ -47,6 +47,17 @@ def data_module(name: str, overrides: list[str]):
     return dm
 
 
+def command_line(script: str, args: argparse.Namespace) -> str:
+    """The command that reproduces a run: ``python experiments/<script>`` and the flags set
+    in ``args`` (``--out`` left out)."""
+    flags = [
+        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+        for k, v in vars(args).items()
+        if v and k != "out"
+    ]
+    return f"python experiments/{script} " + " ".join(flags)
+
+
 def test_frames(name: str, limit: int | None) -> list:
     dm = data_module(name, ["data.test_size=300"] if name.startswith("synthetic") else [])
     dm.setup("test")
@@ -120,12 +131,7 @@ def main() -> None:
 
     mmg, crg, mlp = load_modules(args)
 
-    flags = [
-        f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items()
-        if v and k != "out"
-    ]
-    report = {"command": "python experiments/table3_centres.py " + " ".join(flags), "datasets": {}}
+    report = {"command": command_line("table3_centres.py", args), "datasets": {}}
     for dataset in args.datasets:
         epi, rows = table3_rows(dataset, mmg, crg, mlp)
         frames = test_frames(dataset, args.frames)

@@ -30,7 +30,7 @@ MAPPING = "canonical15_to_shelf14_4da"
 
 
 def main() -> None:
-    from table3_centres import load_modules, table3_rows, test_frames
+    from table3_centres import command_line, load_modules, table3_rows, test_frames
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mmg", default=None, help="trained MMG checkpoint (required)")
@@ -62,12 +62,7 @@ def main() -> None:
         from mvgnn.models.prg import PRGModule
 
         prg = PRGModule.load_from_checkpoint(args.prg, map_location="cpu").eval()
-    flags = [
-        f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items()
-        if v and k != "out"
-    ]
-    report = {"command": "python experiments/table3_poses.py " + " ".join(flags), "datasets": {}}
+    report = {"command": command_line("table3_poses.py", args), "datasets": {}}
     for dataset in args.datasets:
         epi, rows = table3_rows(dataset, mmg, crg, mlp)
         frames = test_frames(dataset, args.frames)

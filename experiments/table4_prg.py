@@ -38,7 +38,7 @@ MAPPING = "canonical15_to_shelf14_4da"
 
 
 def main() -> None:
-    from table3_centres import VALIDATION_RIG, choose_threshold, test_frames
+    from table3_centres import VALIDATION_RIG, choose_threshold, command_line, test_frames
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--prg", nargs="+", required=True, help="estimator=PRG checkpoint")
@@ -52,10 +52,7 @@ def main() -> None:
 
     checkpoints = dict(item.split("=", 1) for item in args.prg)
     report = {
-        "command": "python experiments/table4_prg.py " + " ".join(
-            f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-            for k, v in vars(args).items() if v and k != "out"
-        ),
+        "command": command_line("table4_prg.py", args),
         "machine": f"{platform.machine()} CPU, {torch.get_num_threads()} torch thread",
         "mapping": MAPPING,
         "datasets": {},
