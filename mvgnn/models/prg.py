@@ -13,8 +13,8 @@ offset (mm, world) and a parallel MLP its confidence.
 Two inputs go beyond the paper, each switchable:
 
 * ``prior_features``: the initial estimator's per-joint confidence and whether it found the
-  joint at all (a missing joint starts from a template at the person's centre), so the
-  network can tell a measured joint from a guess.
+  joint at all (a missing joint starts at its nearest found joint, see
+  :func:`fill_missing_joints`), so the network can tell a measured joint from a guess.
 * ``camera_features``: per node, the world directions of its view's image x and y axes and the
   view's mm per pixel at the joint's depth. An image displacement (what the descriptor sees)
   only becomes a 3D offset through the camera; without this, a max-pool over views that do
@@ -68,7 +68,7 @@ ROOT = get_skeleton("canonical15").index("hip_centre")
 class RefinedPoses:
     """PRG's output for ``P`` people: ``poses [P, J, 3]`` (mm), ``joint_confidence [P, J]``
     and ``person_confidence [P]`` in [0, 1], and the ``initial [P, J, 3]`` poses it refined
-    (missing joints filled from the template)."""
+    (missing joints filled by :func:`fill_missing_joints`)."""
 
     poses: Tensor
     joint_confidence: Tensor
