@@ -28,6 +28,15 @@ REFINERS = {
 }
 
 
+def _checkpoint(value: str, module: str) -> str:
+    """``value`` as a checkpoint path; ``shipped``: the packaged ``module`` checkpoint."""
+    if value == "shipped":
+        from mvgnn.assets import checkpoint_path
+
+        return str(checkpoint_path(module))
+    return value
+
+
 def _matcher(cfg: DictConfig):
     from mvgnn.models.mmg import MATCHERS, MMGModule
 
@@ -36,7 +45,7 @@ def _matcher(cfg: DictConfig):
     if cfg.matcher == "learned":
         if not cfg.get("mmg_checkpoint"):
             raise ValueError("mmg_checkpoint: required with matcher=learned (or pick a baseline)")
-        module = MMGModule.load_from_checkpoint(cfg.mmg_checkpoint)
+        module = MMGModule.load_from_checkpoint(_checkpoint(cfg.mmg_checkpoint, "mmg"))
     else:
         module = MMGModule(matcher=cfg.matcher)
     if cfg.get("threshold") is not None:
@@ -55,7 +64,10 @@ def _refiner(cfg: DictConfig):
         return None
     if cfg.refiner not in REFINERS:
         raise ValueError(f"refiner: {cfg.refiner!r} is not one of {sorted(REFINERS)}")
-    module = get_class(REFINERS[cfg.refiner]).load_from_checkpoint(cfg.refiner_checkpoint).eval()
+    if cfg.refiner_checkpoint == "shipped" and cfg.refiner != "crg":
+        raise ValueError(f"refiner_checkpoint: only CRG is shipped, not {cfg.refiner!r}")
+    path = _checkpoint(cfg.refiner_checkpoint, "crg")
+    module = get_class(REFINERS[cfg.refiner]).load_from_checkpoint(path).eval()
     overrides = {k: v for k, v in (cfg.get("search") or {}).items() if v is not None}
     unknown = set(overrides) - set(SEARCH_DEFAULTS)
     if unknown:
@@ -90,7 +102,8 @@ def _pose_stage(cfg: DictConfig):
     if cfg.get("prg_checkpoint"):
         from mvgnn.models.prg import PRGModule
 
-        prg = PRGModule.load_from_checkpoint(cfg.prg_checkpoint, map_location="cpu").eval()
+        path = _checkpoint(cfg.prg_checkpoint, "prg")
+        prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
         if cfg.get("person_threshold") is not None:
             prg.hparams.person_threshold = float(cfg.person_threshold)
     return estimator, prg

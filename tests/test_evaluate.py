@@ -81,6 +81,18 @@ def test_poses_with_prg_are_scored_and_written(tmp_path):
     assert "pose/mAP" not in none
 
 
+def test_shipped_modules_run_offline(tmp_path):
+    shipped = ["mmg_checkpoint=shipped", "refiner_checkpoint=shipped", "prg_checkpoint=shipped"]
+    metrics = evaluate(_compose([*TINY, *shipped], tmp_path))
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["matcher"] == "learned" and report["prg_checkpoint"] == "shipped"
+    assert report["search"]["mode"] == "paper" and metrics["queries_per_frame"] > 0
+    assert 0.0 <= metrics["pose/mAP"] <= 100.0 and metrics["ms/prg"] > 0
+    with pytest.raises(ValueError, match="only CRG is shipped"):
+        evaluate(_compose([*TINY, "matcher=epipolar", "refiner=mlp_baseline",
+                           "refiner_checkpoint=shipped"], tmp_path))  # fmt: skip
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [

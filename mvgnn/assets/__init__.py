@@ -1,4 +1,5 @@
-"""Files shipped inside the package: the calibrations of public rigs (see README.md here).
+"""Files shipped inside the package: the calibrations of public rigs and small trained
+modules (see README.md here and checkpoints/README.md).
 
 Plain Python and the standard library only, so the table is cheap to import; readers in
 :mod:`mvgnn.data.readers` turn the files into cameras (``load_shipped_rig("shelf")``).
@@ -9,7 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ASSETS_DIR", "SHIPPED_RIGS", "ShippedRig", "rig_path"]
+__all__ = ["ASSETS_DIR", "SHIPPED_CHECKPOINTS", "SHIPPED_RIGS", "ShippedRig", "checkpoint_path",
+           "rig_path"]  # fmt: skip
 
 ASSETS_DIR = Path(__file__).resolve().parent
 
@@ -42,3 +44,23 @@ def rig_path(name: str) -> Path:
         return ASSETS_DIR / "rigs" / SHIPPED_RIGS[name].file
     except KeyError:
         raise KeyError(f"no shipped rig {name!r}; shipped: {sorted(SHIPPED_RIGS)}") from None
+
+
+#: The trained modules shipped under ``checkpoints/`` (weights and hyperparameters only, no
+#: optimiser state), trained image-free on synthetic Shelf-rig scenes by the commands in
+#: ``checkpoints/README.md``.
+SHIPPED_CHECKPOINTS: dict[str, str] = {
+    "mmg": "mmg.ckpt",
+    "crg": "crg.ckpt",
+    "prg": "prg.ckpt",
+}
+
+
+def checkpoint_path(name: str) -> Path:
+    """The file of shipped module ``name`` (one of :data:`SHIPPED_CHECKPOINTS`)."""
+    try:
+        return ASSETS_DIR / "checkpoints" / SHIPPED_CHECKPOINTS[name]
+    except KeyError:
+        raise KeyError(
+            f"no shipped checkpoint {name!r}; shipped: {sorted(SHIPPED_CHECKPOINTS)}"
+        ) from None
