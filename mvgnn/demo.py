@@ -5,11 +5,13 @@
    projected through its 5 real cameras with pixel noise and outlier views, then triangulated
    back (weighted DLT and the robust variant); MPJPE and PCP3D against the known truth (on
    Shelf-14 joints, 4D-Association's head mapping) are printed.
-2. When the real data is found (``$MVGNN_DATA``, default ``../shared/data``): the projected
-   Shelf ground truth against the real OpenPose candidates, and the reference check of the
-   Shelf scorer on 4D-Association's own output (PCP 96.3 expected).
-
-The learned pipeline (MMG, CRG, PRG) replaces part 1 as it lands.
+2. The whole chain with the shipped trained modules (``mvgnn/assets/checkpoints``): MMG,
+   CRG, the triangulation estimator and PRG on synthetic Shelf-rig test scenes (noise-model
+   detections), pose AP / MPJPE before and after PRG.
+3. When the real data is found (``$MVGNN_DATA``, default ``../shared/data``): the projected
+   Shelf ground truth against the real OpenPose candidates, the reference check of the
+   Shelf scorer on 4D-Association's own output (PCP 96.3 expected), and the shipped PRG's
+   chain (Epi + triangulation of the PAF-parsed people + PRG) on the 301 real frames.
 """
 
 from __future__ import annotations
@@ -66,6 +68,57 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     print(f"  (both triangulations: {elapsed_ms:.1f} ms)")
 
 
+def _shipped_pipeline(matcher: str):
+    """A :class:`~mvgnn.pipeline.PosePipeline` of the shipped modules: ``matcher`` ``"mmg"``
+    (shipped MMG + CRG) or ``"epipolar"`` (threshold 0.8, chosen on synthetic Shelf-rig
+    validation scenes), then the triangulation estimator and the shipped PRG."""
+    from mvgnn.assets import checkpoint_path
+    from mvgnn.models.crg import CRGModule
+    from mvgnn.models.initial_pose import TriangulationPoseEstimator
+    from mvgnn.models.mmg import MMGModule
+    from mvgnn.models.prg import PRGModule
+    from mvgnn.pipeline import PosePipeline
+
+    prg = PRGModule.load_from_checkpoint(checkpoint_path("prg"), map_location="cpu").eval()
+    if matcher == "epipolar":
+        epi = MMGModule(matcher="epipolar")
+        epi.hparams.threshold = 0.8
+        return PosePipeline(epi, TriangulationPoseEstimator(), prg=prg)
+    mmg = MMGModule.load_from_checkpoint(checkpoint_path("mmg")).eval()
+    crg = CRGModule.load_from_checkpoint(checkpoint_path("crg")).eval()
+    return PosePipeline(mmg, TriangulationPoseEstimator(), refiner=crg, prg=prg)
+
+
+def chain_demo(num_scenes: int) -> None:
+    from mvgnn.data.datamodules import SyntheticDataModule
+    from mvgnn.evaluation import pose_metrics
+
+    data = SyntheticDataModule("shelf", test_size=num_scenes).dataset("test")
+    frames = [data.frame(i) for i in range(num_scenes)]
+    m = pose_metrics(frames, _shipped_pipeline("mmg")).metrics
+    print(
+        f"Shipped MMG + CRG + triangulation + PRG on {num_scenes} synthetic Shelf-rig scenes "
+        f"(noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
+        f"{m['initial/mAP']:.1f}), MPJPE {m['pose/MPJPE']:.1f} mm (before PRG "
+        f"{m['initial/MPJPE']:.1f}), {m['ms_per_frame']:.0f} ms per frame"
+    )
+
+
+def real_chain_demo(root) -> None:
+    from mvgnn.data.datamodules import ShelfDataModule
+    from mvgnn.evaluation import pose_metrics
+
+    frames = list(ShelfDataModule(root=str(root)).dataset)
+    result = pose_metrics(frames, _shipped_pipeline("epipolar"),
+                          mapping="canonical15_to_shelf14_4da")  # fmt: skip
+    print(
+        f"Shipped chain on the real Shelf detections (Epi + triangulation of the PAF-parsed "
+        f"people + PRG; {result.metrics['ms_per_frame']:.0f} ms per frame; before PRG "
+        f"{result.metrics['initial_pcp/average']:.1f}):"
+    )
+    print(result.pcp)
+
+
 def real_shelf_demo(root) -> None:
     import torch
 
@@ -117,16 +170,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--noise-px", type=float, default=2.0, help="pixel noise (std, px)")
     parser.add_argument("--outliers", type=float, default=0.1, help="share of outlier views")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenes", type=int, default=20, help="synthetic scenes for the chain")
     parser.add_argument("--data", default=None, help="real-data root (default: $MVGNN_DATA)")
     args = parser.parse_args(argv)
 
+    import torch
+
     from mvgnn.paths import ENV_VAR, data_root
 
+    torch.set_num_threads(1)  # small graphs: a second thread costs more than it brings
     synthetic_demo(args.people, args.noise_px, args.outliers, args.seed)
+    print()
+    chain_demo(args.scenes)
     root = data_root(args.data)
     if (root / "shelf" / "4d_association" / "gt.txt").exists():
         print()
         real_shelf_demo(root)
+        print()
+        real_chain_demo(root)
     else:
         print(f"\nReal Shelf data not found at {root} (set {ENV_VAR}): skipping the real part.")
 
