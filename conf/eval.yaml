@@ -16,6 +16,7 @@ task_name: eval
 torch_threads: 1
 seed: 0
 frames: null            # at most this many test frames (null: all)
+views: null             # evaluate with only these views of each frame (names or indices; null: all)
 matcher: learned        # learned (needs mmg_checkpoint) | epipolar | ground_truth
 mmg_checkpoint: null    # a trained MMGModule checkpoint; shipped: the packaged one
 threshold: null         # clustering threshold (null: the module's)

@@ -2,7 +2,8 @@
 
 Each job directory of a Hydra multirun holds ``metrics.json`` (written by ``mvgnn-eval``)
 and ``.hydra/overrides.yaml``; one row per job: its swept overrides, then centre AP, mAR,
-MPJPE, matching F1, CRG queries per frame and ms per frame.
+MPJPE, matching F1, CRG queries per frame and ms per frame, and the pose columns (pose AP,
+mAP, MPJPE after PRG) where the jobs scored poses.
 
     python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/X.md
 """
@@ -16,26 +17,30 @@ from pathlib import Path
 import yaml
 
 COLUMNS = ("AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1")
+POSE_COLUMNS = ("pose/AP@50", "pose/AP@100", "pose/mAP", "pose/MPJPE")
 
 
-def collect(sweep: Path) -> tuple[list[str], list[list[str]]]:
+def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
     jobs = sorted((p for p in sweep.iterdir() if (p / "metrics.json").exists()), key=_job_number)
     if not jobs:
         raise FileNotFoundError(f"{sweep}: no job directory with a metrics.json")
     swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
     keys = list(swept)
+    metrics = [json.loads((job / "metrics.json").read_text())["metrics"] for job in jobs]
+    pose = [c for c in POSE_COLUMNS if all(c in m for m in metrics)]
     rows = []
-    for job in jobs:
+    for job, m in zip(jobs, metrics, strict=True):
         overrides = dict(o.split("=", 1) for o in yaml.safe_load(
             (job / ".hydra" / "overrides.yaml").read_text()
         ))  # fmt: skip
-        m = json.loads((job / "metrics.json").read_text())["metrics"]
+        queries = m["queries_per_frame"]
         rows.append(
             [overrides.get(k, "") for k in keys]
             + [f"{m[c]:.2f}" for c in COLUMNS]
-            + [f"{m['queries_per_frame']:.0f}", f"{m['ms_per_frame']:.1f}"]
+            + ["" if queries != queries else f"{queries:.0f}", f"{m['ms_per_frame']:.1f}"]
+            + [f"{m[c]:.2f}" for c in pose]
         )
-    return keys, rows
+    return keys, rows, pose
 
 
 def _job_number(path: Path) -> int:
@@ -49,8 +54,8 @@ def main() -> None:
     parser.add_argument("--title", default="mvgnn-eval sweep")
     parser.add_argument("--command", default="", help="the command that ran the sweep")
     args = parser.parse_args()
-    keys, rows = collect(args.sweep)
-    header = [*keys, *COLUMNS, "queries/frame", "ms/frame"]
+    keys, rows, pose = collect(args.sweep)
+    header = [*keys, *COLUMNS, "queries/frame", "ms/frame", *pose]
     lines = [f"# {args.title}", ""]
     if args.command:
         lines += [f"Command: `{args.command}`", ""]

@@ -131,6 +131,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     frames = list(datamodule.test_dataloader().dataset)
     if cfg.get("frames"):
         frames = frames[: int(cfg.frames)]
+    if cfg.get("views") is not None:
+        frames = [_subset_views(frame, list(cfg.views)) for frame in frames]
     metrics = localization_metrics(frames, matcher, refiner)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -151,6 +153,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         "estimator": None if estimator is None else _plain(cfg.estimator),
         "prg_checkpoint": cfg.get("prg_checkpoint"),
         "pose_mapping": cfg.get("pose_mapping"),
+        "views": None if cfg.get("views") is None else [str(v) for v in cfg.views],
         "metrics": metrics,
     }
     (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -162,6 +165,23 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         keys = ["pose/mAP", "pose/mAR", "pose/MPJPE", "initial/MPJPE"]
         log.info("poses: %s", ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
     return metrics
+
+
+def _subset_views(frame, views: list):
+    """The frame seen by ``views`` only (view names or indices, in that order): the same
+    scene with fewer cameras, for a model trained on more (paper Table A1)."""
+    names = frame.view_names or [str(v) for v in range(frame.num_views)]
+    indices = []
+    for view in views:
+        if isinstance(view, int) and 0 <= view < frame.num_views:
+            indices.append(view)
+        elif str(view) in names:
+            indices.append(names.index(str(view)))
+        else:
+            raise ValueError(f"views: {view!r} is not a view of the data (views: {names})")
+    if len(indices) < 2:
+        raise ValueError(f"views: {views} leaves fewer than 2 views")
+    return frame.subset_views(indices)
 
 
 def _plain(node):

@@ -118,10 +118,29 @@ def test_search_eps_larger_than_tau0_is_refused(tmp_path):
         evaluate(cfg)
 
 
-@pytest.mark.parametrize("preset", ["crg_search_sweep", "crg_shrink_sweep"])
+def test_fewer_views_of_the_same_frames(tmp_path):
+    base = [*TINY, "matcher=ground_truth", "estimator.name=ground_truth"]
+    five = evaluate(_compose(base, tmp_path))
+    three = evaluate(_compose([*base, "views=[0,2,4]"], tmp_path))
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["views"] == ["0", "2", "4"]
+    # The same people, seen by fewer cameras: the GT association finds no more of them.
+    assert three["mAR"] <= five["mAR"] + 1e-9
+    by_name = evaluate(_compose([*base, "views=['0','2','4']"], tmp_path))
+    assert by_name["mAR"] == pytest.approx(three["mAR"])
+    with pytest.raises(ValueError, match="views: 'nine' is not a view"):
+        evaluate(_compose([*base, "views=[0,nine]"], tmp_path))
+    with pytest.raises(ValueError, match="fewer than 2 views"):
+        evaluate(_compose([*base, "views=[1]"], tmp_path))
+
+
+@pytest.mark.parametrize("preset", ["crg_search_sweep", "crg_shrink_sweep", "views_sweep"])
 def test_sweep_presets_compose_as_multiruns(preset):
     cfg = _compose([f"experiment={preset}", "matcher=epipolar"])
     assert cfg.hydra.mode.name == "MULTIRUN"
     params = cfg.hydra.sweeper.params
-    assert all(key.startswith("search.") for key in params)
+    if preset == "views_sweep":
+        assert list(params) == ["views"] and params.views.count("],[") == 2
+    else:
+        assert all(key.startswith("search.") for key in params)
     assert cfg.data._target_.endswith("SyntheticDataModule")
