@@ -68,34 +68,14 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     print(f"  (both triangulations: {elapsed_ms:.1f} ms)")
 
 
-def _shipped_pipeline(matcher: str):
-    """A :class:`~mvgnn.pipeline.PosePipeline` of the shipped modules: ``matcher`` ``"mmg"``
-    (shipped MMG + CRG) or ``"epipolar"`` (threshold 0.8, chosen on synthetic Shelf-rig
-    validation scenes), then the triangulation estimator and the shipped PRG."""
-    from mvgnn.assets import checkpoint_path
-    from mvgnn.models.crg import CRGModule
-    from mvgnn.models.initial_pose import TriangulationPoseEstimator
-    from mvgnn.models.mmg import MMGModule
-    from mvgnn.models.prg import PRGModule
-    from mvgnn.pipeline import PosePipeline
-
-    prg = PRGModule.load_from_checkpoint(checkpoint_path("prg"), map_location="cpu").eval()
-    if matcher == "epipolar":
-        epi = MMGModule(matcher="epipolar")
-        epi.hparams.threshold = 0.8
-        return PosePipeline(epi, TriangulationPoseEstimator(), prg=prg)
-    mmg = MMGModule.load_from_checkpoint(checkpoint_path("mmg")).eval()
-    crg = CRGModule.load_from_checkpoint(checkpoint_path("crg")).eval()
-    return PosePipeline(mmg, TriangulationPoseEstimator(), refiner=crg, prg=prg)
-
-
 def chain_demo(num_scenes: int) -> None:
     from mvgnn.data.datamodules import SyntheticDataModule
     from mvgnn.evaluation import pose_metrics
+    from mvgnn.pipeline import PosePipeline
 
     data = SyntheticDataModule("shelf", test_size=num_scenes).dataset("test")
     frames = [data.frame(i) for i in range(num_scenes)]
-    m = pose_metrics(frames, _shipped_pipeline("mmg")).metrics
+    m = pose_metrics(frames, PosePipeline.shipped("mmg")).metrics
     print(
         f"Shipped MMG + CRG + triangulation + PRG on {num_scenes} synthetic Shelf-rig scenes "
         f"(noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
@@ -107,9 +87,10 @@ def chain_demo(num_scenes: int) -> None:
 def real_chain_demo(root) -> None:
     from mvgnn.data.datamodules import ShelfDataModule
     from mvgnn.evaluation import pose_metrics
+    from mvgnn.pipeline import PosePipeline
 
     frames = list(ShelfDataModule(root=str(root)).dataset)
-    result = pose_metrics(frames, _shipped_pipeline("epipolar"),
+    result = pose_metrics(frames, PosePipeline.shipped("epipolar"),
                           mapping="canonical15_to_shelf14_4da")  # fmt: skip
     print(
         f"Shipped chain on the real Shelf detections (Epi + triangulation of the PAF-parsed "

@@ -78,6 +78,35 @@ class PosePipeline:
         self.prg = prg
         self.template = joint_height_template()
 
+    @classmethod
+    def shipped(cls, matcher: str = "mmg", refiner: bool = True, prg: bool = True) -> PosePipeline:
+        """The chain of the modules shipped in :mod:`mvgnn.assets` (trained on synthetic
+        Shelf-rig scenes): ``matcher`` ``"mmg"`` (the shipped MMG, with the shipped CRG if
+        ``refiner``) or ``"epipolar"`` (threshold 0.8, chosen on synthetic Shelf-rig
+        validation scenes; no CRG), the triangulation estimator, and the shipped PRG if
+        ``prg``."""
+        from mvgnn.assets import checkpoint_path
+        from mvgnn.models.crg import CRGModule
+        from mvgnn.models.initial_pose import TriangulationPoseEstimator
+        from mvgnn.models.mmg import MMGModule
+        from mvgnn.models.prg import PRGModule
+
+        if matcher not in ("mmg", "epipolar"):
+            raise ValueError(f"PosePipeline.shipped: matcher {matcher!r} is not mmg or epipolar")
+        crg = None
+        if matcher == "epipolar":
+            match = MMGModule(matcher="epipolar")
+            match.hparams.threshold = 0.8
+        else:
+            match = MMGModule.load_from_checkpoint(checkpoint_path("mmg")).eval()
+            if refiner:
+                crg = CRGModule.load_from_checkpoint(checkpoint_path("crg")).eval()
+        refine = None
+        if prg:
+            refine = PRGModule.load_from_checkpoint(checkpoint_path("prg"), map_location="cpu")
+            refine = refine.eval()
+        return cls(match, TriangulationPoseEstimator(), refiner=crg, prg=refine)
+
     def centres(self, frame: Frame) -> tuple[Tensor, Tensor, dict[str, float]]:
         """The person centres ``[P, 3]`` (mm) and scores ``[P]`` of ``frame``, and the
         milliseconds of each localisation stage."""

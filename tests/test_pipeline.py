@@ -96,3 +96,16 @@ def test_other_ground_truth_joints_need_a_mapping(frames):
     result = pose_metrics([shelf], pipeline, mapping="canonical15_to_shelf14_4da")
     assert result.pcp is not None and "pcp/average" in result.metrics
     assert all(p.poses.shape[1:] == (14, 3) for p in result.predictions)
+
+
+def test_the_shipped_chain_runs_on_a_frame_of_another_view_count(frames):
+    pipeline = PosePipeline.shipped()
+    assert pipeline.refiner is not None and pipeline.prg is not None
+    assert pipeline.matcher.hparams.matcher == "learned"
+    out = pipeline(frames[0].subset_views([0, 1, 3]))
+    assert out.poses.shape[1:] == (15, 3) and out.poses.isfinite().all()
+    assert set(out.milliseconds) == {"localise", "refine_centres", "initial_poses", "prg"}
+    bare = PosePipeline.shipped("epipolar", prg=False)
+    assert bare.refiner is None and bare.prg is None
+    with pytest.raises(ValueError, match="is not mmg or epipolar"):
+        PosePipeline.shipped("magic")
