@@ -135,20 +135,20 @@ class PosePipeline:
         start = time.perf_counter()
         initial = self.estimator(frame, centres)
         ms["initial_poses"] = 1e3 * (time.perf_counter() - start)
-        start_poses, missing = fill_missing_joints(
-            initial.poses.to(dtype), centres, self.template, frame.evidence.joints
-        )
-        confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
-        poses = start_poses
-        if self.prg is not None:
+        if self.prg is None:
+            start_poses, missing = fill_missing_joints(
+                initial.poses.to(dtype), centres, self.template, frame.evidence.joints
+            )
+            confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
+            poses = start_poses
+        else:
+            # PRG fills the missing joints itself (the same rule) and starts from them.
             start = time.perf_counter()
             refined = self.prg.refine(frame, centres, initial, drop_unsure=False)
             ms["prg"] = 1e3 * (time.perf_counter() - start)
-            if self.prg.hparams.person_threshold is not None:
-                keep = refined.person_confidence >= float(self.prg.hparams.person_threshold)
-                centres, scores, missing = centres[keep], scores[keep], missing[keep]
-            else:
-                keep = torch.ones(centres.shape[0], dtype=torch.bool)
+            keep = self.prg.confident(refined.person_confidence)
+            missing = ~torch.isfinite(initial.poses).all(-1)[keep]
+            centres, scores = centres[keep], scores[keep]
             poses, confidence = refined.poses[keep].to(dtype), refined.joint_confidence[keep]
             start_poses = refined.initial[keep].to(dtype)
             scores = scores * refined.person_confidence[keep].to(dtype)

@@ -504,6 +504,13 @@ class PRGModule(FrameGraphModule):
         return out["loss"]
 
     # --- inference ---------------------------------------------------------------------------
+    def confident(self, person_confidence: Tensor) -> Tensor:
+        """Which people ``[P]`` (bool) pass ``person_threshold`` (all when it is ``None``)."""
+        threshold = self.hparams.person_threshold
+        if threshold is None:
+            return torch.ones_like(person_confidence, dtype=torch.bool)
+        return person_confidence >= float(threshold)
+
     @torch.inference_mode()
     def refine(
         self,
@@ -536,8 +543,8 @@ class PRGModule(FrameGraphModule):
         joint_conf = torch.sigmoid(logits).to(dtype).cpu().view(-1, num_joints)
         person_conf = joint_conf.mean(-1)
         keep = torch.ones_like(person_conf, dtype=torch.bool)
-        if drop_unsure and self.hparams.person_threshold is not None:
-            keep = person_conf >= float(self.hparams.person_threshold)
+        if drop_unsure:
+            keep = self.confident(person_conf)
         return RefinedPoses(poses[keep], joint_conf[keep], person_conf[keep], start[keep])
 
 
