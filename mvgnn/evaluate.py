@@ -117,7 +117,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     from hydra.utils import instantiate
 
     from mvgnn.data.predictions import write_predictions
-    from mvgnn.evaluation import localization_metrics, pose_metrics
+    from mvgnn.evaluation import localization_metrics, pose_metrics, with_centre_labels
     from mvgnn.pipeline import PosePipeline
 
     if cfg.get("torch_threads") is not None:
@@ -133,6 +133,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         frames = frames[: int(cfg.frames)]
     if cfg.get("views") is not None:
         frames = [_subset_views(frame, list(cfg.views)) for frame in frames]
+    # Labelled once here: both scorers below need the labels and skip labelled frames.
+    frames = [with_centre_labels(f) if f.poses is not None else f for f in frames]
     metrics = localization_metrics(frames, matcher, refiner)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
