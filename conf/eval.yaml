@@ -7,6 +7,9 @@
 #   mvgnn-eval -m experiment=crg_search_sweep mmg_checkpoint=... refiner_checkpoint=...
 defaults:
   - _self_
+  - pipeline_defaults    # matcher, checkpoints, estimator, ...: the chain's keys (conf/pipeline_defaults.yaml)
+  - pipeline: null       # a named chain setting those keys together (conf/pipeline/)
+  - pose_stage: null     # a named estimator + its PRG (conf/pose_stage/)
   - data: shelf
   - paths: default
   - hydra: default
@@ -17,24 +20,8 @@ torch_threads: 1
 seed: 0
 frames: null            # at most this many test frames (null: all)
 views: null             # evaluate with only these views of each frame (names or indices; null: all)
-matcher: learned        # learned (needs mmg_checkpoint) | epipolar | ground_truth
-mmg_checkpoint: null    # a trained MMGModule checkpoint; shipped: the packaged one
-threshold: null         # clustering threshold (null: the module's)
-refiner: crg            # crg | mlp_baseline: the class of refiner_checkpoint
-refiner_checkpoint: null  # null: triangulation only; shipped: the packaged CRG
-search:                 # CRG search settings to override (null: the checkpoint's)
-  mode: null
-  r0: null
-  tau0: null
-  radius_factor: null
-  step_factor: null
-  eps: null
-  nms_distance: null
-  score_threshold: null
-estimator:              # initial poses of the people found (null: localisation only)
-  name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
-prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)
-person_threshold: null  # with PRG: drop people below this confidence (null: the checkpoint's)
+oracle_centres: false   # poses at the ground-truth roots (the pose stage alone, Table 4)
+progress: true          # progress bars over the frames
 # From the estimators' canonical15 joints to the ground truth's where they differ; on Shelf
 # the head rule is fixed in advance: 4D-Association's, from the shoulders and head centre.
 pose_mapping: canonical15_to_shelf14_4da

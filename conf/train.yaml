@@ -2,6 +2,8 @@
 # scenes through the Shelf rig). Every group can be swapped on the command line, e.g.
 #   mvgnn-train model=crg data=synthetic_campus trainer.max_epochs=5
 #   mvgnn-train -m model.hidden_channels=32,64        (a multirun sweep)
+#   mvgnn-train stages=[mmg,crg,prg]                  (all three, one after the other)
+#   mvgnn-train experiment=shipped_modules            (retrain the shipped modules)
 defaults:
   - _self_
   - data: synthetic_shelf
@@ -19,3 +21,6 @@ seed: 0            # seeds torch, numpy and python (Lightning's seed_everything)
 train: true        # run Trainer.fit
 test: false        # then Trainer.test on the data group's test set, with the best checkpoint
 ckpt_path: null    # resume from this checkpoint
+stages: null       # e.g. [mmg,crg,prg]: train these model configs one after the other, each
+                   # into <output_dir>/<stage>/ (the other overrides apply to every stage)
+stage_overrides: null  # per stage, its own overrides, e.g. "{mmg: [trainer.max_epochs=10]}"

@@ -30,12 +30,9 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 
 from mvgnn.evaluation import localization_metrics
-from mvgnn.metrics import MatchingScores, matching_scores_from_labels
-from mvgnn.models.association import cluster_candidates
 from mvgnn.models.mmg import MMGModule
 
 RESULTS = Path(__file__).resolve().parent / "results"
-THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 VALIDATION_RIG = {"shelf": "synthetic_shelf", "synthetic_panoptic": "synthetic_panoptic"}
 
 
@@ -70,18 +67,7 @@ def choose_threshold(module: MMGModule, rig_data: str) -> float:
     the rig (never on the test frames)."""
     dm = data_module(rig_data, ["data.val_size=100"])
     dm.setup("validate")
-    frames = list(dm.val_dataloader().dataset)
-    graphs = [module.build_graph(f) for f in frames]
-    with torch.inference_mode():
-        scored = [module.pair_scores(g) for g in graphs]
-    best = (-1.0, THRESHOLD_GRID[0])
-    for threshold in THRESHOLD_GRID:
-        match = MatchingScores(0, 0, 0)
-        for graph, (pairs, scores) in zip(graphs, scored, strict=True):
-            labels = cluster_candidates(pairs, scores, graph.view_index, threshold)
-            match += matching_scores_from_labels(labels.numpy(), graph.person_index.numpy())
-        best = max(best, (match.f1, threshold))
-    return best[1]
+    return module.choose_threshold(list(dm.val_dataloader().dataset))
 
 
 def table3_rows(dataset: str, mmg: MMGModule, crg=None, mlp=None) -> tuple[MMGModule, dict]:

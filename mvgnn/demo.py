@@ -1,4 +1,4 @@
-"""``mvgnn-demo``: the README's main job, showing what is built so far.
+"""``mvgnn-demo``: the README's main job (``conf/demo.yaml``), a Hydra app.
 
 1. Embedded default (nothing outside the package): real motion-capture poses from the
    shipped pose bank are placed in the shipped Shelf rig's space by the scene sampler,
@@ -12,14 +12,24 @@
    Shelf ground truth against the real OpenPose candidates, the reference check of the
    Shelf scorer on 4D-Association's own output (PCP 96.3 expected), and the shipped PRG's
    chain (Epi + triangulation of the PAF-parsed people + PRG) on the 301 real frames.
+
+Pictures of one synthetic scene and one real frame go to ``<run dir>/pictures``. With
+``train=true`` the MMG, CRG and PRG are first retrained (``mvgnn-train
+experiment=shipped_modules``, into ``<run dir>/train``) and used in place of the shipped ones.
+``demo(cfg)`` is a plain function (tests call it on a composed config); ``main`` the
+``@hydra.main`` console script.
 """
 
 from __future__ import annotations
 
-import argparse
+import logging
 import time
+from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig
+
+log = logging.getLogger(__name__)
 
 
 def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: int) -> None:
@@ -68,36 +78,73 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     print(f"  (both triangulations: {elapsed_ms:.1f} ms)")
 
 
-def chain_demo(num_scenes: int) -> None:
+def chain_demo(num_scenes: int, modules: dict, pictures: Path | None) -> None:
     from mvgnn.data.datamodules import SyntheticDataModule
     from mvgnn.evaluation import pose_metrics
-    from mvgnn.pipeline import PosePipeline
+    from mvgnn.pipeline import build_pipeline
 
-    data = SyntheticDataModule("shelf", test_size=num_scenes).dataset("test")
-    frames = [data.frame(i) for i in range(num_scenes)]
-    m = pose_metrics(frames, PosePipeline.shipped("mmg")).metrics
+    data = SyntheticDataModule("shelf", test_size=num_scenes)
+    frames = [data.dataset("test").frame(i) for i in range(num_scenes)]
+    settings = {
+        "matcher": "learned", "mmg_checkpoint": modules["mmg"], "threshold": "auto",
+        "refiner_checkpoint": modules["crg"], "prg_checkpoint": modules["prg"],
+    }  # fmt: skip
+    pipeline = build_pipeline(settings, validation_frames=data.validation_scenes)
+    result = pose_metrics(frames, pipeline)
+    m = result.metrics
     print(
-        f"Shipped MMG + CRG + triangulation + PRG on {num_scenes} synthetic Shelf-rig scenes "
-        f"(noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
+        f"{modules['label']} MMG + CRG + triangulation + PRG on {num_scenes} synthetic "
+        f"Shelf-rig scenes (noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
         f"{m['initial/mAP']:.1f}), MPJPE {m['pose/MPJPE']:.1f} mm (before PRG "
         f"{m['initial/MPJPE']:.1f}), {m['ms_per_frame']:.0f} ms per frame"
     )
+    if pictures is not None:
+        _draw(pictures / "synthetic", frames[0], pipeline(frames[0]))
 
 
-def real_chain_demo(root) -> None:
+def _draw(stem: Path, frame, found) -> None:
+    from mvgnn.plots import plot_scene, plot_views
+
+    title = f"{frame.source} frame {frame.index}: {len(found.poses)} found (truth in black)"
+    scene = plot_scene(
+        f"{stem}_scene.png", frame.cameras, found.poses, found.joints, truth=frame.poses,
+        truth_joints=frame.pose_joints, scores=found.scores, space_center=frame.space_center,
+        space_size=frame.space_size, camera_names=frame.view_names, title=title,
+    )  # fmt: skip
+    views = plot_views(f"{stem}_views.png", frame, found.poses, found.joints, title=title)
+    print(f"  pictures: {scene}, {views}")
+
+
+def real_chain_demo(root, modules: dict, pictures: Path | None) -> None:
     from mvgnn.data.datamodules import ShelfDataModule
     from mvgnn.evaluation import pose_metrics
-    from mvgnn.pipeline import PosePipeline
+    from mvgnn.pipeline import build_pipeline
 
-    frames = list(ShelfDataModule(root=str(root)).dataset)
-    result = pose_metrics(frames, PosePipeline.shipped("epipolar"),
-                          mapping="canonical15_to_shelf14_4da")  # fmt: skip
+    data = ShelfDataModule(root=str(root))
+    frames = list(data.dataset)
+    settings = {"matcher": "epipolar", "threshold": "auto", "prg_checkpoint": modules["prg"]}
+    pipeline = build_pipeline(settings, validation_frames=data.validation_scenes)
+    result = pose_metrics(frames, pipeline, mapping="canonical15_to_shelf14_4da")
     print(
-        f"Shipped chain on the real Shelf detections (Epi + triangulation of the PAF-parsed "
-        f"people + PRG; {result.metrics['ms_per_frame']:.0f} ms per frame; before PRG "
-        f"{result.metrics['initial_pcp/average']:.1f}):"
+        f"{modules['label']} chain on the real Shelf detections (Epi + triangulation of the "
+        f"PAF-parsed people + PRG; {result.metrics['ms_per_frame']:.0f} ms per frame; before "
+        f"PRG {result.metrics['initial_pcp/average']:.1f}):"
     )
     print(result.pcp)
+    if pictures is not None:
+        # Real Shelf truth is in Shelf-14 joints: draw the poses mapped the way they are scored.
+        _draw(pictures / "shelf", frames[0], _as_shelf14(pipeline(frames[0])))
+
+
+def _as_shelf14(found):
+    from dataclasses import replace
+
+    import torch
+
+    from mvgnn.skeletons import get_mapping
+
+    mapped = get_mapping("canonical15_to_shelf14_4da")(found.poses.double().numpy())
+    return replace(found, poses=torch.from_numpy(np.asarray(mapped)), joints="shelf14")
 
 
 def real_shelf_demo(root) -> None:
@@ -145,32 +192,63 @@ def real_shelf_demo(root) -> None:
     print(result)
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="mvgnn-demo", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--people", type=int, default=3, help="people in the synthetic scene")
-    parser.add_argument("--noise-px", type=float, default=2.0, help="pixel noise (std, px)")
-    parser.add_argument("--outliers", type=float, default=0.1, help="share of outlier views")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--scenes", type=int, default=20, help="synthetic scenes for the chain")
-    parser.add_argument("--data", default=None, help="real-data root (default: $MVGNN_DATA)")
-    args = parser.parse_args(argv)
+def trained_modules(cfg: DictConfig) -> dict:
+    """The checkpoints the demo runs: the shipped ones, or (``train=true``) the ones it
+    trains first with ``mvgnn-train experiment=shipped_modules`` + ``train_overrides``."""
+    if not cfg.get("train", False):
+        return {"mmg": "shipped", "crg": "shipped", "prg": "shipped", "label": "Shipped"}
+    from hydra import compose
 
+    from mvgnn.train import train_stages
+
+    overrides = ["experiment=shipped_modules", *list(cfg.get("train_overrides") or [])]
+    plan = compose(config_name="train", overrides=overrides)
+    start = time.perf_counter()
+    checkpoints, _ = train_stages(
+        list(plan.stages), overrides, str(Path(cfg.paths.output_dir) / "train"),
+        {k: list(v) for k, v in plan.stage_overrides.items()},
+    )  # fmt: skip
+    minutes = (time.perf_counter() - start) / 60
+    missing = [stage for stage, path in checkpoints.items() if path is None]
+    if missing:
+        raise RuntimeError(f"train=true: stages {missing} wrote no checkpoint")
+    print(f"Retrained {', '.join(checkpoints)} in {minutes:.1f} min: {checkpoints}")
+    return checkpoints | {"label": "Retrained"}
+
+
+def demo(cfg: DictConfig) -> None:
+    """Everything of the module docstring, printed; pictures into the run directory."""
     import torch
 
     from mvgnn.paths import ENV_VAR, data_root
 
-    torch.set_num_threads(1)  # small graphs: a second thread costs more than it brings
-    synthetic_demo(args.people, args.noise_px, args.outliers, args.seed)
+    if cfg.get("torch_threads") is not None:
+        torch.set_num_threads(int(cfg.torch_threads))
+    if int(cfg.scenes) < 1 or int(cfg.people) < 1:
+        raise ValueError(f"scenes, people: {cfg.scenes}, {cfg.people}; expected >= 1 each")
+    pictures = Path(cfg.paths.output_dir) / "pictures" if cfg.pictures else None
+    modules = trained_modules(cfg)
+    synthetic_demo(int(cfg.people), float(cfg.noise_px), float(cfg.outliers), int(cfg.seed))
     print()
-    chain_demo(args.scenes)
-    root = data_root(args.data)
+    chain_demo(int(cfg.scenes), modules, pictures)
+    root = data_root(cfg.get("data_root"))
     if (root / "shelf" / "4d_association" / "gt.txt").exists():
         print()
         real_shelf_demo(root)
         print()
-        real_chain_demo(root)
+        real_chain_demo(root, modules, pictures)
     else:
         print(f"\nReal Shelf data not found at {root} (set {ENV_VAR}): skipping the real part.")
+
+
+def main() -> None:
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="demo")
+    def _run(cfg: DictConfig) -> None:
+        demo(cfg)
+
+    _run()
 
 
 if __name__ == "__main__":

@@ -22,92 +22,6 @@ from omegaconf import DictConfig
 
 log = logging.getLogger(__name__)
 
-REFINERS = {
-    "crg": "mvgnn.models.crg.CRGModule",
-    "mlp_baseline": "mvgnn.models.mlp_baseline.MLPBaselineModule",
-}
-
-
-def _checkpoint(value: str, module: str) -> str:
-    """``value`` as a checkpoint path; ``shipped``: the packaged ``module`` checkpoint."""
-    if value == "shipped":
-        from mvgnn.assets import checkpoint_path
-
-        return str(checkpoint_path(module))
-    return value
-
-
-def _matcher(cfg: DictConfig):
-    from mvgnn.models.mmg import MATCHERS, MMGModule
-
-    if cfg.matcher not in MATCHERS:
-        raise ValueError(f"matcher: {cfg.matcher!r} is not one of {MATCHERS}")
-    if cfg.matcher == "learned":
-        if not cfg.get("mmg_checkpoint"):
-            raise ValueError("mmg_checkpoint: required with matcher=learned (or pick a baseline)")
-        module = MMGModule.load_from_checkpoint(_checkpoint(cfg.mmg_checkpoint, "mmg"))
-    else:
-        module = MMGModule(matcher=cfg.matcher)
-    if cfg.get("threshold") is not None:
-        if not 0.0 <= float(cfg.threshold) <= 1.0:
-            raise ValueError(f"threshold: {cfg.threshold} is outside [0, 1]")
-        module.hparams.threshold = float(cfg.threshold)
-    return module.eval()
-
-
-def _refiner(cfg: DictConfig):
-    from hydra.utils import get_class
-
-    from mvgnn.models.crg import SEARCH_DEFAULTS, SEARCH_MODES
-
-    if not cfg.get("refiner_checkpoint"):
-        return None
-    if cfg.refiner not in REFINERS:
-        raise ValueError(f"refiner: {cfg.refiner!r} is not one of {sorted(REFINERS)}")
-    if cfg.refiner_checkpoint == "shipped" and cfg.refiner != "crg":
-        raise ValueError(f"refiner_checkpoint: only CRG is shipped, not {cfg.refiner!r}")
-    path = _checkpoint(cfg.refiner_checkpoint, "crg")
-    module = get_class(REFINERS[cfg.refiner]).load_from_checkpoint(path).eval()
-    overrides = {k: v for k, v in (cfg.get("search") or {}).items() if v is not None}
-    unknown = set(overrides) - set(SEARCH_DEFAULTS)
-    if unknown:
-        raise ValueError(
-            f"search: unknown keys {sorted(unknown)}; known: {sorted(SEARCH_DEFAULTS)}"
-        )
-    settings = {**module.search_settings, **overrides}
-    if settings["mode"] not in SEARCH_MODES:
-        raise ValueError(f"search.mode: {settings['mode']!r} is not one of {SEARCH_MODES}")
-    if settings["eps"] > settings["tau0"]:
-        raise ValueError(
-            f"search.eps: {settings['eps']} mm is larger than search.tau0 "
-            f"({settings['tau0']} mm): the search would stop before its first step"
-        )
-    module.search_settings = settings
-    return module
-
-
-def _pose_stage(cfg: DictConfig):
-    """The initial estimator and the optional PRG, or ``(None, None)`` without poses."""
-    from omegaconf import OmegaConf
-
-    from mvgnn.models.estimators import build_estimator
-
-    if cfg.get("estimator") is None:
-        if cfg.get("prg_checkpoint"):
-            raise ValueError("prg_checkpoint: PRG refines initial poses; set an estimator")
-        return None, None
-    spec = OmegaConf.to_container(cfg.estimator, resolve=True)
-    estimator = build_estimator(spec)
-    prg = None
-    if cfg.get("prg_checkpoint"):
-        from mvgnn.models.prg import PRGModule
-
-        path = _checkpoint(cfg.prg_checkpoint, "prg")
-        prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
-        if cfg.get("person_threshold") is not None:
-            prg.hparams.person_threshold = float(cfg.person_threshold)
-    return estimator, prg
-
 
 def evaluate(cfg: DictConfig) -> dict[str, float]:
     """Localisation (and pose) metrics of the configured chain on ``cfg.data``'s test frames;
@@ -118,15 +32,17 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
 
     from mvgnn.data.predictions import write_predictions
     from mvgnn.evaluation import localization_metrics, pose_metrics, with_centre_labels
-    from mvgnn.pipeline import PosePipeline
+    from mvgnn.pipeline import build_pipeline, pipeline_settings
 
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     if cfg.get("seed") is not None:
         torch.manual_seed(int(cfg.seed))
-    matcher, refiner = _matcher(cfg), _refiner(cfg)
-    estimator, prg = _pose_stage(cfg)
     datamodule = instantiate(cfg.data)
+    pipeline = build_pipeline(
+        pipeline_settings(cfg), validation_frames=lambda: datamodule.validation_scenes()
+    )
+    matcher, refiner, estimator = pipeline.matcher, pipeline.refiner, pipeline.estimator
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
     if cfg.get("frames"):
@@ -135,12 +51,15 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         frames = [_subset_views(frame, list(cfg.views)) for frame in frames]
     # Labelled once here: both scorers below need the labels and skip labelled frames.
     frames = [with_centre_labels(f) if f.poses is not None else f for f in frames]
-    metrics = localization_metrics(frames, matcher, refiner)
+    bar = bool(cfg.get("progress", False))
+    metrics = localization_metrics(frames, matcher, refiner, show_progress=bar)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     if estimator is not None:
-        pipeline = PosePipeline(matcher, estimator, refiner=refiner, prg=prg)
-        poses = pose_metrics(frames, pipeline, mapping=cfg.get("pose_mapping"))
+        poses = pose_metrics(
+            frames, pipeline, mapping=cfg.get("pose_mapping"),
+            oracle_centres=bool(cfg.get("oracle_centres", False)), show_progress=bar,
+        )  # fmt: skip
         metrics |= {k: v for k, v in poses.metrics.items() if k != "ms_per_frame"}
         metrics["pose_ms_per_frame"] = poses.metrics["ms_per_frame"]
         joints = frames[0].pose_joints if frames else "canonical15"
@@ -153,7 +72,9 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         "threshold": float(matcher.hparams.threshold),
         "search": None if refiner is None else dict(refiner.search_settings),
         "estimator": None if estimator is None else _plain(cfg.estimator),
+        "refiner": None if refiner is None else cfg.get("refiner"),
         "prg_checkpoint": cfg.get("prg_checkpoint"),
+        "oracle_centres": bool(cfg.get("oracle_centres", False)),
         "pose_mapping": cfg.get("pose_mapping"),
         "views": None if cfg.get("views") is None else [str(v) for v in cfg.views],
         "metrics": metrics,

@@ -33,6 +33,7 @@ __all__ = [
     "ground_truth_centres",
     "localization_metrics",
     "pose_metrics",
+    "progress",
     "with_centre_labels",
 ]
 
@@ -57,9 +58,21 @@ def with_centre_labels(frame: Frame, max_px: float = 50.0) -> Frame:
     return replace(frame, evidence=replace(frame.evidence, centre_person=labels))
 
 
-def localization_metrics(frames: list[Frame], matcher, refiner=None) -> dict[str, float]:
+def progress(frames, desc: str, enabled: bool):
+    """``frames`` under a console progress bar (tqdm, as Lightning's) when ``enabled``."""
+    if not enabled:
+        return frames
+    from tqdm.auto import tqdm
+
+    return tqdm(frames, desc=desc, unit="frame", leave=False)
+
+
+def localization_metrics(
+    frames: list[Frame], matcher, refiner=None, *, show_progress: bool = False
+) -> dict[str, float]:
     """Centre and matching metrics of ``matcher`` (an MMG module, any matcher) on ``frames``,
-    its centres refined by ``refiner`` (a CRG / MLP-Baseline module) when given.
+    its centres refined by ``refiner`` (a CRG / MLP-Baseline module) when given
+    (``show_progress``: a progress bar over the frames).
 
     Returns the :meth:`~mvgnn.metrics.DetectionResult.as_dict` entries plus
     ``match_precision``, ``match_recall``, ``match_f1`` (%), ``queries_per_frame`` (with a
@@ -67,7 +80,7 @@ def localization_metrics(frames: list[Frame], matcher, refiner=None) -> dict[str
     """
     centres, scores, truth, queries = [], [], [], []
     match, elapsed = MatchingScores(0, 0, 0), 0.0
-    for frame in frames:
+    for frame in progress(frames, "centres", show_progress):
         frame = with_centre_labels(frame)
         start = time.perf_counter()
         with torch.inference_mode():
@@ -133,6 +146,7 @@ def pose_metrics(
     *,
     mapping: str | None = None,
     oracle_centres: bool = False,
+    show_progress: bool = False,
 ) -> PoseEvaluation:
     """Pose metrics of ``pipeline`` (a :class:`~mvgnn.pipeline.PosePipeline`) on ``frames``.
 
@@ -141,10 +155,11 @@ def pose_metrics(
             ground truth's where they differ (Shelf: the head rule, fixed in advance).
         oracle_centres: estimate the poses at the ground-truth roots instead of the
             pipeline's centres (the pose stage alone).
+        show_progress: a progress bar over the frames.
     """
     final, initial, truth, kept = [], [], [], []
     timings: dict[str, list[float]] = {}
-    for frame in frames:
+    for frame in progress(frames, "poses", show_progress):
         if frame.poses is not None:
             frame = with_centre_labels(frame)  # for the ground-truth matcher on real frames
         if oracle_centres:

@@ -10,7 +10,7 @@ the pipeline only passes results along and times each stage.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import torch
@@ -20,7 +20,14 @@ from mvgnn.data.frame import Frame
 from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.models.prg import fill_missing_joints, joint_height_template
 
-__all__ = ["FramePoses", "PosePipeline"]
+__all__ = [
+    "PIPELINE_KEYS",
+    "FramePoses",
+    "PosePipeline",
+    "build_pipeline",
+    "pipeline_settings",
+    "shipped_checkpoint",
+]
 
 
 @dataclass
@@ -60,7 +67,8 @@ class PosePipeline:
 
     Args:
         matcher: an :class:`~mvgnn.models.mmg.MMGModule` (any matcher mode).
-        estimator: ``(frame, centres [P, 3]) -> InitialPoses``.
+        estimator: ``(frame, centres [P, 3]) -> InitialPoses``; ``None`` for a pipeline
+            that only localises people (:meth:`centres`).
         refiner: optional CRG / MLP-Baseline module (``refine(frame, proposals)``).
         prg: optional :class:`~mvgnn.models.prg.PRGModule`.
     """
@@ -68,7 +76,7 @@ class PosePipeline:
     def __init__(
         self,
         matcher,
-        estimator: Callable[[Frame, Tensor], InitialPoses],
+        estimator: Callable[[Frame, Tensor], InitialPoses] | None,
         refiner=None,
         prg=None,
     ):
@@ -84,28 +92,17 @@ class PosePipeline:
         Shelf-rig scenes): ``matcher`` ``"mmg"`` (the shipped MMG, with the shipped CRG if
         ``refiner``) or ``"epipolar"`` (threshold 0.8, chosen on synthetic Shelf-rig
         validation scenes; no CRG), the triangulation estimator, and the shipped PRG if
-        ``prg``."""
-        from mvgnn.assets import checkpoint_path
-        from mvgnn.models.crg import CRGModule
-        from mvgnn.models.initial_pose import TriangulationPoseEstimator
-        from mvgnn.models.mmg import MMGModule
-        from mvgnn.models.prg import PRGModule
-
+        ``prg``. For another rig, :func:`build_pipeline` with ``threshold="auto"`` chooses
+        the threshold on synthetic scenes of that rig."""
         if matcher not in ("mmg", "epipolar"):
             raise ValueError(f"PosePipeline.shipped: matcher {matcher!r} is not mmg or epipolar")
-        crg = None
+        settings = {"prg_checkpoint": "shipped" if prg else None}
         if matcher == "epipolar":
-            match = MMGModule(matcher="epipolar")
-            match.hparams.threshold = 0.8
+            settings |= {"matcher": "epipolar", "threshold": 0.8}
         else:
-            match = MMGModule.load_from_checkpoint(checkpoint_path("mmg")).eval()
-            if refiner:
-                crg = CRGModule.load_from_checkpoint(checkpoint_path("crg")).eval()
-        refine = None
-        if prg:
-            refine = PRGModule.load_from_checkpoint(checkpoint_path("prg"), map_location="cpu")
-            refine = refine.eval()
-        return cls(match, TriangulationPoseEstimator(), refiner=crg, prg=refine)
+            settings |= {"matcher": "learned", "mmg_checkpoint": "shipped"}
+            settings["refiner_checkpoint"] = "shipped" if refiner else None
+        return build_pipeline(settings)
 
     def centres(self, frame: Frame) -> tuple[Tensor, Tensor, dict[str, float]]:
         """The person centres ``[P, 3]`` (mm) and scores ``[P]`` of ``frame``, and the
@@ -131,6 +128,8 @@ class PosePipeline:
         dtype = frame.cameras.dtype
         centres = torch.as_tensor(centres, dtype=dtype).reshape(-1, 3)
         scores = torch.ones(centres.shape[0], dtype=dtype) if scores is None else scores
+        if self.estimator is None:
+            raise ValueError("PosePipeline: no initial-pose estimator configured (estimator)")
         ms = {}
         start = time.perf_counter()
         initial = self.estimator(frame, centres)
@@ -162,3 +161,154 @@ class PosePipeline:
         out = self.poses_at(frame, centres, scores)
         out.milliseconds = ms | out.milliseconds
         return out
+
+
+#: The settings :func:`build_pipeline` reads (the top-level keys of ``conf/eval.yaml`` and
+#: ``conf/infer.yaml``; the ``pipeline`` config group sets them together).
+PIPELINE_KEYS = (
+    "matcher", "mmg_checkpoint", "threshold", "refiner", "refiner_checkpoint", "search",
+    "estimator", "prg_checkpoint", "person_threshold",
+)  # fmt: skip
+
+#: The refiner classes by name (``refiner``).
+REFINERS = {
+    "crg": "mvgnn.models.crg.CRGModule",
+    "mlp_baseline": "mvgnn.models.mlp_baseline.MLPBaselineModule",
+}
+
+
+def shipped_checkpoint(value: str, default: str, key: str = "checkpoint") -> str:
+    """``value`` (the setting ``key``) as a checkpoint path: ``"shipped"`` is the packaged
+    ``default`` module, ``"shipped:NAME"`` the packaged module NAME
+    (:data:`mvgnn.assets.SHIPPED_CHECKPOINTS`), anything else a path."""
+    value = str(value)
+    if value == "shipped" or value.startswith("shipped:"):
+        from mvgnn.assets import checkpoint_path
+
+        try:
+            return str(checkpoint_path(default if value == "shipped" else value[8:]))
+        except KeyError as err:
+            raise ValueError(f"{key}: {err.args[0]}") from None
+    return value
+
+
+def pipeline_settings(cfg) -> dict:
+    """The :func:`build_pipeline` settings of a run's config: its :data:`PIPELINE_KEYS`
+    (as ``conf/pipeline_defaults.yaml``, the ``pipeline`` group and the command line set
+    them), resolved to plain values."""
+    from omegaconf import OmegaConf
+
+    def plain(value):
+        return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+    return {k: plain(cfg[k]) for k in PIPELINE_KEYS if k in cfg}
+
+
+def build_pipeline(
+    settings: Mapping, *, validation_frames: Callable[[], Sequence[Frame]] | None = None
+) -> PosePipeline:
+    """The pipeline a configuration describes, each stage by name or checkpoint.
+
+    ``settings`` (a mapping or a DictConfig; missing keys take these defaults):
+
+    * ``matcher``: ``learned`` (an MMG, ``mmg_checkpoint``), ``epipolar`` or
+      ``ground_truth`` (the baselines).
+    * ``threshold``: the clustering threshold in [0, 1]; ``None`` the module's; ``"auto"``
+      the one with the best matching F1 on ``validation_frames()`` (synthetic scenes of the
+      rig: :meth:`~mvgnn.models.mmg.MMGModule.choose_threshold`).
+    * ``refiner`` (``crg`` | ``mlp_baseline``) and ``refiner_checkpoint`` (None: the
+      triangulated centres as they are); ``search``: CRG search settings to override.
+    * ``estimator``: a spec of :func:`~mvgnn.models.estimators.build_estimator` (default
+      ``{"name": "triangulation"}``; None: the pipeline only localises);
+      ``prg_checkpoint`` (None: no PRG) and ``person_threshold``.
+
+    A checkpoint may be ``shipped`` / ``shipped:NAME`` (:func:`shipped_checkpoint`).
+    Errors name the key that is wrong.
+    """
+    from mvgnn.models.estimators import build_estimator
+
+    unknown = set(settings) - set(PIPELINE_KEYS)
+    if unknown:
+        raise ValueError(f"pipeline: unknown keys {sorted(unknown)}; known: {list(PIPELINE_KEYS)}")
+    get = settings.get
+    matcher = _matcher(get("matcher", "learned"), get("mmg_checkpoint"))
+    threshold = get("threshold")
+    if threshold == "auto":
+        if validation_frames is None:
+            raise ValueError("threshold: 'auto' needs validation frames of the rig")
+        matcher.choose_threshold(list(validation_frames()))
+    elif threshold is not None:
+        if isinstance(threshold, str) or not 0.0 <= float(threshold) <= 1.0:
+            raise ValueError(f"threshold: {threshold!r} is not in [0, 1] (or auto / null)")
+        matcher.hparams.threshold = float(threshold)
+    refiner = _refiner(get("refiner", "crg"), get("refiner_checkpoint"), get("search"))
+    spec = get("estimator", {"name": "triangulation"})
+    if spec is not None and not isinstance(spec, (str, Mapping)):
+        raise ValueError(f"estimator: {spec!r} is not a name or {{name: ..., ...}}")
+    estimator = None if spec is None else build_estimator(_plain(spec))
+    prg = None
+    if get("prg_checkpoint"):
+        if estimator is None:
+            raise ValueError("prg_checkpoint: PRG refines initial poses; set an estimator")
+        from mvgnn.models.prg import PRGModule
+
+        path = shipped_checkpoint(get("prg_checkpoint"), "prg", "prg_checkpoint")
+        prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
+        if get("person_threshold") is not None:
+            prg.hparams.person_threshold = float(get("person_threshold"))
+    return PosePipeline(matcher, estimator, refiner=refiner, prg=prg)
+
+
+def _plain(node):
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+    except ImportError:  # pragma: no cover - omegaconf comes with hydra-core
+        return node
+    if isinstance(node, (DictConfig, ListConfig)):
+        return OmegaConf.to_container(node, resolve=True)
+    return dict(node) if isinstance(node, Mapping) else node
+
+
+def _matcher(name: str, checkpoint: str | None):
+    from mvgnn.models.mmg import MATCHERS, MMGModule
+
+    if name not in MATCHERS:
+        raise ValueError(f"matcher: {name!r} is not one of {MATCHERS}")
+    if name == "learned":
+        if not checkpoint:
+            raise ValueError("mmg_checkpoint: required with matcher=learned (or pick a baseline)")
+        module = MMGModule.load_from_checkpoint(
+            shipped_checkpoint(checkpoint, "mmg", "mmg_checkpoint")
+        )
+    else:
+        module = MMGModule(matcher=name)
+    return module.eval()
+
+
+def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
+    from hydra.utils import get_class
+
+    from mvgnn.models.crg import SEARCH_DEFAULTS, SEARCH_MODES
+
+    if not checkpoint:
+        return None
+    if name not in REFINERS:
+        raise ValueError(f"refiner: {name!r} is not one of {sorted(REFINERS)}")
+    path = shipped_checkpoint(checkpoint, name, "refiner_checkpoint")
+    module = get_class(REFINERS[name]).load_from_checkpoint(path).eval()
+    overrides = {k: v for k, v in (search or {}).items() if v is not None}
+    unknown = set(overrides) - set(SEARCH_DEFAULTS)
+    if unknown:
+        raise ValueError(
+            f"search: unknown keys {sorted(unknown)}; known: {sorted(SEARCH_DEFAULTS)}"
+        )
+    settings = {**module.search_settings, **overrides}
+    if settings["mode"] not in SEARCH_MODES:
+        raise ValueError(f"search.mode: {settings['mode']!r} is not one of {SEARCH_MODES}")
+    if settings["eps"] > settings["tau0"]:
+        raise ValueError(
+            f"search.eps: {settings['eps']} mm is larger than search.tau0 "
+            f"({settings['tau0']} mm): the search would stop before its first step"
+        )
+    module.search_settings = settings
+    return module

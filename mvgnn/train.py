@@ -25,12 +25,30 @@ def _instantiate_group(group: DictConfig | None) -> list:
     return [instantiate(c) for c in group.values() if c is not None and "_target_" in c]
 
 
-def train(cfg: DictConfig) -> dict[str, float]:
+def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, float]:
     """Fit ``cfg.model`` on ``cfg.data`` with ``cfg.trainer``; optionally test.
 
+    With ``cfg.stages`` (a list of model configs, e.g. ``[mmg, crg, prg]``) each is trained
+    in turn instead (:func:`train_stages`), with the run's command-line ``overrides``
+    (default: Hydra's record of them) applied to every stage.
+
     Returns the trainer's final metrics (``callback_metrics`` after fit, then test's) as
-    plain floats.
+    plain floats; with stages, each prefixed by its stage (``mmg/val/loss``, ...).
     """
+    if cfg.get("stages"):
+        if overrides is None:
+            overrides = _run_overrides(cfg)
+        stage_overrides = cfg.get("stage_overrides") or {}
+        unknown = set(stage_overrides) - set(cfg.stages)
+        if unknown:
+            raise ValueError(
+                f"stage_overrides: {sorted(unknown)} are not in stages {list(cfg.stages)}"
+            )
+        _, metrics = train_stages(
+            list(cfg.stages), overrides, cfg.paths.output_dir,
+            {k: list(v) for k, v in stage_overrides.items()},
+        )  # fmt: skip
+        return metrics
     import lightning as L
     import torch
     from hydra.utils import instantiate
@@ -58,6 +76,62 @@ def train(cfg: DictConfig) -> dict[str, float]:
         trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     return metrics
+
+
+def _run_overrides(cfg: DictConfig) -> list[str]:
+    """The command-line overrides of this run (Hydra's record of them)."""
+    if "hydra" in cfg:
+        return list(cfg.hydra.overrides.task)
+    from hydra.core.hydra_config import HydraConfig
+
+    return list(HydraConfig.get().overrides.task)
+
+
+def train_stages(
+    stages: list[str],
+    overrides: list[str],
+    output_dir: str,
+    stage_overrides: dict[str, list[str]] | None = None,
+) -> tuple[dict[str, str], dict[str, float]]:
+    """Train the model configs ``stages`` one after the other (e.g. MMG, CRG and PRG:
+    their training is independent, each on its own synthetic scenes).
+
+    Each stage composes ``conf/train.yaml`` with ``model=<stage>``, its
+    ``stage_overrides``, then ``overrides`` (the data, trainer, ... for every stage; they
+    win over a stage's own), and writes into
+    ``<output_dir>/<stage>/`` (checkpoints, logs). Needs an initialised Hydra (inside a
+    ``@hydra.main`` app or an ``initialize_config_module`` block).
+
+    Returns the best (else last) checkpoint of each stage, also written to
+    ``<output_dir>/checkpoints.yaml``, and the stages' final metrics prefixed by stage.
+    """
+    from pathlib import Path
+
+    import yaml
+    from hydra import compose
+
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
+    checkpoints, metrics = {}, {}
+    for stage in stages:
+        out = Path(output_dir) / stage
+        cfg = compose(
+            config_name="train",
+            # The run's own overrides come last: they win over a stage's defaults.
+            overrides=[f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
+                       "stages=null", f"paths.output_dir={out}"],
+        )  # fmt: skip
+        log.info("stage %s: training %s into %s", stage, cfg.model._target_, out)
+        metrics |= {f"{stage}/{k}": v for k, v in train(cfg).items()}
+        found = sorted((out / "checkpoints").glob("*.ckpt"))
+        best = next((p for p in found if p.name != "last.ckpt"), None) or (found or [None])[0]
+        checkpoints[stage] = None if best is None else str(best)
+    Path(output_dir).mkdir(parents=True, exist_ok=True)
+    (Path(output_dir) / "checkpoints.yaml").write_text(yaml.safe_dump(checkpoints))
+    return checkpoints, metrics
+
+
+#: Keys of a multi-stage run that its stages do not inherit.
+STAGE_KEYS = ("stages", "stage_overrides", "model", "paths.output_dir")
 
 
 def main() -> None:

@@ -41,7 +41,7 @@ def _checkpoint(module, path):
 
 
 # The shipped Shelf rig: these tests need nothing outside the repo.
-TINY = ["data=synthetic_shelf", "data.test_size=3", "frames=3"]
+TINY = ["data=synthetic_shelf", "data.test_size=3", "frames=3", "progress=false"]
 
 
 def test_baseline_matchers_score_and_write_metrics(tmp_path):
@@ -88,9 +88,16 @@ def test_shipped_modules_run_offline(tmp_path):
     assert report["matcher"] == "learned" and report["prg_checkpoint"] == "shipped"
     assert report["search"]["mode"] == "paper" and metrics["queries_per_frame"] > 0
     assert 0.0 <= metrics["pose/mAP"] <= 100.0 and metrics["ms/prg"] > 0
-    with pytest.raises(ValueError, match="only CRG is shipped"):
-        evaluate(_compose([*TINY, "matcher=epipolar", "refiner=mlp_baseline",
-                           "refiner_checkpoint=shipped"], tmp_path))  # fmt: skip
+    mlp = [
+        "matcher=epipolar",
+        "refiner=mlp_baseline",
+        "refiner_checkpoint=shipped",
+        "estimator=null",
+    ]
+    evaluate(_compose([*TINY, *mlp], tmp_path))
+    assert json.loads((tmp_path / "metrics.json").read_text())["refiner"] == "mlp_baseline"
+    with pytest.raises(ValueError, match="refiner_checkpoint: no shipped checkpoint 'nothing'"):
+        evaluate(_compose([*TINY, "matcher=epipolar", "refiner_checkpoint=shipped:nothing"]))
 
 
 @pytest.mark.parametrize(

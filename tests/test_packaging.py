@@ -6,6 +6,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+import torch
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,16 +23,41 @@ def test_pyproject_lists_every_package_and_maps_conf():
 def test_shipped_checkpoints_load_as_their_modules():
     from mvgnn.assets import SHIPPED_CHECKPOINTS, checkpoint_path
     from mvgnn.models.crg import CRGModule
+    from mvgnn.models.mlp_baseline import MLPBaselineModule
     from mvgnn.models.mmg import MMGModule
     from mvgnn.models.prg import PRGModule
+    from mvgnn.models.volumetric import VolumetricPoseModule
 
-    classes = {"mmg": MMGModule, "crg": CRGModule, "prg": PRGModule}
+    classes = {
+        "mmg": MMGModule, "crg": CRGModule, "prg": PRGModule, "mlp_baseline": MLPBaselineModule,
+        "volumetric": VolumetricPoseModule, "prg_heatmap_fusion": PRGModule,
+        "prg_volumetric": PRGModule,
+    }  # fmt: skip
     assert set(SHIPPED_CHECKPOINTS) == set(classes)
+    total = 0
     for name, cls in classes.items():
         path = checkpoint_path(name)
-        assert path.stat().st_size < 2_000_000  # small enough to ship
+        total += path.stat().st_size
         module = cls.load_from_checkpoint(path)  # weights_only: plain hyperparameters
         assert isinstance(module, cls)
+        assert "optimizer_states" not in torch.load(path, weights_only=True)
+    assert total < 6_000_000  # a few MB inside the package
     assert MMGModule.load_from_checkpoint(checkpoint_path("mmg")).hparams.matcher == "learned"
+    prg = PRGModule.load_from_checkpoint(checkpoint_path("prg_volumetric"))
+    # The PRG of the volumetric estimator points at the shipped volumetric module, not a path
+    # of the training machine.
+    assert prg.hparams.initial_estimator == {"name": "volumetric", "checkpoint": "shipped"}
     with pytest.raises(KeyError, match="no shipped checkpoint"):
-        checkpoint_path("volumetric")
+        checkpoint_path("voxelpose")
+
+
+def test_console_scripts_point_at_hydra_apps():
+    import importlib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert set(scripts) == {"mvgnn-demo", "mvgnn-train", "mvgnn-eval", "mvgnn-infer"}
+    for target in scripts.values():
+        module, function = target.split(":")
+        assert callable(getattr(importlib.import_module(module), function))
+        config = module.split(".")[-1].replace("evaluate", "eval")
+        assert (ROOT / "conf" / f"{config}.yaml").exists()

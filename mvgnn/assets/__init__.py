@@ -52,7 +52,11 @@ def rig_path(name: str) -> Path:
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     "mmg": "mmg.ckpt",
     "crg": "crg.ckpt",
-    "prg": "prg.ckpt",
+    "prg": "prg.ckpt",  # PRG on the triangulation estimator's poses
+    "mlp_baseline": "mlp_baseline.ckpt",
+    "volumetric": "volumetric.ckpt",
+    "prg_heatmap_fusion": "prg_heatmap_fusion.ckpt",
+    "prg_volumetric": "prg_volumetric.ckpt",
 }
 
 

@@ -39,7 +39,12 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from mvgnn.data.frame import Frame
-from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, capture_space_from_cameras
+from mvgnn.data.synthetic import (
+    SceneSampler,
+    SyntheticFrames,
+    capture_space_from_cameras,
+    validation_scenes,
+)
 from mvgnn.geometry import Rig
 from mvgnn.paths import require_data
 
@@ -217,6 +222,17 @@ class _RigData(L.LightningDataModule):
     @property
     def num_views(self) -> int:
         return len(self.rig)
+
+    def validation_scenes(self, num_scenes: int = 100) -> list[Frame]:
+        """Synthetic scenes through this data's rig and capture space (validation seed; the
+        data's own sampler and noise model where it has them), to choose settings on
+        without touching its test frames
+        (:func:`~mvgnn.data.synthetic.validation_scenes`)."""
+        return validation_scenes(
+            self.rig.cameras, self.space_center, self.space_size, num_scenes=num_scenes,
+            seed=getattr(self, "seeds", {}).get("val", 1), view_names=self.view_names,
+            sampler=getattr(self, "sampler", None), noise_model=getattr(self, "noise_model", None),
+        )  # fmt: skip
 
     def _current_epoch(self) -> int | None:
         trainer = self.trainer

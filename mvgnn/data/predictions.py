@@ -5,6 +5,8 @@ Layout::
     {"joints": "shelf14", "units": "mm",
      "frames": [{"frame": k, "poses": [[[x, y, z] x J] x P], "scores": [s x P]}, ...]}
 
+(optionally, per frame, ``"joint_confidence": [[c x J] x P]`` in [0, 1]).
+
 ``joints`` names a skeleton of :mod:`mvgnn.skeletons` (its joint count is ``J``); ``frame``
 is the frame's index in the evaluated sequence (for Shelf, 0..300 into the 301 standard
 test frames 300..600); ``poses`` are world coordinates in millimetres; ``scores`` one
@@ -49,11 +51,13 @@ class FramePredictions:
         frame: index of the frame in the evaluated sequence (>= 0).
         poses: ``[P, J, 3]`` float64 mm.
         scores: ``[P]`` float64.
+        joint_confidence: optional ``[P, J]`` float64 in [0, 1] (e.g. PRG's).
     """
 
     frame: int
     poses: np.ndarray
     scores: np.ndarray
+    joint_confidence: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,24 @@ def _check_frame(entry: FramePredictions, num_joints: int, where: str) -> FrameP
     for name, values in (("poses", poses), ("scores", scores)):
         if not np.isfinite(values).all():
             raise PredictionsError(f"{where}: field {name!r} holds a non-finite number")
-    return FramePredictions(int(frame), poses, scores)
+    confidence = entry.joint_confidence
+    if confidence is not None:
+        try:
+            confidence = np.asarray(confidence, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PredictionsError(
+                f"{where}: field 'joint_confidence' must be a regular [P, J] list of numbers"
+            ) from None
+        if confidence.size == 0:
+            confidence = confidence.reshape(0, num_joints)
+        if confidence.shape != poses.shape[:2]:
+            raise PredictionsError(
+                f"{where}: field 'joint_confidence' has shape {list(confidence.shape)}, "
+                f"expected {list(poses.shape[:2])}"
+            )
+        if not ((confidence >= 0) & (confidence <= 1)).all():
+            raise PredictionsError(f"{where}: field 'joint_confidence' is outside [0, 1]")
+    return FramePredictions(int(frame), poses, scores, confidence)
 
 
 def _checked_frames(
@@ -149,10 +170,7 @@ def write_predictions(
     document = {
         "joints": joints,
         "units": UNITS,
-        "frames": [
-            {"frame": f.frame, "poses": f.poses.tolist(), "scores": f.scores.tolist()}
-            for f in checked
-        ],
+        "frames": [_frame_document(f) for f in checked],
     }
     fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -168,6 +186,13 @@ def write_predictions(
         Path(temp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _frame_document(f: FramePredictions) -> dict:
+    entry = {"frame": f.frame, "poses": f.poses.tolist(), "scores": f.scores.tolist()}
+    if f.joint_confidence is not None:
+        entry["joint_confidence"] = f.joint_confidence.tolist()
+    return entry
 
 
 def _umask() -> int:
@@ -223,7 +248,12 @@ def read_predictions(path: str | os.PathLike, *, num_frames: int | None = None) 
                 raise PredictionsError(f"{where}: missing field {key!r}")
         _reject_non_numbers(entry["poses"], f"{where}: field 'poses'")
         _reject_non_numbers(entry["scores"], f"{where}: field 'scores'")
-        entries.append(FramePredictions(entry["frame"], entry["poses"], entry["scores"]))
+        confidence = entry.get("joint_confidence")
+        if confidence is not None:
+            _reject_non_numbers(confidence, f"{where}: field 'joint_confidence'")
+        entries.append(
+            FramePredictions(entry["frame"], entry["poses"], entry["scores"], confidence)
+        )
     frames = _checked_frames(entries, num_joints, str(path), num_frames)
     return Predictions(document["joints"], UNITS, frames)
 

@@ -15,6 +15,10 @@
   become candidates; as the 2D pose groups them, the three centres are that person's
   midpoints (shoulders, hips, ears or the nose), scored by the weaker of the two ends, and
   the person-centre candidates are the hip_centre candidates.
+* :func:`evidence_from_people`: a user's top-down people in any of
+  :data:`~mvgnn.data.readers.DETECTION_SKELETONS` (read by
+  :func:`~mvgnn.data.readers.read_detections`): COCO-17 as above, BODY_25 converted to
+  COCO-17 by joint name, canonical15 taken as it is.
 """
 
 from __future__ import annotations
@@ -26,8 +30,8 @@ import torch
 
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import BODY25_TO_CANONICAL15_CANDIDATES
-from mvgnn.data.readers import BODY25_PAF_PAIRS, OpenPoseFrame
-from mvgnn.skeletons import get_skeleton
+from mvgnn.data.readers import BODY25_PAF_PAIRS, DETECTION_SKELETONS, OpenPoseFrame
+from mvgnn.skeletons import get_mapping, get_skeleton
 
 __all__ = [
     "COCO_HEAD_MODES",
@@ -35,6 +39,7 @@ __all__ = [
     "body25_candidate_sources",
     "evidence_from_coco",
     "evidence_from_openpose",
+    "evidence_from_people",
     "evidence_from_voxelpose_predictions",
 ]
 
@@ -414,3 +419,82 @@ def evidence_from_voxelpose_predictions(
     preds = [predictions.get((frame, camera), empty) for camera in cameras]
     kwargs.setdefault("source", f"VoxelPose predictions, frame {frame}")
     return evidence_from_coco(preds, **kwargs)
+
+
+# The smallest positive score: the threshold that drops exactly the score-0 joints.
+_ANY_SCORE = float(np.nextafter(0.0, 1.0))
+
+
+def evidence_from_people(
+    people_per_view: Sequence[np.ndarray],
+    skeleton: str,
+    *,
+    min_score: float = 0.05,
+    source: str = "detections",
+    dtype: torch.dtype = torch.float32,
+) -> Evidence2D:
+    """The canonical15 evidence of detected 2D people, one array ``[P_v, J, 3]`` (x px,
+    y px, score) per view, all in ``skeleton``.
+
+    * ``coco17``: :func:`evidence_from_coco` (midpoint centres, ``head="auto"``).
+    * ``body25``: each person converted to COCO-17 by joint name
+      (:func:`mvgnn.skeletons.get_mapping` ``("body25_to_coco17")``), then as ``coco17``.
+    * ``canonical15``: the joints as candidates directly.
+
+    Joints scoring below ``min_score`` are dropped, and so is every joint scoring 0 even with
+    ``min_score=0`` (score 0 means "not detected": OpenPose writes (0, 0, 0)); a midpoint
+    scores the weaker of its ends, so one built from a dropped joint is dropped too (no
+    hip_centre halfway to the origin). Every candidate carries its person's index in its view
+    (``keypoint_group`` / ``centre_group``, also in ``extras`` as for
+    :func:`evidence_from_coco`); the person-centre candidates are the hip_centre candidates.
+    Scores are clamped to [0, 1].
+    """
+    if skeleton not in DETECTION_SKELETONS:
+        raise ValueError(
+            f"evidence_from_people: skeleton {skeleton!r}, expected one of {DETECTION_SKELETONS}"
+        )
+    if not 0.0 <= min_score <= 1.0:
+        raise ValueError(f"evidence_from_people: min_score {min_score}, expected in [0, 1]")
+    skel = get_skeleton(skeleton)
+    people = []
+    for v, pose in enumerate(people_per_view):
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.size == 0:
+            pose = pose.reshape(0, skel.num_joints, 3)
+        if pose.ndim != 3 or pose.shape[1:] != (skel.num_joints, 3):
+            raise ValueError(
+                f"{source}: view {v}: people have shape {pose.shape}, expected "
+                f"[P, {skel.num_joints}, 3] ({skeleton} x, y, score)"
+            )
+        people.append(pose)
+    threshold = max(float(min_score), _ANY_SCORE)
+    if skeleton == "body25":
+        people = [get_mapping("body25_to_coco17")(pose) for pose in people]
+        skeleton = "coco17"
+    if skeleton == "coco17":
+        return evidence_from_coco(people, min_score=threshold, source=source, dtype=dtype)
+    rows, views, joints, groups = [], [], [], []
+    for v, pose in enumerate(people):
+        if not np.isfinite(pose).all():
+            raise ValueError(f"{source}: view {v}: a pose has a NaN or infinite value")
+        person, joint = np.meshgrid(
+            np.arange(pose.shape[0]), np.arange(CANONICAL.num_joints), indexing="ij"
+        )
+        flat = pose.reshape(-1, 3)
+        keep = flat[:, 2] >= threshold
+        rows.append(flat[keep])
+        views.append(np.full(int(keep.sum()), v))
+        joints.append(joint.reshape(-1)[keep])
+        groups.append(person.reshape(-1)[keep])
+    if not rows:
+        empty = _empty_evidence(0, dtype, {})
+        empty.keypoint_group = empty.centre_group = torch.zeros(0, dtype=torch.long)
+        return empty
+    table = torch.as_tensor(np.concatenate(rows).reshape(-1, 3), dtype=dtype)
+    table[:, 2].clamp_(0.0, 1.0)
+    keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
+    keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
+    keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
+    is_centre = keypoint_joint == HIP_CENTRE
+    extras = {"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]}
+    return _with_centres(table, keypoint_view, keypoint_joint, len(people), extras, keypoint_group)

@@ -35,6 +35,7 @@ __all__ = [
     "SceneSamplingError",
     "SyntheticFrames",
     "capture_space_from_cameras",
+    "validation_scenes",
     "visible_in_views",
 ]
 
@@ -606,3 +607,29 @@ class SyntheticFrames(IterableDataset):
         for block in self._rank_blocks()[worker::workers]:
             for index in self._block(block):
                 yield self.frame(index, epoch)
+
+
+def validation_scenes(
+    cameras: Camera,
+    space_center: Sequence[float],
+    space_size: Sequence[float],
+    *,
+    num_scenes: int = 100,
+    seed: int = 1,
+    view_names: Sequence[str] | None = None,
+    sampler: SceneSampler | None = None,
+    noise_model=None,
+) -> list[Frame]:
+    """``num_scenes`` synthetic frames through a rig and its capture space, for choosing a
+    setting (e.g. a clustering threshold) on scenes of the rig the test frames come from,
+    never on the test frames themselves. The sampler's defaults and the validation seed
+    (1) of the data configs: through the Shelf rig these are the first scenes of
+    ``data=synthetic_shelf``'s validation set."""
+    if sampler is None:
+        sampler = SceneSampler(cameras, space_center=space_center, space_size=space_size)
+    frames = SyntheticFrames(
+        sampler, noise_model, num_scenes=num_scenes, seed=seed, advance_epochs=False,
+        view_names=None if view_names is None else list(view_names),
+        source="synthetic:validation",
+    )  # fmt: skip
+    return list(frames)

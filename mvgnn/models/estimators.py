@@ -9,7 +9,7 @@ Every estimator is a callable ``(frame, centres [P, 3] mm) -> InitialPoses`` (po
 * ``heatmap_fusion``: :class:`~mvgnn.models.heatmap_fusion.HeatmapFusionPoseEstimator`
   (learning-free; settings are its arguments).
 * ``volumetric``: a trained :class:`~mvgnn.models.volumetric.VolumetricPoseModule`
-  (``checkpoint``: its file).
+  (``checkpoint``: its file, or ``shipped`` for the packaged one).
 * ``ground_truth``: the ground-truth pose of the person whose root is nearest each centre
   (training and oracle rows only: it needs the frame's ground truth).
 """
@@ -72,6 +72,10 @@ def build_estimator(spec: Mapping | str) -> Callable[[Frame, Tensor], InitialPos
             raise ValueError("initial_estimator: name volumetric needs a checkpoint")
         if spec:
             raise ValueError(f"initial_estimator: volumetric takes no settings {sorted(spec)}")
+        if checkpoint == "shipped":
+            from mvgnn.assets import checkpoint_path
+
+            checkpoint = checkpoint_path("volumetric")
         return (
             VolumetricPoseModule.load_from_checkpoint(checkpoint, map_location="cpu")
             .eval()

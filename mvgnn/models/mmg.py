@@ -27,7 +27,7 @@ from torch_geometric.data import Batch
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, matching_graph, per_view
 from mvgnn.geometry import project
-from mvgnn.metrics import matching_scores_from_labels
+from mvgnn.metrics import MatchingScores, matching_scores_from_labels
 from mvgnn.models.association import (
     CentreProposals,
     cluster_candidates,
@@ -38,6 +38,9 @@ from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
+
+#: The clustering thresholds :meth:`MMGModule.choose_threshold` tries.
+THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 __all__ = ["MATCHERS", "Association", "MMGModule", "MMGNet"]
 
@@ -290,6 +293,27 @@ class MMGModule(FrameGraphModule):
             a.graph.pixel, a.graph.view_index, a.labels, frame.cameras,
             pair_scores=(a.pairs, a.scores), weights=a.graph.score,
         )  # fmt: skip
+
+    @torch.inference_mode()
+    def choose_threshold(
+        self, frames: Sequence[Frame], grid: Sequence[float] = THRESHOLD_GRID
+    ) -> float:
+        """The clustering threshold of ``grid`` with the best same-person matching F1 over
+        ``frames`` (validation frames with known candidate persons, e.g. synthetic scenes of
+        the rig: never the test frames). Sets it and returns it."""
+        graphs = [self.build_graph(f) for f in frames]
+        if not graphs:
+            raise ValueError("choose_threshold: no frames")
+        scored = [self.pair_scores(g) for g in graphs]
+        best = (-1.0, float(grid[0]))
+        for threshold in grid:
+            match = MatchingScores(0, 0, 0)
+            for graph, (pairs, scores) in zip(graphs, scored, strict=True):
+                labels = cluster_candidates(pairs, scores, graph.view_index, float(threshold))
+                match += matching_scores_from_labels(labels.numpy(), graph.person_index.numpy())
+            best = max(best, (match.f1, float(threshold)))
+        self.hparams.threshold = best[1]
+        return best[1]
 
     def matching_quality(self, frame: Frame):
         """Same-person pair precision / recall / F1 of the clustering, against the frame's

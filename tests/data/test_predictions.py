@@ -190,3 +190,24 @@ def test_frame_range_check_and_missing_file(tmp_path):
     assert len(read_predictions(path, num_frames=301).frames) == 3
     with pytest.raises(PredictionsError, match="cannot be read"):
         read_predictions(tmp_path / "absent.json")
+
+
+def test_joint_confidence_is_optional_and_round_trips(tmp_path):
+    rng = np.random.default_rng(3)
+    poses = rng.normal(0, 500, (2, 15, 3))
+    confidence = rng.random((2, 15))
+    frames = [
+        FramePredictions(0, poses, np.ones(2), confidence),
+        FramePredictions(1, poses, np.ones(2)),
+    ]
+    path = write_predictions(tmp_path / "p.json", frames, joints="canonical15")
+    back = read_predictions(path).frames
+    np.testing.assert_array_equal(back[0].joint_confidence, confidence)
+    assert back[1].joint_confidence is None
+    bad = [FramePredictions(0, poses, np.ones(2), confidence * 2)]
+    with pytest.raises(PredictionsError, match=r"frames\[0\]: field 'joint_confidence' is outside"):
+        write_predictions(tmp_path / "q.json", bad, joints="canonical15")
+    ragged = [FramePredictions(0, poses, np.ones(2), [[0.5] * 15, [0.5] * 3])]
+    with pytest.raises(PredictionsError, match="regular"):
+        write_predictions(tmp_path / "q.json", ragged, joints="canonical15")
+    assert not (tmp_path / "q.json").exists()

@@ -17,6 +17,9 @@ calibrations -> ``Rig``        :func:`read_rig` (detects the format),
                                :func:`read_4dassoc_detection_views`, :func:`read_skeletons`
 Shelf / Campus ground truth    :func:`read_actors_gt` (``actorsGT.mat`` / ``.npy``)
 VoxelPose 2D detections        :func:`read_voxelpose_predictions` (``pred_*.pkl``)
+a user's 2D detections         :func:`read_detections` (mvgnn detections JSON, OpenPose
+                               ``--write_json`` folders) -> :class:`DetectionSequence`,
+                               :func:`write_detections`
 Panoptic 3D poses              :func:`read_panoptic_poses`
 CMU mocap                      :func:`read_asf`, :func:`read_amc`
 =============================  =============================================================
@@ -30,6 +33,14 @@ from mvgnn.data.readers.cmu_mocap import (
     MotionClip,
     read_amc,
     read_asf,
+)
+from mvgnn.data.readers.detections import (
+    DETECTION_SKELETONS,
+    MAX_CLAMPED_SCORE,
+    DetectionSequence,
+    read_detections,
+    read_openpose_folder,
+    write_detections,
 )
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.data.readers.four_d_association import (
@@ -64,13 +75,16 @@ from mvgnn.data.readers.voxelpose import (
 
 __all__ = [
     "BODY25_PAF_PAIRS",
+    "DETECTION_SKELETONS",
     "KNOWN_IMAGE_SIZES",
+    "MAX_CLAMPED_SCORE",
     "PANOPTIC_HD_CAMERAS",
     "PANOPTIC_TO_Z_UP",
     "RIG_FORMATS",
     "Y_UP_TO_Z_UP",
     "AsfBone",
     "AsfSkeleton",
+    "DetectionSequence",
     "MotionClip",
     "OpenPoseFrame",
     "PanopticBodies",
@@ -82,7 +96,9 @@ __all__ = [
     "read_actors_gt",
     "read_amc",
     "read_asf",
+    "read_detections",
     "read_openpose_detections",
+    "read_openpose_folder",
     "read_panoptic_calibration",
     "read_panoptic_poses",
     "read_rig",
@@ -91,5 +107,6 @@ __all__ = [
     "read_skeletons_with_confidence",
     "read_voxelpose_calibration",
     "read_voxelpose_predictions",
+    "write_detections",
     "write_rig_yaml",
 ]

@@ -1,0 +1,111 @@
+"""Each console script runs as the installed Hydra app (its ``main``, command-line overrides
+and all) on a tiny config, in this process (a subprocess per script would cost the import
+of Lightning each time)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+import yaml
+from hydra.core.global_hydra import GlobalHydra
+
+from mvgnn.data.predictions import read_predictions
+
+TINY_DATA = ["data.train_size=4", "data.val_size=2", "data.test_size=2", "data.batch_size=2"]
+
+
+def _run(monkeypatch, main, *overrides):
+    GlobalHydra.instance().clear()
+    monkeypatch.setattr(sys, "argv", ["mvgnn", *overrides, "hydra.job.chdir=false"])
+    main()
+    GlobalHydra.instance().clear()
+
+
+def test_mvgnn_train_one_module_and_all_three_in_sequence(monkeypatch, tmp_path):
+    from mvgnn.train import main
+
+    tiny = [*TINY_DATA, "trainer.max_epochs=1", "trainer.log_every_n_steps=1", "trainer.enable_progress_bar=false",
+            "trainer.enable_model_summary=false"]  # fmt: skip
+    _run(monkeypatch, main, "model=crg", *tiny, f"hydra.run.dir={tmp_path / 'one'}")
+    assert (tmp_path / "one" / "checkpoints" / "last.ckpt").exists()
+    assert (tmp_path / "one" / "csv" / "version_0" / "metrics.csv").exists()
+    _run(monkeypatch, main, "stages=[mmg,crg,prg]", "logger=none", *tiny,
+         f"hydra.run.dir={tmp_path / 'all'}")  # fmt: skip
+    listed = yaml.safe_load((tmp_path / "all" / "checkpoints.yaml").read_text())
+    assert set(listed) == {"mmg", "crg", "prg"}
+    for stage, path in listed.items():
+        assert path.startswith(str(tmp_path / "all" / stage / "checkpoints"))
+
+
+def test_mvgnn_train_names_the_wrong_stage(monkeypatch, tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from mvgnn.train import train
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        cfg = compose("train", ["stages=[mmg]", "stage_overrides={crg: ['trainer.max_epochs=1']}"])
+        with pytest.raises(ValueError, match=r"stage_overrides: \['crg'\] are not in stages"):
+            train(cfg, overrides=[])
+
+
+def test_mvgnn_eval_prints_and_writes_metrics_and_predictions(monkeypatch, tmp_path):
+    from mvgnn.evaluate import main
+
+    _run(monkeypatch, main, "data=synthetic_shelf", "data.test_size=2", "pipeline=epi_tri",
+         "progress=false", f"hydra.run.dir={tmp_path}")  # fmt: skip
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["matcher"] == "epipolar" and 0.1 <= report["threshold"] <= 0.9
+    assert report["prg_checkpoint"] == "shipped" and "pose/mAP" in report["metrics"]
+    assert len(read_predictions(tmp_path / "predictions.json").frames) == 2
+
+
+def test_mvgnn_infer_turns_a_users_files_into_poses_and_pictures(monkeypatch, tmp_path):
+    from mvgnn.data.datamodules import SyntheticDataModule
+    from mvgnn.data.readers import load_shipped_rig, write_detections, write_rig_yaml
+    from mvgnn.data.user_frames import frames_to_detections
+    from mvgnn.infer import main
+
+    scenes = SyntheticDataModule("shelf", test_size=3).dataset("test")
+    frames = [scenes.frame(i) for i in range(3)]
+    write_detections(tmp_path / "detections.json", frames_to_detections(frames))
+    write_rig_yaml(load_shipped_rig("shelf"), tmp_path / "rig.yaml")
+    run = tmp_path / "run"
+    _run(monkeypatch, main, f"rig={tmp_path / 'rig.yaml'}",
+         f"detections={tmp_path / 'detections.json'}", "pictures=2", "progress=false",
+         f"hydra.run.dir={run}")  # fmt: skip
+    poses = read_predictions(run / "poses.json")
+    assert poses.joints == "canonical15" and len(poses.frames) == 3
+    assert all(f.joint_confidence is not None for f in poses.frames)
+    assert sum(len(f.poses) for f in poses.frames) >= 1
+    assert sorted(p.name for p in (run / "pictures").glob("*.png")) == [
+        "frame_000000_scene.png", "frame_000000_views.png",
+        "frame_000002_scene.png", "frame_000002_views.png",
+    ]  # fmt: skip
+
+
+def test_mvgnn_infer_bad_settings_name_the_key(tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from mvgnn.infer import infer
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        cfg = compose("infer", ["rig=shelf", "detections=x.json", "evidence=photo"])
+        with pytest.raises(ValueError, match="evidence: 'photo' is not one of"):
+            infer(cfg)
+        cfg = compose("infer", ["rig=shelf", f"detections={tmp_path / 'none.json'}"])
+        cfg.paths.output_dir = str(tmp_path / "out")
+        with pytest.raises(ValueError, match=r"none\.json"):
+            infer(cfg)
+    assert not (tmp_path / "out").exists()
+
+
+def test_mvgnn_demo_runs_on_a_tiny_config(monkeypatch, tmp_path, capsys):
+    from mvgnn.demo import main
+
+    _run(monkeypatch, main, "scenes=2", "people=1", f"data_root={tmp_path}", "pictures=false",
+         f"hydra.run.dir={tmp_path / 'run'}")  # fmt: skip
+    assert "Shipped MMG + CRG + triangulation + PRG on 2 synthetic" in capsys.readouterr().out
