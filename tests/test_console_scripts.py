@@ -26,8 +26,8 @@ def _run(monkeypatch, main, *overrides):
 def test_mvgnn_train_one_module_and_all_three_in_sequence(monkeypatch, tmp_path):
     from mvgnn.train import main
 
-    tiny = [*TINY_DATA, "trainer.max_epochs=1", "trainer.log_every_n_steps=1", "trainer.enable_progress_bar=false",
-            "trainer.enable_model_summary=false"]  # fmt: skip
+    tiny = [*TINY_DATA, "trainer.max_epochs=1", "trainer.log_every_n_steps=1",
+            "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false"]  # fmt: skip
     _run(monkeypatch, main, "model=crg", *tiny, f"hydra.run.dir={tmp_path / 'one'}")
     assert (tmp_path / "one" / "checkpoints" / "last.ckpt").exists()
     assert (tmp_path / "one" / "csv" / "version_0" / "metrics.csv").exists()
