@@ -21,6 +21,7 @@ seed: 0            # seeds torch, numpy and python (Lightning's seed_everything)
 train: true        # run Trainer.fit
 test: false        # then Trainer.test on the data group's test set, with the best checkpoint
 ckpt_path: null    # resume from this checkpoint
+curves: true       # draw <output_dir>/training_curves.png from the CSV log (logger=csv or tensorboard)
 stages: null       # e.g. [mmg,crg,prg]: train these model configs one after the other, each
                    # into <output_dir>/<stage>/ (the other overrides apply to every stage)
 stage_overrides: null  # per stage, its own overrides, e.g. "{mmg: [trainer.max_epochs=10]}"

@@ -2,8 +2,9 @@
 
 Each job directory of a Hydra multirun holds ``metrics.json`` (written by ``mvgnn-eval``)
 and ``.hydra/overrides.yaml``; one row per job: its swept overrides, then centre AP, mAR,
-MPJPE, matching F1, CRG queries per frame and ms per frame, and the pose columns (pose AP,
-mAP, MPJPE after PRG) where the jobs scored poses.
+MPJPE, matching F1, CRG queries per frame and ms per frame, and the pose columns where any
+job scored poses (pose AP, mAP, MPJPE after PRG; MPJPE before PRG and PRG's improvement;
+Shelf PCP3D before / after PRG), blank for a job without them.
 
     python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/X.md
 """
@@ -17,7 +18,15 @@ from pathlib import Path
 import yaml
 
 COLUMNS = ("AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1")
-POSE_COLUMNS = ("pose/AP@50", "pose/AP@100", "pose/mAP", "pose/MPJPE")
+POSE_COLUMNS = ("pose/AP@50", "pose/AP@100", "pose/mAP", "pose/mAR", "pose/MPJPE", "initial/MPJPE",
+                "PRG gain %", "initial_pcp/average", "pcp/average")  # fmt: skip
+
+
+def _value(m: dict, column: str) -> float | None:
+    if column == "PRG gain %":
+        before, after = m.get("initial/MPJPE"), m.get("pose/MPJPE")
+        return None if before is None or after is None else 100 * (before - after) / before
+    return m.get(column)
 
 
 def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
@@ -27,7 +36,7 @@ def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
     swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
     keys = list(swept)
     metrics = [json.loads((job / "metrics.json").read_text())["metrics"] for job in jobs]
-    pose = [c for c in POSE_COLUMNS if all(c in m for m in metrics)]
+    pose = [c for c in POSE_COLUMNS if any(_value(m, c) is not None for m in metrics)]
     rows = []
     for job, m in zip(jobs, metrics, strict=True):
         overrides = dict(o.split("=", 1) for o in yaml.safe_load(
@@ -38,7 +47,7 @@ def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
             [overrides.get(k, "") for k in keys]
             + [f"{m[c]:.2f}" for c in COLUMNS]
             + ["" if queries != queries else f"{queries:.0f}", f"{m['ms_per_frame']:.1f}"]
-            + [f"{m[c]:.2f}" for c in pose]
+            + ["" if _value(m, c) is None else f"{_value(m, c):.2f}" for c in pose]
         )
     return keys, rows, pose
 
@@ -53,14 +62,30 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="write the table here (.md)")
     parser.add_argument("--title", default="mvgnn-eval sweep")
     parser.add_argument("--command", default="", help="the command that ran the sweep")
+    parser.add_argument(
+        "--columns",
+        nargs="+",
+        default=None,
+        help="keep only these metric columns (the swept keys always stay)",
+    )
+    parser.add_argument("--notes", type=Path, default=None, help="markdown to append")
     args = parser.parse_args()
     keys, rows, pose = collect(args.sweep)
     header = [*keys, *COLUMNS, "queries/frame", "ms/frame", *pose]
+    if args.columns:
+        unknown = set(args.columns) - set(header)
+        if unknown:
+            parser.error(f"--columns: {sorted(unknown)} not among {header[len(keys) :]}")
+        kept = list(range(len(keys))) + [header.index(c) for c in args.columns]
+        header = [header[i] for i in kept]
+        rows = [[row[i] for i in kept] for row in rows]
     lines = [f"# {args.title}", ""]
     if args.command:
         lines += [f"Command: `{args.command}`", ""]
     lines += ["| " + " | ".join(header) + " |", "|" + " ---: |" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
+    if args.notes:
+        lines += ["", args.notes.read_text().rstrip()]
     table = "\n".join(lines) + "\n"
     print(table)
     if args.out:

@@ -87,13 +87,22 @@ class PosePipeline:
         self.template = joint_height_template()
 
     @classmethod
-    def shipped(cls, matcher: str = "mmg", refiner: bool = True, prg: bool = True) -> PosePipeline:
+    def shipped(
+        cls,
+        matcher: str = "mmg",
+        refiner: bool = True,
+        prg: bool = True,
+        rig: Frame | None = None,
+    ) -> PosePipeline:
         """The chain of the modules shipped in :mod:`mvgnn.assets` (trained on synthetic
         Shelf-rig scenes): ``matcher`` ``"mmg"`` (the shipped MMG, with the shipped CRG if
-        ``refiner``) or ``"epipolar"`` (threshold 0.8, chosen on synthetic Shelf-rig
-        validation scenes; no CRG), the triangulation estimator, and the shipped PRG if
-        ``prg``. For another rig, :func:`build_pipeline` with ``threshold="auto"`` chooses
-        the threshold on synthetic scenes of that rig."""
+        ``refiner``) or ``"epipolar"`` (no CRG), the triangulation estimator, and the shipped
+        PRG if ``prg``.
+
+        The clustering threshold is the one chosen on synthetic Shelf-rig validation scenes
+        (MMG 0.4, Epi 0.8); with ``rig`` (any frame of the user's rig: its cameras and
+        capture space) it is chosen on 100 synthetic scenes of that rig instead
+        (``threshold="auto"`` of :func:`build_pipeline`)."""
         if matcher not in ("mmg", "epipolar"):
             raise ValueError(f"PosePipeline.shipped: matcher {matcher!r} is not mmg or epipolar")
         settings = {"prg_checkpoint": "shipped" if prg else None}
@@ -102,7 +111,16 @@ class PosePipeline:
         else:
             settings |= {"matcher": "learned", "mmg_checkpoint": "shipped"}
             settings["refiner_checkpoint"] = "shipped" if refiner else None
-        return build_pipeline(settings)
+        if rig is None:
+            return build_pipeline(settings)
+        from mvgnn.data.synthetic import validation_scenes
+
+        def scenes() -> list[Frame]:
+            return validation_scenes(
+                rig.cameras, rig.space_center, rig.space_size, view_names=rig.view_names
+            )
+
+        return build_pipeline(settings | {"threshold": "auto"}, validation_frames=scenes)
 
     def centres(self, frame: Frame) -> tuple[Tensor, Tensor, dict[str, float]]:
         """The person centres ``[P, 3]`` (mm) and scores ``[P]`` of ``frame``, and the

@@ -71,11 +71,29 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
         checkpoint = getattr(trainer, "checkpoint_callback", None)
         if checkpoint is not None and checkpoint.best_model_path:
             log.info("best checkpoint: %s", checkpoint.best_model_path)
+        if cfg.get("curves", True):
+            _draw_curves(trainer, cfg.paths.output_dir)
     if cfg.get("test", False):
         ckpt = "best" if cfg.get("train", True) and trainer.checkpoint_callback else None
         trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     return metrics
+
+
+def _draw_curves(trainer, output_dir: str) -> None:
+    """``<output_dir>/training_curves.png`` from the run's CSV log, if it kept one."""
+    from pathlib import Path
+
+    from lightning.pytorch.loggers import CSVLogger
+
+    from mvgnn.plots import plot_training_curves
+
+    for logger in trainer.loggers:
+        metrics = Path(logger.log_dir) / "metrics.csv" if isinstance(logger, CSVLogger) else None
+        if metrics is not None and metrics.exists():
+            path = plot_training_curves(Path(output_dir) / "training_curves.png", metrics)
+            log.info("training curves: %s", path)
+            return
 
 
 def _run_overrides(cfg: DictConfig) -> list[str]:

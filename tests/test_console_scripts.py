@@ -109,3 +109,29 @@ def test_mvgnn_demo_runs_on_a_tiny_config(monkeypatch, tmp_path, capsys):
     _run(monkeypatch, main, "scenes=2", "people=1", f"data_root={tmp_path}", "pictures=false",
          f"hydra.run.dir={tmp_path / 'run'}")  # fmt: skip
     assert "Shipped MMG + CRG + triangulation + PRG on 2 synthetic" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["thresold=0.5"], "Could not override 'thresold'"),  # a typo: Hydra's struct config
+        (["pipeline=epi_triangulation"], "Could not find 'pipeline/epi_triangulation'"),
+        (["threshold=high", "matcher=epipolar"], "threshold: 'high' is not in"),
+        (["matcher=magic"], "matcher: 'magic' is not one of"),
+        (["matcher=epipolar", "prg_checkpoint=shipped:prg_magic"], "prg_checkpoint: no shipped"),
+    ],
+)
+def test_bad_settings_name_the_key(overrides, message, tmp_path):
+    from hydra import compose, initialize_config_module
+    from hydra.errors import HydraException
+
+    from mvgnn.evaluate import evaluate
+
+    GlobalHydra.instance().clear()
+    with (
+        initialize_config_module(config_module="mvgnn.conf", version_base="1.3"),
+        pytest.raises((HydraException, ValueError), match=message),
+    ):
+        cfg = compose("eval", ["data=synthetic_shelf", "data.test_size=1", *overrides])
+        cfg.paths.output_dir = str(tmp_path)
+        evaluate(cfg)

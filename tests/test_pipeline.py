@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.evaluation import pose_metrics
@@ -109,3 +110,28 @@ def test_the_shipped_chain_runs_on_a_frame_of_another_view_count(frames):
     assert bare.refiner is None and bare.prg is None
     with pytest.raises(ValueError, match="is not mmg or epipolar"):
         PosePipeline.shipped("magic")
+
+
+def test_the_three_line_api_on_a_users_files(tmp_path):
+    import mvgnn
+    from mvgnn.data.datamodules import SyntheticDataModule
+    from mvgnn.data.readers import load_shipped_rig, write_detections, write_rig_yaml
+    from mvgnn.data.user_frames import frames_to_detections
+
+    scenes = SyntheticDataModule("shelf", test_size=2).dataset("test")
+    truth = [scenes.frame(i) for i in range(2)]
+    write_detections(tmp_path / "detections.json", frames_to_detections(truth))
+    write_rig_yaml(load_shipped_rig("shelf"), tmp_path / "rig.yaml")
+
+    frames = mvgnn.load_user_frames(tmp_path / "rig.yaml", tmp_path / "detections.json")
+    pipeline = mvgnn.PosePipeline.shipped("epipolar", rig=frames[0])
+    found = [pipeline(frame) for frame in frames]
+
+    assert 0.1 <= pipeline.matcher.hparams.threshold <= 0.9  # chosen on scenes of the rig
+    for out, frame in zip(found, truth):
+        assert out.poses.shape[1:] == (15, 3) and torch.isfinite(out.poses).all()
+        # People of the scene are found where they stand (synthetic scenes are hard: 1-5
+        # people among false detections; experiments/results/table3_sweep.md for the rates).
+        roots = out.poses[:, 2]
+        nearest = torch.cdist(frame.poses[:, 2].to(roots.dtype), roots).min(1).values
+        assert (nearest < 300).sum() >= 2

@@ -81,3 +81,21 @@ def test_one_epoch_with_checkpoint_on_each_synthetic_rig(data, tmp_path):
     # Reloads with torch's safe (weights-only) loader: only plain values in the hyperparameters.
     module = hydra_class(cfg.model._target_).load_from_checkpoint(checkpoint)
     assert module.hparams == instantiate(cfg.model).hparams
+
+
+def test_tensorboard_and_csv_loggers_write_curves(tmp_path):
+    pytest.importorskip("tensorboardX")
+    cfg = _compose(["model=crg", "logger=tensorboard", "callbacks=none", *TINY_DATA])
+    with open_dict(cfg):
+        cfg.trainer.max_epochs = 2
+        cfg.trainer.log_every_n_steps = 1
+        cfg.trainer.enable_progress_bar = False
+        cfg.trainer.default_root_dir = str(tmp_path)
+        cfg.paths.output_dir = str(tmp_path)
+    train(cfg)
+    events = list((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 0
+    header = (tmp_path / "csv" / "version_0" / "metrics.csv").read_text().splitlines()[0]
+    assert "train/loss" in header and "val/loss" in header
+    png = tmp_path / "training_curves.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -38,7 +38,7 @@ sampler:                   # SceneSampler settings
 noise: null                # null: shipped default; "generic"; a YAML file; or {field: value}
 train_size: 10000
 val_size: 500
-test_size: 500
+test_size: 300             # the protocol of experiments/results/table3_*.md, table4_prg.md
 train_seed: 0
 val_seed: 1
 test_seed: 2

@@ -1,0 +1,18 @@
+# @package _global_
+# Paper Table 4: MPJPE before and after PRG for three initial estimators (conf/pose_stage/:
+# triangulation, heatmap fusion, the volumetric regressor; each with the PRG trained on its
+# poses, all shipped), at the ground-truth roots (the pose stage alone) and at Epi + triangulated
+# centres (threshold auto), on real Shelf (301 frames) and synthetic Panoptic scenes (300).
+#   mvgnn-eval -m experiment=table4
+#   python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/table4_sweep.md
+matcher: epipolar
+threshold: auto
+refiner_checkpoint: null
+progress: false
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      data: shelf,synthetic_panoptic
+      pose_stage: triangulation,heatmap_fusion,volumetric
+      oracle_centres: true,false
