@@ -59,12 +59,13 @@ def with_centre_labels(frame: Frame, max_px: float = 50.0) -> Frame:
 
 
 def progress(frames, desc: str, enabled: bool):
-    """``frames`` under a console progress bar (tqdm, as Lightning's) when ``enabled``."""
+    """``frames`` under a console progress bar (tqdm, as Lightning's) when ``enabled`` and
+    the console is a terminal (a log file gets no bar)."""
     if not enabled:
         return frames
     from tqdm.auto import tqdm
 
-    return tqdm(frames, desc=desc, unit="frame", leave=False)
+    return tqdm(frames, desc=desc, unit="frame", leave=False, disable=None)
 
 
 def localization_metrics(
