@@ -1,10 +1,11 @@
 # mvgnn-eval: score person localisation (MMG + triangulation, or + CRG) and the poses
 # (initial estimator, + PRG) on a data group's test frames; prints the tables and writes
 # metrics.json and predictions.json into the run directory.
+#   mvgnn-eval data=shelf pipeline=epi_tri                 (Epi + triangulation + shipped PRG)
+#   mvgnn-eval data=shelf pipeline=mmg_crg                 (the paper's chain, shipped modules)
 #   mvgnn-eval data=shelf mmg_checkpoint=MMG.ckpt refiner_checkpoint=CRG.ckpt prg_checkpoint=PRG.ckpt
-#   mvgnn-eval data=synthetic_panoptic matcher=epipolar threshold=0.7
-#   mvgnn-eval data=shelf mmg_checkpoint=shipped refiner_checkpoint=shipped prg_checkpoint=shipped
-#   mvgnn-eval -m experiment=crg_search_sweep mmg_checkpoint=... refiner_checkpoint=...
+#   mvgnn-eval data=synthetic_panoptic matcher=epipolar threshold=auto
+#   mvgnn-eval -m experiment=table3                        (paper Table 3; table4, views_sweep, ...)
 defaults:
   - _self_
   - pipeline_defaults    # matcher, checkpoints, estimator, ...: the chain's keys (conf/pipeline_defaults.yaml)

@@ -16,6 +16,14 @@ log = logging.getLogger(__name__)
 CONFIG_MODULE = "pkg://mvgnn.conf"
 
 
+# Lightning warns of two things mvgnn does on purpose (pyproject's pytest filters say why):
+# an IterableDataset with an exact __len__, and batches built in on_before_batch_transfer.
+_BY_DESIGN = (
+    "Your `IterableDataset` has `__len__` defined",
+    "You have overridden `on_before_batch_transfer`",
+)
+
+
 def _instantiate_group(group: DictConfig | None) -> list:
     """Instantiate every ``_target_`` entry of a callbacks/logger group (a mapping)."""
     from hydra.utils import instantiate
@@ -49,9 +57,14 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
             {k: list(v) for k, v in stage_overrides.items()},
         )  # fmt: skip
         return metrics
+    import warnings
+
     import lightning as L
     import torch
     from hydra.utils import instantiate
+
+    for message in _BY_DESIGN:
+        warnings.filterwarnings("ignore", message=message)
 
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))

@@ -1,7 +1,7 @@
 # @package _global_
 # The CRG search sweep of issue 5: accuracy and queries per frame against the initial step
 # tau0 and the final step eps (the paper: 200 mm, 50 mm), on synthetic Panoptic scenes.
-#   mvgnn-eval -m experiment=crg_search_sweep mmg_checkpoint=MMG.ckpt refiner_checkpoint=CRG.ckpt
+#   mvgnn-eval -m experiment=crg_search_sweep pipeline=mmg_crg
 #   python experiments/collect_sweep.py multirun/eval/<date>/<time>
 defaults:
   - override /data: synthetic_panoptic

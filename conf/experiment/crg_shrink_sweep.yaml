@@ -1,7 +1,7 @@
 # @package _global_
 # The CRG search sweep of issue 5, second half: the shrink factors of the ball radius
 # (gamma, the paper 0.6) and of the lattice step (gamma', the paper 0.25).
-#   mvgnn-eval -m experiment=crg_shrink_sweep mmg_checkpoint=MMG.ckpt refiner_checkpoint=CRG.ckpt
+#   mvgnn-eval -m experiment=crg_shrink_sweep pipeline=mmg_crg
 defaults:
   - override /data: synthetic_panoptic
 

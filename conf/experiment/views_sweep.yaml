@@ -2,7 +2,7 @@
 # Paper Table A1: modules trained with 5 views evaluated with 5, 4 and 3 views of the same
 # synthetic Panoptic scenes, without retraining (HD cameras 3, 6, 12, 13, 23 -> 6, 12, 13, 23
 # -> 6, 12, 23; paper pose mAP 98.10 / 97.65 / 91.60).
-#   mvgnn-eval -m experiment=views_sweep mmg_checkpoint=shipped refiner_checkpoint=shipped prg_checkpoint=shipped
+#   mvgnn-eval -m experiment=views_sweep pipeline=mmg_crg
 #   python experiments/collect_sweep.py multirun/eval/<date>/<time>
 defaults:
   - override /data: synthetic_panoptic
