@@ -103,15 +103,10 @@ def chain_demo(num_scenes: int, modules: dict, pictures: Path | None) -> None:
 
 
 def _draw(stem: Path, frame, found) -> None:
-    from mvgnn.plots import plot_scene, plot_views
+    from mvgnn.plots import plot_found
 
     title = f"{frame.source} frame {frame.index}: {len(found.poses)} found (truth in black)"
-    scene = plot_scene(
-        f"{stem}_scene.png", frame.cameras, found.poses, found.joints, truth=frame.poses,
-        truth_joints=frame.pose_joints, scores=found.scores, space_center=frame.space_center,
-        space_size=frame.space_size, camera_names=frame.view_names, title=title,
-    )  # fmt: skip
-    views = plot_views(f"{stem}_views.png", frame, found.poses, found.joints, title=title)
+    scene, views = plot_found(stem, frame, found, title=title)
     print(f"  pictures: {scene}, {views}")
 
 

@@ -103,29 +103,17 @@ def _pictures(frames, results, folder: Path, count: int, evidence) -> list[Path]
     """The 3D scene and the per-view reprojections of ``count`` frames, evenly spaced."""
     import numpy as np
 
-    from mvgnn.plots import plot_scene, plot_views
+    from mvgnn.plots import plot_found
 
     if count == 0:
         return []
-    chosen = sorted(
-        set(np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int))
-    )
+    chosen = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
     written = []
-    for k in chosen:
+    for k in sorted(set(chosen.tolist())):
         frame, out = frames[k], results[k]
-        stem = f"frame_{frame.index:06d}"
-        written.append(
-            plot_scene(
-                folder / f"{stem}_scene.png", frame.cameras, out.poses, out.joints,
-                scores=out.scores, space_center=frame.space_center, space_size=frame.space_size,
-                camera_names=frame.view_names, title=f"frame {frame.index}: {len(out.poses)} found",
-            )
-        )  # fmt: skip
-        written.append(
-            plot_views(
-                folder / f"{stem}_views.png", frame, out.poses, out.joints, evidence=evidence,
-                title=f"frame {frame.index}: reprojected poses over the 2D detections",
-            )
+        written += plot_found(
+            folder / f"frame_{frame.index:06d}", frame, out, evidence=evidence,
+            title=f"frame {frame.index}: {len(out.poses)} found",
         )  # fmt: skip
     return written
 

@@ -275,3 +275,18 @@ def test_importing_the_module_does_not_import_matplotlib():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True, timeout=60)  # fmt: skip
     assert result.stdout.strip() == "False"
+
+
+def test_plot_found_draws_both_pictures_of_a_result(frame, tmp_path):
+    from types import SimpleNamespace
+
+    found = SimpleNamespace(poses=frame.poses[:2] + 30.0, scores=torch.tensor([0.9, 0.4]),
+                            joints=frame.pose_joints)  # fmt: skip
+    scene, views = plots.plot_found(tmp_path / "f", frame, found, title="two found")
+    assert (scene.name, views.name) == ("f_scene.png", "f_views.png")
+    _assert_png(scene)
+    _assert_png(views)
+    plots.plot_found(tmp_path / "g", frame, found, truth=False, evidence=None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "f_scene.png", "f_views.png", "g_scene.png", "g_views.png",
+    ]  # fmt: skip

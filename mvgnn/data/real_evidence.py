@@ -373,8 +373,7 @@ def evidence_from_coco(
     """
     if head not in COCO_HEAD_MODES:
         raise ValueError(f"evidence_from_coco: head {head!r}, expected one of {COCO_HEAD_MODES}")
-    num_views = len(preds)
-    rows, views, joints, groups = [], [], [], []
+    people = []
     for v, pred in enumerate(preds):
         where = f"{source}: view {v}"
         pose = np.asarray(pred, dtype=np.float64)
@@ -384,26 +383,38 @@ def evidence_from_coco(
             )
         if not np.isfinite(pose).all():
             raise ValueError(f"{where}: a pose has a NaN or infinite value")
-        canon = _coco_to_canonical(pose, head, ear_min_score)  # [P, 15, 3]
+        people.append(_coco_to_canonical(pose, head, ear_min_score))  # [P, 15, 3]
+    return _people_evidence(people, min_score, dtype)
+
+
+def _people_evidence(people: Sequence[np.ndarray], min_score: float, dtype) -> Evidence2D:
+    """canonical15 evidence of 2D people, one ``[P_v, 15, 3]`` (x, y, score) array per view:
+    each joint scoring at least ``min_score`` a candidate grouped by its person's index in
+    the view (``keypoint_group``, also in ``extras`` for
+    :class:`~mvgnn.data.heatmaps.SigmaRule`), the hip_centre candidates the centres."""
+    rows, views, joints, groups = [], [], [], []
+    for v, pose in enumerate(people):
         person, joint = np.meshgrid(
-            np.arange(canon.shape[0]), np.arange(CANONICAL.num_joints), indexing="ij"
+            np.arange(pose.shape[0]), np.arange(CANONICAL.num_joints), indexing="ij"
         )
-        flat = canon.reshape(-1, 3)
+        flat = pose.reshape(-1, 3)
         keep = flat[:, 2] >= min_score
         rows.append(flat[keep])
         views.append(np.full(int(keep.sum()), v))
         joints.append(joint.reshape(-1)[keep])
         groups.append(person.reshape(-1)[keep])
     if not rows:
-        return _empty_evidence(num_views, dtype, {})
-    table = torch.as_tensor(np.concatenate(rows), dtype=dtype)
+        empty = _empty_evidence(0, dtype, {})
+        empty.keypoint_group = empty.centre_group = torch.zeros(0, dtype=torch.long)
+        return empty
+    table = torch.as_tensor(np.concatenate(rows).reshape(-1, 3), dtype=dtype)
     table[:, 2].clamp_(0.0, 1.0)
     keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
     keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
     keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
     is_centre = keypoint_joint == HIP_CENTRE
     extras = {"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]}
-    return _with_centres(table, keypoint_view, keypoint_joint, num_views, extras, keypoint_group)
+    return _with_centres(table, keypoint_view, keypoint_joint, len(people), extras, keypoint_group)
 
 
 def evidence_from_voxelpose_predictions(
@@ -473,28 +484,7 @@ def evidence_from_people(
         skeleton = "coco17"
     if skeleton == "coco17":
         return evidence_from_coco(people, min_score=threshold, source=source, dtype=dtype)
-    rows, views, joints, groups = [], [], [], []
     for v, pose in enumerate(people):
         if not np.isfinite(pose).all():
             raise ValueError(f"{source}: view {v}: a pose has a NaN or infinite value")
-        person, joint = np.meshgrid(
-            np.arange(pose.shape[0]), np.arange(CANONICAL.num_joints), indexing="ij"
-        )
-        flat = pose.reshape(-1, 3)
-        keep = flat[:, 2] >= threshold
-        rows.append(flat[keep])
-        views.append(np.full(int(keep.sum()), v))
-        joints.append(joint.reshape(-1)[keep])
-        groups.append(person.reshape(-1)[keep])
-    if not rows:
-        empty = _empty_evidence(0, dtype, {})
-        empty.keypoint_group = empty.centre_group = torch.zeros(0, dtype=torch.long)
-        return empty
-    table = torch.as_tensor(np.concatenate(rows).reshape(-1, 3), dtype=dtype)
-    table[:, 2].clamp_(0.0, 1.0)
-    keypoint_view = torch.as_tensor(np.concatenate(views), dtype=torch.long)
-    keypoint_joint = torch.as_tensor(np.concatenate(joints), dtype=torch.long)
-    keypoint_group = torch.as_tensor(np.concatenate(groups), dtype=torch.long)
-    is_centre = keypoint_joint == HIP_CENTRE
-    extras = {"keypoint_group": keypoint_group, "centre_group": keypoint_group[is_centre]}
-    return _with_centres(table, keypoint_view, keypoint_joint, len(people), extras, keypoint_group)
+    return _people_evidence(people, threshold, dtype)
