@@ -135,3 +135,25 @@ def test_bad_settings_name_the_key(overrides, message, tmp_path):
         cfg = compose("eval", ["data=synthetic_shelf", "data.test_size=1", *overrides])
         cfg.paths.output_dir = str(tmp_path)
         evaluate(cfg)
+
+
+def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
+    from mvgnn.bench import STAGES, main
+
+    _run(monkeypatch, main, "people=[1,2]", "scenes=1", "repeats=1", "warmup=1",
+         "volumetric_detector=null", "space_sizes=[8000,16000]", "matmul_size=256",
+         f"hydra.run.dir={tmp_path}")  # fmt: skip
+    report = json.loads((tmp_path / "bench.json").read_text())
+    assert {"machine", "threads", "stages", "total_graph_ms", "crg_queries",
+            "volumetric_ms"} <= set(report)  # fmt: skip
+    assert set(report["stages"]) == set(STAGES)
+    for stage in STAGES:
+        assert set(report["stages"][stage]) == {"1", "2"}
+        assert all(ms >= 0 for ms in report["stages"][stage].values())
+    assert report["threads"] == 1 and report["matmul_gflops"] > 0
+    # The chain's own FLOPs are counted; the graph stages are a part of the whole.
+    assert report["gflop"]["total"]["2"] > 0
+    assert report["total_graph_ms"]["2"] <= 2 * report["stages"]["total"]["2"] + 1
+    assert set(report["space_scaling"]) == {"8000", "16000"}
+    assert (tmp_path / "bench.md").read_text().startswith("Machine:")
+    assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"

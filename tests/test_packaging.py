@@ -55,7 +55,7 @@ def test_console_scripts_point_at_hydra_apps():
     import importlib
 
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert set(scripts) == {"mvgnn-demo", "mvgnn-train", "mvgnn-eval", "mvgnn-infer"}
+    assert set(scripts) == {"mvgnn-demo", "mvgnn-train", "mvgnn-eval", "mvgnn-infer", "mvgnn-bench"}
     for target in scripts.values():
         module, function = target.split(":")
         assert callable(getattr(importlib.import_module(module), function))

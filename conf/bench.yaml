@@ -1,0 +1,30 @@
+# mvgnn-bench: batch-1 latency of every stage of the chain, per number of people, with the
+# machine and thread count; CRG queries per frame, memory peak, FLOPs against the machine's
+# matmul rate, the VoxelPose-style volumetric person detector timed in the same run, and the
+# scaling in people and in the size of the capture space. Writes bench.json (+ bench.md and
+# scaling PNGs) into the run directory.
+#   mvgnn-bench
+#   mvgnn-bench people=[1,4] repeats=5 space_sizes=[]          (a quick look)
+#   mvgnn-bench volumetric_detector=DET.ckpt                   (a trained detector: its accuracy too)
+defaults:
+  - _self_
+  - pipeline_defaults
+  - pipeline: mmg_crg      # the paper's chain with the shipped modules
+  - paths: default
+  - hydra: default
+
+task_name: bench
+rig: shelf               # a shipped rig name or a calibration file (5 views: the Shelf rig)
+people: [1, 2, 4, 8, 16, 30]
+scenes: 3                # synthetic scenes per people count (different layouts)
+repeats: 10              # timed runs of each stage per scene, after the warm-up
+warmup: 2
+seed: 0
+space_people: 4          # the people of the space-size scaling
+space_sizes: [8000, 16000, 32000, 64000, 100000]   # mm on a side (x and y; z stays 2000)
+volumetric_detector: untrained   # a VolumetricPersonDetector checkpoint; untrained: the default
+                                 # config's network (same cost, no accuracy); null: skip it
+volumetric_max_voxels: 3000000   # larger grids are not run (reported as skipped)
+matmul_size: 2048        # the square fp32 torch.mm that measures the machine's rate
+flops: true              # count each stage's FLOPs (torch.utils.flop_counter)
+torch_threads: 1

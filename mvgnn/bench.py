@@ -1,0 +1,414 @@
+"""``mvgnn-bench``: per-stage batch-1 latency of the chain (``conf/bench.yaml``).
+
+For each number of people (synthetic scenes through the configured rig, ``scenes`` layouts
+each), every stage of the configured chain is run on its own under ``torch.inference_mode``
+and timed: the evidence features (the analytic heatmaps of the frame), MMG (matching graph +
+edge scores), clustering + triangulation, the CRG search, the initial poses, PRG, and the
+whole chain end to end (``total``). Stages are interleaved round-robin (each repeat runs every
+stage of every scene once) so that the machine's drift hits them alike; figures are medians.
+The VoxelPose-style volumetric person detector runs on the same frames in the same loop.
+
+Also measured: CRG queries per frame, the process's peak resident memory, each stage's FLOPs
+(``torch.utils.flop_counter``, matmuls and convolutions) against the machine's measured
+``torch.mm`` rate, and the scaling of CRG and of the volumetric detector with the size of the
+capture space (the same people, a larger box; the detector at a fixed voxel size).
+
+``bench(cfg)`` is a plain function; ``main`` the ``@hydra.main`` console script. The output
+``bench.json`` follows the schema of issue 8: ``{"machine", "threads", "stages": {stage:
+{people: median_ms}}, "total_graph_ms": {people: ms}, "crg_queries": {people: n},
+"volumetric_ms": {people: ms}, ...}``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import platform
+import time
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+log = logging.getLogger(__name__)
+
+#: The stages timed, in chain order.
+STAGES = ("evidence", "mmg", "cluster_triangulate", "crg", "initial_pose", "prg", "total")
+#: The graph stages whose sum is the paper's "graph" time (MMG + CRG + PRG and what joins them).
+GRAPH_STAGES = ("evidence", "mmg", "cluster_triangulate", "crg", "prg")
+
+
+def machine() -> str:
+    """The CPU model (from /proc/cpuinfo where there is one) and the platform."""
+    name = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            name = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
+    except (OSError, StopIteration):
+        pass
+    import os
+
+    return f"{name}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}"
+
+
+def matmul_gflops(size: int, repeats: int = 5) -> float:
+    """The machine's fp32 matmul rate: median GFLOP/s of ``torch.mm`` on two fresh
+    ``size x size`` matrices (reused buffers, so page faults do not count)."""
+    import statistics
+
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    out = torch.empty(size, size)
+    torch.mm(a, b, out=out)
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        torch.mm(a, b, out=out)
+        rates.append(2 * size**3 / (time.perf_counter() - start) / 1e9)
+    return statistics.median(rates)
+
+
+def peak_rss_mb() -> float:
+    """The process's peak resident set size so far (MB)."""
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024**2 if sys.platform == "darwin" else peak / 1024
+
+
+def scenes_with(rig, people: int, count: int, seed: int, space=None):
+    """``count`` synthetic frames of exactly ``people`` people through ``rig`` (a Rig)."""
+    from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, capture_space_from_cameras
+
+    center, size = capture_space_from_cameras(rig.cameras) if space is None else space
+    sampler = SceneSampler(
+        rig.cameras, space_center=center, space_size=size, min_people=people,
+        max_people=people, near_probability=0.0, tries_per_person=256,
+    )  # fmt: skip
+    frames = SyntheticFrames(sampler, num_scenes=count, seed=seed, advance_epochs=False,
+                             view_names=list(rig.names))  # fmt: skip
+    return list(frames)
+
+
+class _Stages:
+    """The chain's stages as separately callable steps on one frame."""
+
+    def __init__(self, pipeline):
+        self.pipeline = pipeline
+
+    def run(self, frame) -> dict:
+        """Every stage once, in order: ``{stage: callable}`` closures bound to this frame's
+        intermediate results, run by the caller (so each can be timed on its own)."""
+        from mvgnn.models.association import cluster_candidates, triangulate_clusters
+        from mvgnn.models.descriptors import frame_features
+
+        p, state = self.pipeline, {}
+
+        def mmg():
+            state["graph"] = graph = p.matcher.build_graph(frame)
+            state["pairs"] = p.matcher.pair_scores(graph)
+
+        def cluster_triangulate():
+            graph, (pairs, scores) = state["graph"], state["pairs"]
+            labels = cluster_candidates(
+                pairs, scores, graph.view_index, p.matcher.hparams.threshold
+            )
+            state["proposals"] = triangulate_clusters(
+                graph.pixel, graph.view_index, labels, frame.cameras,
+                pair_scores=(pairs, scores), weights=graph.score,
+            )  # fmt: skip
+            state["centres"] = state["proposals"].centres.to(frame.cameras.dtype).reshape(-1, 3)
+
+        def crg():
+            if p.refiner is not None:
+                refined = p.refiner.refine(frame, state["proposals"])
+                state["centres"] = refined.centres.to(frame.cameras.dtype).reshape(-1, 3)
+                state["queries"] = int(refined.queries)
+
+        def initial_pose():
+            state["initial"] = p.estimator(frame, state["centres"])
+
+        def prg():
+            if p.prg is not None:
+                p.prg.refine(frame, state["centres"], state["initial"], drop_unsure=False)
+
+        steps = {
+            "evidence": lambda: frame_features(frame),
+            "mmg": mmg,
+            "cluster_triangulate": cluster_triangulate,
+            "crg": crg,
+            "initial_pose": initial_pose,
+            "prg": prg,
+            "total": lambda: p(frame),
+        }
+        return steps, state
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return 1e3 * (time.perf_counter() - start)
+
+
+def _flops(fn) -> int:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return int(counter.get_total_flops())
+
+
+def bench(cfg: DictConfig) -> dict:
+    """Run the benchmark of the module docstring; write ``bench.json`` and ``bench.md``
+    (and ``scaling.png``) into ``cfg.paths.output_dir``; return the report."""
+    import statistics
+
+    import torch
+
+    from mvgnn.pipeline import build_pipeline, pipeline_settings
+
+    people = [int(n) for n in cfg.people]
+    if not people or min(people) < 1 or int(cfg.scenes) < 1 or int(cfg.repeats) < 1:
+        raise ValueError(
+            f"people, scenes, repeats: {list(cfg.people)}, {cfg.scenes}, {cfg.repeats}; "
+            "expected people >= 1 each, scenes >= 1, repeats >= 1"
+        )
+    if cfg.get("torch_threads") is not None:
+        torch.set_num_threads(int(cfg.torch_threads))
+    torch.manual_seed(int(cfg.seed))
+    rig = _rig(str(cfg.rig))
+    frames = {n: scenes_with(rig, n, int(cfg.scenes), int(cfg.seed) + n) for n in people}
+    first = frames[people[0]][0]
+    from mvgnn.data.synthetic import validation_scenes
+
+    pipeline = build_pipeline(
+        pipeline_settings(cfg),
+        validation_frames=lambda: validation_scenes(
+            first.cameras, first.space_center, first.space_size, view_names=first.view_names
+        ),
+    )
+    detector = _detector(cfg.get("volumetric_detector"))
+    stages = _Stages(pipeline)
+    samples = {(s, n): [] for s in (*STAGES, "volumetric") for n in people}
+    queries, found = {n: [] for n in people}, {n: [] for n in people}
+    flops = {(s, n): [] for s in (*STAGES, "volumetric") for n in people}
+    with torch.inference_mode():
+        for repeat in range(int(cfg.warmup) + int(cfg.repeats)):
+            for n in people:  # round robin: every count and stage in every repeat
+                for frame in frames[n]:
+                    steps, state = stages.run(frame)
+                    for stage, step in steps.items():
+                        ms = _timed(step)
+                        if repeat >= int(cfg.warmup):
+                            samples[stage, n].append(ms)
+                        if repeat == 0 and cfg.flops:
+                            flops[stage, n].append(_flops(step))
+                    if detector is not None:
+                        ms = _timed(lambda f=frame: detector.detect(f))
+                        if repeat >= int(cfg.warmup):
+                            samples["volumetric", n].append(ms)
+                        if repeat == 0 and cfg.flops:
+                            flops["volumetric", n].append(
+                                _flops(lambda f=frame: detector.detect(f))
+                            )
+                    if repeat == 0:
+                        queries[n].append(state.get("queries", 0))
+                        found[n].append(len(state["centres"]))
+    median = {k: statistics.median(v) for k, v in samples.items() if v}
+    rate = matmul_gflops(int(cfg.matmul_size))
+    report = {
+        "machine": machine(),
+        "threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "pipeline": {k: v for k, v in pipeline_settings(cfg).items() if v is not None},
+        "views": len(rig),
+        "repeats": int(cfg.repeats),
+        "scenes_per_count": int(cfg.scenes),
+        "stages": {s: {str(n): median[s, n] for n in people} for s in STAGES},
+        "total_graph_ms": {str(n): sum(median[s, n] for s in GRAPH_STAGES) for n in people},
+        "crg_queries": {str(n): statistics.mean(queries[n]) for n in people},
+        "people_found": {str(n): statistics.mean(found[n]) for n in people},
+        "volumetric_ms": {str(n): median["volumetric", n] for n in people}
+        if detector is not None else {},
+        "matmul_gflops": rate,
+        "peak_rss_mb": peak_rss_mb(),
+    }  # fmt: skip
+    if cfg.flops:
+        report["gflop"] = {
+            s: {str(n): statistics.mean(flops[s, n]) / 1e9 for n in people if flops[s, n]}
+            for s in (*STAGES, "volumetric")
+        }
+        report["machine_fraction"] = {
+            s: {
+                n: (report["gflop"][s][n] / (median[s, int(n)] / 1e3)) / rate
+                for n in report["gflop"][s]
+                if median.get((s, int(n)), 0) > 0
+            }
+            for s in report["gflop"]
+        }
+    if detector is not None:
+        report["volumetric_voxels"] = int(detector.num_voxels(first))
+    if cfg.get("space_sizes"):
+        report["space_scaling"] = _space_scaling(cfg, rig, pipeline, detector, stages)
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out / "bench.md").write_text(to_markdown(report))
+    _plot_scaling(report, out / "scaling.png")
+    log.info("\n%s", to_markdown(report))
+    return report
+
+
+def _rig(value: str):
+    from mvgnn.assets import SHIPPED_RIGS
+    from mvgnn.data.readers import load_shipped_rig, read_rig
+
+    return load_shipped_rig(value) if value in SHIPPED_RIGS else read_rig(value)
+
+
+def _detector(value):
+    """The volumetric person detector to time (``untrained``: the default config's)."""
+    if value is None:
+        return None
+    from mvgnn.models.volumetric_detector import VolumetricPersonDetector
+
+    if value == "untrained":
+        return VolumetricPersonDetector().eval()
+    return VolumetricPersonDetector.load_from_checkpoint(str(value), map_location="cpu").eval()
+
+
+def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
+    """CRG and the volumetric detector against the size of the capture space: the same
+    ``space_people`` people (placed in the rig's own box), the box enlarged about its centre;
+    the detector keeps its default voxel size (``voxel_mm``), so its grid grows with the box."""
+    import statistics
+    from dataclasses import replace
+
+    import torch
+
+    from mvgnn.data.synthetic import capture_space_from_cameras
+
+    base = scenes_with(rig, int(cfg.space_people), int(cfg.scenes), int(cfg.seed))
+    center, size = capture_space_from_cameras(rig.cameras)
+    rows = {}
+    sized = None
+    if detector is not None:
+        from mvgnn.models.volumetric_detector import VolumetricPersonDetector
+
+        voxel = [float(s) / b for s, b in zip(size.tolist(), detector.hparams.bins, strict=True)]
+        sized = VolumetricPersonDetector(**{**detector.hparams, "bins": None, "voxel_mm": voxel})
+        sized.load_state_dict(detector.state_dict())
+        sized.eval()
+    for side in cfg.space_sizes:
+        box = torch.tensor([float(side), float(side), float(size[2])], dtype=size.dtype)
+        frames = [replace(f, space_center=center.clone(), space_size=box) for f in base]
+        crg, vol = [], []
+        voxels = None if sized is None else int(sized.num_voxels(frames[0]))
+        with torch.inference_mode():
+            for repeat in range(int(cfg.warmup) + max(1, int(cfg.repeats) // 2)):
+                for frame in frames:
+                    steps, _ = stages.run(frame)
+                    for stage in ("evidence", "mmg", "cluster_triangulate"):
+                        steps[stage]()
+                    ms = _timed(steps["crg"])
+                    if repeat >= int(cfg.warmup):
+                        crg.append(ms)
+                    if voxels is not None and voxels <= int(cfg.volumetric_max_voxels):
+                        ms = _timed(lambda f=frame: sized.detect(f))
+                        if repeat >= int(cfg.warmup):
+                            vol.append(ms)
+        rows[str(int(side))] = {
+            "crg_ms": statistics.median(crg),
+            "volumetric_ms": statistics.median(vol) if vol else None,
+            "volumetric_voxels": voxels,
+        }
+    return rows
+
+
+def _row(label: str, cells) -> str:
+    return f"| {label} | " + " | ".join(cells) + " |"
+
+
+def to_markdown(report: dict) -> str:
+    """The report's tables as markdown."""
+    people = list(report["stages"]["total"])
+
+    def per_count(label, row, fmt="{:.1f}"):
+        return _row(label, [fmt.format(row[n]) if n in row else "" for n in people])
+
+    lines = [
+        f"Machine: {report['machine']}; {report['threads']} torch thread(s); torch "
+        f"{report['torch']}; {report['views']} views; medians of {report['repeats']} runs x "
+        f"{report['scenes_per_count']} scenes per count; matmul rate "
+        f"{report['matmul_gflops']:.0f} GFLOP/s; peak RSS {report['peak_rss_mb']:.0f} MB.",
+        "",
+        _row("stage (ms)", [f"{n} people" for n in people]),
+        "| --- |" + " ---: |" * len(people),
+        *(per_count(stage, row) for stage, row in report["stages"].items()),
+        per_count("graph stages (sum)", report["total_graph_ms"]),
+    ]
+    if report.get("volumetric_ms"):
+        lines.append(per_count("volumetric detector", report["volumetric_ms"]))
+    lines.append(per_count("CRG queries / frame", report["crg_queries"], "{:.0f}"))
+    lines.append(per_count("people found", report["people_found"]))
+    if "machine_fraction" in report:
+        lines += ["", "Share of the machine's matmul rate reached (FLOPs / time / rate):", "",
+                  _row("stage", [f"{n} people" for n in people]),
+                  "| --- |" + " ---: |" * len(people)]  # fmt: skip
+        for stage, row in report["machine_fraction"].items():
+            if row:
+                lines.append(per_count(stage, {n: 100 * v for n, v in row.items()}, "{:.1f} %"))
+    if report.get("space_scaling"):
+        lines += ["", "| space (mm on a side) | CRG ms | volumetric ms | voxels |",
+                  "| ---: | ---: | ---: | ---: |"]  # fmt: skip
+        for side, row in report["space_scaling"].items():
+            vol = "skipped" if row["volumetric_ms"] is None else f"{row['volumetric_ms']:.1f}"
+            lines.append(f"| {side} | {row['crg_ms']:.1f} | {vol} | {row['volumetric_voxels']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot_scaling(report: dict, path: Path) -> None:
+    """Cost against people and against the space size (PNG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(10, 4))
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot(1, 2, 1)
+    people = [int(n) for n in report["stages"]["total"]]
+    for stage in ("mmg", "crg", "prg", "total"):
+        ax.plot(people, list(report["stages"][stage].values()), marker="o", label=stage)
+    if report.get("volumetric_ms"):
+        ax.plot(people, list(report["volumetric_ms"].values()), marker="s", label="volumetric")
+    ax.set(xlabel="people", ylabel="ms per frame", yscale="log", title="cost against people")
+    ax.legend()
+    scaling = report.get("space_scaling") or {}
+    ax = figure.add_subplot(1, 2, 2)
+    if scaling:
+        sides = [int(s) / 1000 for s in scaling]
+        ax.plot(sides, [r["crg_ms"] for r in scaling.values()], marker="o", label="CRG")
+        vol = [(s, r["volumetric_ms"]) for s, r in zip(sides, scaling.values(), strict=True)
+               if r["volumetric_ms"] is not None]  # fmt: skip
+        if vol:
+            ax.plot(*zip(*vol, strict=True), marker="s", label="volumetric")
+        ax.legend()
+    title = f"cost against space size ({report.get('views')} views)"
+    ax.set(xlabel="capture space (m on a side)", ylabel="ms per frame", xscale="log",
+           yscale="log", title=title)  # fmt: skip
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+
+
+def main() -> None:
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="bench")
+    def _run(cfg: DictConfig) -> None:
+        bench(cfg)
+
+    _run()
+
+
+if __name__ == "__main__":
+    main()
