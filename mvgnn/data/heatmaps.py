@@ -304,7 +304,8 @@ class AnalyticHeatmaps:
     ``(u_x, u_y, |u|^2, 1)`` and the lifted candidate ``(p_x / sigma^2, p_y / sigma^2,
     -1 / (2 sigma^2), log s - |p|^2 / (2 sigma^2))``, so all exponents of a view come from one
     batched matrix product ``[16 Kmax, 4] x [4, N]``, in float64 (the terms are ~1e3 and
-    cancel), then one ``exp`` (cut below ``exp(-30)``, :data:`EXPONENT_CUTOFF`) and the max.
+    cancel), then the max over each channel's candidates and one ``exp`` (cut below
+    ``exp(-30)``, :data:`EXPONENT_CUTOFF`).
     Cost ``O(V N 16 Kmax)``, independent of the image size; differentiable with respect to
     the query pixels.
 
@@ -388,8 +389,10 @@ class AnalyticHeatmaps:
         parts = []
         for start in range(0, n, chunk):
             exponent = torch.bmm(lifted, lifted_q[:, :, start : start + chunk])
-            value = _cut_exp(exponent.to(dtype))  # [V, 16 Kmax, n]
-            parts.append(value.view(v, NUM_CHANNELS, kmax, -1).amax(dim=2))
+            # exp is increasing: the max over a channel's candidates is exp of the largest
+            # exponent, so one exp per channel instead of one per candidate.
+            best = exponent.view(v, NUM_CHANNELS, kmax, -1).amax(dim=2)
+            parts.append(_cut_exp(best.to(dtype)))  # [V, 16, n]
         out = torch.cat(parts, dim=2) if parts else pixels.new_zeros(v, NUM_CHANNELS, 0)
         size = self.image_size.to(device=pixels.device, dtype=dtype)
         inside = ((pixels >= -0.5) & (pixels <= size[:, None, :] - 0.5)).all(dim=-1)
