@@ -181,8 +181,8 @@ class PosePipeline:
         return out
 
 
-#: The settings :func:`build_pipeline` reads (the top-level keys of ``conf/eval.yaml`` and
-#: ``conf/infer.yaml``; the ``pipeline`` config group sets them together).
+#: The settings :func:`build_pipeline` reads (``conf/pipeline_defaults.yaml``, shared by
+#: mvgnn-eval, mvgnn-infer and mvgnn-bench; the ``pipeline`` config group sets them together).
 PIPELINE_KEYS = (
     "matcher", "mmg_checkpoint", "threshold", "refiner", "refiner_checkpoint", "search",
     "estimator", "prg_checkpoint", "person_threshold",
