@@ -46,10 +46,12 @@ __all__ = ["VolumetricPoseModule", "evidence_at_points", "fused_evidence"]
 NUM_JOINTS = CENTRE_CHANNEL
 
 
-def fused_evidence(frame: Frame, points: Tensor) -> tuple[Tensor, Tensor]:
+def fused_evidence(
+    frame: Frame, points: Tensor, *, with_centre: bool = False
+) -> tuple[Tensor, Tensor]:
     """The 15 joint heatmap channels at ``points [N, 3]`` (mm), averaged over the views that
-    see each point, ``[N, 15]`` in [0, 1] (0 for a point no view sees), and how many views
-    see each point, ``[N]`` long.
+    see each point, ``[N, 15]`` in [0, 1] (0 for a point no view sees; ``with_centre``: the
+    person-centre channel too, ``[N, 16]``), and how many views see each point, ``[N]`` long.
 
     A view sees a point when the point lies in front of its camera and projects inside its
     image (within the outer edges of the border pixels, as the heatmaps define it).
@@ -60,7 +62,9 @@ def fused_evidence(frame: Frame, points: Tensor) -> tuple[Tensor, Tensor]:
     seen = (depth > 0) & ((pixels >= -0.5) & (pixels <= size - 0.5)).all(dim=-1)
     # A point on a camera's plane has no finite pixel; it is unseen and must read 0, not NaN.
     pixels = torch.where(seen[..., None], pixels, torch.zeros_like(pixels))
-    values = frame_features(frame).sample(pixels)[..., :NUM_JOINTS]  # [V, N, 15]
+    values = frame_features(frame).sample(pixels)  # [V, N, 16]
+    if not with_centre:
+        values = values[..., :NUM_JOINTS]
     values = torch.where(seen[..., None], values, torch.zeros_like(values))
     views = seen.sum(dim=0)
     return values.sum(dim=0) / views.clamp_min(1).to(values.dtype)[:, None], views

@@ -1,0 +1,334 @@
+"""The volumetric person detector: VoxelPose's cuboid proposal network (CPN), image-free.
+
+The baseline CRG is compared with (issue 8). The frame's whole capture box
+(``frame.space_center`` / ``frame.space_size``, mm) is cut into ``bins = [Bx, By, Bz]`` voxel
+centres (VoxelPose: 80 x 80 x 20), laid out as :func:`~mvgnn.nn.v2v.cube_grid` does: per
+axis from ``centre - size / 2`` to ``centre + size / 2`` inclusive, ``size / (bins - 1)``
+apart. With ``voxel_mm`` set the voxel size is fixed instead and the grid grows with the
+space: ``bins = ceil(space_size / voxel_mm)`` per axis, rounded up to the network's pooling
+factor (the spacing is then ``size / (bins - 1)``, within a few percent of ``voxel_mm``).
+
+Each voxel centre is projected into every view and the evidence heatmaps
+(:func:`~mvgnn.models.descriptors.frame_features`) are read there; the input volume is, per
+voxel and channel, the mean over the views that *see* the voxel (in front of the camera,
+inside the image), exactly :func:`mvgnn.models.volumetric.fused_evidence` (a voxel no view
+sees reads 0). ``input_channels="all"`` gives the 15 joint channels and the person-centre
+channel (16); ``"centre"`` the centre channel alone. VoxelPose fuses its 15 joint heatmaps.
+A :class:`~mvgnn.nn.v2v.V2VNet` maps the volume to one root-likelihood volume.
+
+Training (image-free, synthetic frames): the target of a voxel is ``exp(-d^2 / (2
+sigma_mm^2))`` with ``d`` its distance to the nearest ground-truth root (``mid_hip``;
+:func:`~mvgnn.models.crg.centre_target`, 0 everywhere in a frame without people), the loss the
+mean squared error of the raw (sigmoid-free) output, as VoxelPose's L2 on the root heatmap.
+
+Detection (:meth:`VolumetricPersonDetector.detect`): the output volume is suppressed to its
+local maxima by a ``(2 nms_voxels + 1)^3`` max-pool (VoxelPose: 3^3), the ``max_people``
+highest are kept and those below ``threshold`` dropped. Each peak is then refined to sub-voxel
+precision by a parabola through the logarithms of the peak's output and its two neighbours on
+each axis (:func:`volume_peaks`). That is exact for a Gaussian peak such as the target, where a
+soft-argmax over the 3^3 neighbourhood is not: the target's 200 mm Gaussian is wider than the
+~100 mm voxels, so the weighted mean of the neighbourhood's centres pulls the estimate towards
+the peak voxel (to ~1/6 of the true offset at half a voxel). An axis where a neighbour lies
+outside the grid or is not positive keeps the voxel centre's coordinate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from mvgnn.data.frame import Frame
+from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.models.base import FrameGraphModule
+from mvgnn.models.crg import centre_target
+from mvgnn.models.volumetric import fused_evidence
+from mvgnn.nn.v2v import NORMS, V2VNet, cube_grid
+from mvgnn.skeletons import mid_hip
+
+__all__ = [
+    "INPUT_CHANNELS",
+    "VolumetricPersonDetector",
+    "volume_peaks",
+]
+
+#: The choices of ``input_channels``: the centre channel alone, or all 16 evidence channels.
+INPUT_CHANNELS = ("centre", "all")
+
+# The distance (mm) val/centre_error_mm charges a root no detection comes closer to.
+CENTRE_ERROR_CAP_MM = 500.0
+
+
+def _voxel_coordinates(index: Tensor, bins: Tensor, centre: Tensor, size: Tensor) -> Tensor:
+    """Voxel centres ``[..., 3]`` (mm) of (possibly fractional) indices ``[..., 3]``."""
+    return centre - size / 2 + index * size / (bins - 1)
+
+
+def volume_peaks(
+    volume: Tensor,
+    space_center: Tensor,
+    space_size: Tensor,
+    *,
+    max_people: int = 10,
+    threshold: float = 0.3,
+    nms_voxels: int = 1,
+) -> tuple[Tensor, Tensor]:
+    """The person centres of a root-likelihood volume over a capture box.
+
+    Args:
+        volume: ``[Bx, By, Bz]`` scores, indexed ``[x, y, z]`` over the voxel centres of
+            :func:`~mvgnn.nn.v2v.cube_grid` ``(bins, space_size, space_center)``.
+        space_center, space_size: the box ``[3]`` (mm).
+        max_people: at most this many peaks (the highest).
+        threshold: peaks scoring below this are dropped.
+        nms_voxels: a peak is a voxel that is the maximum of the ``(2 nms_voxels + 1)^3``
+            cube around it (0: every voxel).
+
+    Returns:
+        centres ``[P, 3]`` (mm, float64), refined to sub-voxel precision by the log-parabola
+        fit of the module docstring, and their scores ``[P]`` (the output at the peak voxel,
+        the volume's dtype), highest first.
+    """
+    if volume.dim() != 3:
+        raise ValueError(
+            f"volume_peaks: volume has shape {tuple(volume.shape)}, expected [Bx, By, Bz]"
+        )
+    scores = volume.detach()
+    if nms_voxels > 0:
+        k = 2 * nms_voxels + 1
+        pooled = F.max_pool3d(scores[None, None], k, stride=1, padding=nms_voxels)[0, 0]
+        scores = torch.where(scores == pooled, scores, torch.full_like(scores, -math.inf))
+    flat = scores.flatten()
+    top, order = flat.topk(min(int(max_people), flat.numel()))
+    keep = (top >= threshold) & torch.isfinite(top)  # suppressed voxels are -inf
+    top, order = top[keep], order[keep]
+    shape = torch.tensor(volume.shape)
+    index = torch.stack(torch.unravel_index(order.cpu(), tuple(volume.shape)), dim=-1)  # [P, 3]
+    # Zero padding: a neighbour outside the grid reads 0, not positive, so that axis keeps
+    # the voxel centre.
+    padded = F.pad(volume.detach().cpu().double(), (1, 1, 1, 1, 1, 1))
+    middle = padded[tuple((index + 1).unbind(-1))]
+    offset = torch.zeros(index.shape, dtype=torch.float64)
+    for axis in range(3):
+        step = torch.zeros(3, dtype=torch.long)
+        step[axis] = 1
+        left = padded[tuple((index + 1 - step).unbind(-1))]
+        right = padded[tuple((index + 1 + step).unbind(-1))]
+        usable = (left > 0) & (middle > 0) & (right > 0)
+        # log f of a Gaussian f is a parabola, whose vertex is the peak's exact position.
+        log_l, log_m, log_r = (t.clamp(min=1e-300).log() for t in (left, middle, right))
+        curvature = log_l - 2 * log_m + log_r
+        usable = usable & (curvature < 0)
+        vertex = 0.5 * (log_l - log_r) / torch.where(usable, curvature, -1.0)
+        offset[:, axis] = torch.where(usable, vertex.clamp(-0.5, 0.5), 0.0)
+    centre = torch.as_tensor(space_center, dtype=torch.float64).cpu()
+    size = torch.as_tensor(space_size, dtype=torch.float64).cpu()
+    centres = _voxel_coordinates(index.double() + offset, shape.double(), centre, size)
+    return centres, top.to(volume.dtype)
+
+
+class VolumetricPersonDetector(FrameGraphModule):
+    """VoxelPose's CPN as a Lightning system (see the module docstring).
+
+    Args:
+        bins: voxel centres per axis ``[x, y, z]`` over the capture box (VoxelPose: 80, 80,
+            20); each must be a multiple of the pooling factor ``2^(len(widths) - 1)``.
+        voxel_mm: if set, a fixed voxel size (mm) instead: ``bins = ceil(space_size /
+            voxel_mm)`` per axis, rounded up to the pooling factor (overrides ``bins``).
+        input_channels: ``"all"`` (the 15 joint channels and the centre channel) or
+            ``"centre"`` (the person-centre channel alone).
+        widths: :class:`~mvgnn.nn.v2v.V2VNet` channels per resolution (VoxelPose: 32, 64,
+            128; the default is small enough to train on a CPU).
+        front_kernel: kernel of its first convolution (VoxelPose: 7).
+        norm: its normalisation, ``"batch"`` (VoxelPose), ``"group"`` or ``"none"``.
+        sigma_mm: the target's Gaussian width (mm) around each ground-truth root.
+        max_people: at most this many detections per frame.
+        threshold: detections whose output is below this are dropped.
+        nms_voxels: the non-maximum suppression's half-width (voxels; 1: a 3^3 max-pool).
+        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
+            Adam(lr=1e-3) when omitted.
+    """
+
+    default_lr = 1e-3
+
+    def __init__(
+        self,
+        bins: Sequence[int] = (80, 80, 20),
+        voxel_mm: float | None = None,
+        input_channels: str = "all",
+        widths: Sequence[int] = (16, 32),
+        front_kernel: int = 3,
+        norm: str = "batch",
+        sigma_mm: float = 200.0,
+        max_people: int = 10,
+        threshold: float = 0.3,
+        nms_voxels: int = 1,
+        optimizer: Callable | None = None,
+    ):
+        super().__init__()
+        name = type(self).__name__
+        bins = [int(b) for b in torch.as_tensor(bins).reshape(-1)]
+        widths = [int(w) for w in widths]
+        voxel_mm = None if voxel_mm is None else float(voxel_mm)
+        input_channels, norm = str(input_channels), str(norm)
+        front_kernel, max_people, nms_voxels = int(front_kernel), int(max_people), int(nms_voxels)
+        sigma_mm, threshold = float(sigma_mm), float(threshold)
+        if not widths or min(widths) < 1:
+            raise ValueError(f"{name}: widths {widths} must be one or more positive widths")
+        factor = 2 ** (len(widths) - 1)
+        if len(bins) != 3 or min(bins) < 2 or any(b % factor for b in bins):
+            raise ValueError(
+                f"{name}: bins {bins} must be three voxel counts [x, y, z], each >= 2 and a "
+                f"multiple of {factor} (widths {widths} pool {len(widths) - 1} times)"
+            )
+        if voxel_mm is not None and not voxel_mm > 0:
+            raise ValueError(f"{name}: voxel_mm {voxel_mm} must be a positive length (mm) or null")
+        if input_channels not in INPUT_CHANNELS:
+            raise ValueError(
+                f"{name}: input_channels {input_channels!r} is not one of {INPUT_CHANNELS}"
+            )
+        if norm not in NORMS:
+            raise ValueError(f"{name}: norm {norm!r} is not one of {NORMS}")
+        if not sigma_mm > 0:
+            raise ValueError(f"{name}: sigma_mm {sigma_mm} must be a positive length (mm)")
+        if max_people < 1 or nms_voxels < 0:
+            raise ValueError(
+                f"{name}: need max_people >= 1 and nms_voxels >= 0, got {max_people}, {nms_voxels}"
+            )
+        self.save_hyperparameters(ignore=["optimizer"])
+        self.optimizer_factory = optimizer
+        self.net = V2VNet(self.num_input_channels, 1, widths, front_kernel, norm)
+
+    # --- the grid ----------------------------------------------------------------------------
+    @property
+    def num_input_channels(self) -> int:
+        """``C``: 16 (``input_channels="all"``) or 1 (``"centre"``)."""
+        return NUM_CHANNELS if self.hparams.input_channels == "all" else 1
+
+    def bins_for(self, frame: Frame) -> list[int]:
+        """The voxel centres per axis ``[Bx, By, Bz]`` of ``frame``'s capture box."""
+        voxel = self.hparams.voxel_mm
+        if voxel is None:
+            return list(self.hparams.bins)
+        factor = self.net.pooling_factor
+        sizes = torch.as_tensor(frame.space_size, dtype=torch.float64).reshape(3).tolist()
+        counts = [max(2, math.ceil(s / voxel - 1e-9)) for s in sizes]
+        return [factor * math.ceil(c / factor) for c in counts]
+
+    def num_voxels(self, frame: Frame) -> int:
+        """How many voxels the detector evaluates for ``frame`` (``Bx By Bz``)."""
+        return math.prod(self.bins_for(frame))
+
+    def voxel_centres(self, frame: Frame) -> Tensor:
+        """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest."""
+        return cube_grid(
+            self.bins_for(frame), frame.space_size, frame.space_center, dtype=torch.float64
+        )
+
+    def volume(self, frame: Frame) -> Tensor:
+        """The fused input volume ``[C, Bx, By, Bz]`` (float32, indexed ``[x, y, z]``) of
+        ``frame``: per voxel the mean over the views that see it of the joint channels 0..14
+        then the centre channel (``"all"``), or of the centre channel alone (``"centre"``)."""
+        points = self.voxel_centres(frame)
+        fused, _ = fused_evidence(frame, points, with_centre=True)  # [N, 16]
+        if self.hparams.input_channels == "centre":
+            fused = fused[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1]
+        bins = self.bins_for(frame)
+        return fused.float().T.reshape(-1, *bins).contiguous()
+
+    def forward(self, volumes: Tensor) -> Tensor:
+        """Root likelihoods ``[B, Bx, By, Bz]`` (raw, sigmoid-free) of input volumes
+        ``[B, C, Bx, By, Bz]``."""
+        return self.net(volumes)[:, 0]
+
+    # --- batches -----------------------------------------------------------------------------
+    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> dict[str, Tensor]:
+        """The frames' input volumes ``[B, C, Bx, By, Bz]``, targets ``[B, Bx, By, Bz]``,
+        boxes ``space_center``, ``space_size [B, 3]`` (mm) and ground-truth roots ``roots
+        [R, 3]`` (mm) with their frame ``root_frame [R]``. All frames of a batch must have
+        the same grid shape."""
+        name = type(self).__name__
+        volumes, targets, roots, root_frame = [], [], [], []
+        for i, frame in enumerate(frames):
+            if frame.poses is None:
+                raise ValueError(
+                    f"{name}: frame {frame.index} of {frame.source!r} has no ground-truth "
+                    "poses to train on"
+                )
+            volume = self.volume(frame)
+            if volumes and volume.shape != volumes[0].shape:
+                raise ValueError(
+                    f"{name}: frames of one batch need one grid shape, got "
+                    f"{list(volumes[0].shape[1:])} and {list(volume.shape[1:])} (capture boxes "
+                    "differ under voxel_mm)"
+                )
+            root = mid_hip(frame.poses.to(torch.float64), frame.pose_joints).reshape(-1, 3)
+            target = centre_target(self.voxel_centres(frame), root, self.hparams.sigma_mm)
+            volumes.append(volume)
+            targets.append(target.float().view(volume.shape[1:]))
+            roots.append(root.float())
+            root_frame.append(torch.full((root.shape[0],), i, dtype=torch.long))
+        return {
+            "volumes": torch.stack(volumes),
+            "target": torch.stack(targets),
+            "space_center": torch.stack([torch.as_tensor(f.space_center).float() for f in frames]),
+            "space_size": torch.stack([torch.as_tensor(f.space_size).float() for f in frames]),
+            "roots": torch.cat(roots),
+            "root_frame": torch.cat(root_frame),
+        }
+
+    # --- training ----------------------------------------------------------------------------
+    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+        output = self(batch["volumes"])
+        loss = F.mse_loss(output, batch["target"])
+        size = int(output.shape[0])
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        if stage != "train":
+            error = self._centre_error(output, batch)
+            if error is not None:
+                self.log(f"{stage}/centre_error_mm", error, batch_size=size, prog_bar=True)
+        return loss
+
+    def _centre_error(self, output: Tensor, batch: dict[str, Tensor]) -> Tensor | None:
+        """Mean over the ground-truth roots of the distance (mm) to the nearest detection,
+        capped at :data:`CENTRE_ERROR_CAP_MM` (also charged where a frame has none)."""
+        if batch["roots"].shape[0] == 0:
+            return None
+        errors = []
+        for i in range(output.shape[0]):
+            truth = batch["roots"][batch["root_frame"] == i].double().cpu()
+            if truth.shape[0] == 0:
+                continue
+            found, _ = self._peaks(output[i], batch["space_center"][i], batch["space_size"][i])
+            if found.shape[0] == 0:
+                errors.append(torch.full((truth.shape[0],), CENTRE_ERROR_CAP_MM))
+            else:
+                nearest = torch.cdist(truth, found).min(dim=1).values
+                errors.append(nearest.clamp(max=CENTRE_ERROR_CAP_MM))
+        return torch.cat(errors).mean().float()
+
+    def _peaks(self, output: Tensor, space_center: Tensor, space_size: Tensor):
+        hp = self.hparams
+        return volume_peaks(
+            output, space_center, space_size, max_people=hp.max_people,
+            threshold=hp.threshold, nms_voxels=hp.nms_voxels,
+        )  # fmt: skip
+
+    # --- inference ---------------------------------------------------------------------------
+    @torch.inference_mode()
+    def detect(self, frame: Frame) -> tuple[Tensor, Tensor]:
+        """Person centres ``[P, 3]`` (mm, the frame's camera dtype) and their scores ``[P]``
+        (the raw output at the peak voxel), highest first: build the volume, run the network,
+        non-maximum suppression, top ``max_people``, ``threshold``, sub-voxel refinement
+        (module docstring). Runs in eval mode (and restores the previous mode)."""
+        was_training = self.training
+        self.eval()
+        try:
+            output = self(self.volume(frame)[None].to(self.device))[0]
+        finally:
+            self.train(was_training)
+        centres, scores = self._peaks(output.cpu(), frame.space_center, frame.space_size)
+        return centres.to(frame.cameras.dtype), scores.float()
