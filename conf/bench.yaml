@@ -9,7 +9,7 @@
 defaults:
   - _self_
   - pipeline_defaults
-  - pipeline: mmg_crg      # the paper's chain with the shipped modules
+  - pipeline: realtime     # the paper's chain, shipped modules, the cheaper CRG search
   - paths: default
   - hydra: default
 
@@ -22,9 +22,11 @@ warmup: 2
 seed: 0
 space_people: 4          # the people of the space-size scaling
 space_sizes: [8000, 16000, 32000, 64000, 100000]   # mm on a side (x and y; z stays 2000)
+voxel_mm: 100.0          # the detector's voxel there (VoxelPose: 80 x 80 x 20 over 8 x 8 x 2 m)
 volumetric_detector: untrained   # a VolumetricPersonDetector checkpoint; untrained: the default
                                  # config's network (same cost, no accuracy); null: skip it
 volumetric_max_voxels: 3000000   # larger grids are not run (reported as skipped)
+volumetric_repeats: 3    # timed runs of the detector (seconds a frame here; after one warm-up)
 matmul_size: 2048        # the square fp32 torch.mm that measures the machine's rate
 flops: true              # count each stage's FLOPs (torch.utils.flop_counter)
 torch_threads: 1

@@ -33,15 +33,17 @@ def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
     jobs = sorted((p for p in sweep.iterdir() if (p / "metrics.json").exists()), key=_job_number)
     if not jobs:
         raise FileNotFoundError(f"{sweep}: no job directory with a metrics.json")
-    swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
-    keys = list(swept)
     metrics = [json.loads((job / "metrics.json").read_text())["metrics"] for job in jobs]
     pose = [c for c in POSE_COLUMNS if any(_value(m, c) is not None for m in metrics)]
+    every = [dict(o.split("=", 1) for o in yaml.safe_load(
+        (job / ".hydra" / "overrides.yaml").read_text()
+    )) for job in jobs]  # fmt: skip
+    swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
+    # A sweep given on the command line (not in a config's sweeper.params): the overrides
+    # that differ between the jobs.
+    keys = list(swept or {k: 0 for o in every for k in o if len({e.get(k) for e in every}) > 1})
     rows = []
-    for job, m in zip(jobs, metrics, strict=True):
-        overrides = dict(o.split("=", 1) for o in yaml.safe_load(
-            (job / ".hydra" / "overrides.yaml").read_text()
-        ))  # fmt: skip
+    for overrides, m in zip(every, metrics, strict=True):
         queries = m["queries_per_frame"]
         rows.append(
             [overrides.get(k, "") for k in keys]

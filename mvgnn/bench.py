@@ -204,9 +204,11 @@ def bench(cfg: DictConfig) -> dict:
                             samples[stage, n].append(ms)
                         if repeat == 0 and cfg.flops:
                             flops[stage, n].append(_flops(step))
-                    if detector is not None:
+                    timed = repeat - int(cfg.warmup)
+                    if detector is not None and timed < int(cfg.volumetric_repeats):
+                        # Seconds a frame here: fewer repeats (its spread is small).
                         ms = _timed(lambda f=frame: detector.detect(f))
-                        if repeat >= int(cfg.warmup):
+                        if timed >= 0:
                             samples["volumetric", n].append(ms)
                         if repeat == 0 and cfg.flops:
                             flops["volumetric", n].append(
@@ -281,7 +283,7 @@ def _detector(value):
 def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
     """CRG and the volumetric detector against the size of the capture space: the same
     ``space_people`` people (placed in the rig's own box), the box enlarged about its centre;
-    the detector keeps its default voxel size (``voxel_mm``), so its grid grows with the box."""
+    the detector keeps a fixed voxel size (``voxel_mm``), so its grid grows with the box."""
     import statistics
     from dataclasses import replace
 
@@ -296,8 +298,8 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
     if detector is not None:
         from mvgnn.models.volumetric_detector import VolumetricPersonDetector
 
-        voxel = [float(s) / b for s, b in zip(size.tolist(), detector.hparams.bins, strict=True)]
-        sized = VolumetricPersonDetector(**{**detector.hparams, "bins": None, "voxel_mm": voxel})
+        # VoxelPose's grid: 80 x 80 x 20 voxels over an 8 x 8 x 2 m space, 100 mm each.
+        sized = VolumetricPersonDetector(**{**detector.hparams, "voxel_mm": float(cfg.voxel_mm)})
         sized.load_state_dict(detector.state_dict())
         sized.eval()
     for side in cfg.space_sizes:
@@ -314,10 +316,12 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
                     ms = _timed(steps["crg"])
                     if repeat >= int(cfg.warmup):
                         crg.append(ms)
-                    if voxels is not None and voxels <= int(cfg.volumetric_max_voxels):
-                        ms = _timed(lambda f=frame: sized.detect(f))
-                        if repeat >= int(cfg.warmup):
-                            vol.append(ms)
+                timed = repeat - int(cfg.warmup)
+                big = voxels is None or voxels > int(cfg.volumetric_max_voxels)
+                if not big and timed < int(cfg.volumetric_repeats):
+                    ms = _timed(lambda f=frames[0]: sized.detect(f))
+                    if timed >= 0:
+                        vol.append(ms)
         rows[str(int(side))] = {
             "crg_ms": statistics.median(crg),
             "volumetric_ms": statistics.median(vol) if vol else None,

@@ -157,3 +157,16 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
     assert set(report["space_scaling"]) == {"8000", "16000"}
     assert (tmp_path / "bench.md").read_text().startswith("Machine:")
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_mvgnn_bench_times_the_volumetric_detector_in_the_same_run(monkeypatch, tmp_path):
+    from mvgnn.bench import main
+
+    _run(monkeypatch, main, "people=[1]", "scenes=1", "repeats=1", "warmup=0",
+         "volumetric_repeats=1", "space_sizes=[8000]", "flops=false", "matmul_size=256",
+         f"hydra.run.dir={tmp_path}")  # fmt: skip
+    report = json.loads((tmp_path / "bench.json").read_text())
+    assert report["volumetric_ms"]["1"] > 0 and report["volumetric_voxels"] == 80 * 80 * 20
+    scaled = report["space_scaling"]["8000"]
+    assert scaled["volumetric_ms"] > 0 and scaled["volumetric_voxels"] == 80 * 80 * 20

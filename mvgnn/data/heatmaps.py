@@ -61,9 +61,13 @@ NUM_CHANNELS = NUM_JOINTS + 1
 VOXELPOSE_SIGMA_PX = 12.0 * math.sqrt(2.0)
 VOXELPOSE_EXTENT_PX = 384.0
 
-# Elements of one chunk of the [chunk, h w] (render) or [V, 16 Kmax, chunk] (analytic)
-# intermediate: bounds the memory at 64 MB whatever the frame holds.
+# Elements of one chunk of the [chunk, h w] intermediate of a render: bounds the memory at
+# 64 MB whatever the frame holds.
 _CHUNK_ELEMENTS = 1 << 23
+# ... and of the [V, 16 Kmax, chunk] exponents of an analytic sample: 2 MB, so that the
+# product and the max over candidates that reads it stay in cache (1.2-1.4x faster CRG
+# than 64 MB chunks, round-robin on this 2-core machine).
+_SAMPLE_CHUNK_ELEMENTS = 1 << 18
 
 #: A Gaussian is cut to 0 where its exponent falls below -EXPONENT_CUTOFF (exp(-30) = 9e-14,
 #: at 7.7 sigma): far below any feature's resolution, and it keeps ``exp`` off its
@@ -385,7 +389,7 @@ class AnalyticHeatmaps:
         lifted_q = torch.cat([q, (q * q).sum(-1, keepdim=True), torch.ones_like(q[..., :1])], -1)
         lifted_q = lifted_q.transpose(1, 2)  # [V, 4, N]
         v, kmax, n = self.num_views, self.max_candidates, pixels.shape[1]
-        chunk = max(1, _CHUNK_ELEMENTS // (v * NUM_CHANNELS * kmax))
+        chunk = max(1, _SAMPLE_CHUNK_ELEMENTS // (v * NUM_CHANNELS * kmax))
         parts = []
         for start in range(0, n, chunk):
             exponent = torch.bmm(lifted, lifted_q[:, :, start : start + chunk])

@@ -164,6 +164,7 @@ def undistort_points(
     more, which inverts :func:`distort_normalized` to ~1e-12 px on moderate distortion
     (k1 ~ -0.3 at 1000 x 800 px, fx ~ 1000 px), where 5 steps leave ~1e-5 px. Like OpenCV's,
     the scheme converges slowly, or not at all, for strong distortion far from the centre.
+    The steps stop early once one moved no point by more than 4 ulps (the fixed point).
 
     Args:
         pixels: observed (distorted) pixels ``[*P, N, 2]``.
@@ -181,12 +182,21 @@ def undistort_points(
     k1, k2, p1, p2, k3 = (camera.dist[..., i, None] for i in range(5))
     x0, y0 = distorted[..., 0], distorted[..., 1]
     x, y = x0, y0
-    for _ in range(iterations):
+    # The steps stop early once a step moves no point by more than a few ulps: the fixed
+    # point is reached (each step costs a dozen small tensor ops, most of a frame's matching
+    # time on mild distortion, where it converges in a handful of steps).
+    tolerance = 4 * torch.finfo(x0.dtype).eps if x0.is_floating_point() else 0.0
+    for step in range(iterations):
         r2 = x * x + y * y
         inv_radial = 1 / (1 + r2 * (k1 + r2 * (k2 + r2 * k3)))
         dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
         dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        previous = x, y
         x, y = (x0 - dx) * inv_radial, (y0 - dy) * inv_radial
+        if step % 4 == 3 and x.numel():
+            moved = torch.maximum((x - previous[0]).abs().max(), (y - previous[1]).abs().max())
+            if moved <= tolerance:
+                break
     normalized = torch.stack([x, y], dim=-1)
     return _to_pixels(normalized, camera.K) if return_pixels else normalized
 
