@@ -27,6 +27,7 @@ volumetric_detector: untrained   # a VolumetricPersonDetector checkpoint; untrai
                                  # config's network (same cost, no accuracy); null: skip it
 volumetric_max_voxels: 3000000   # larger grids are not run (reported as skipped)
 volumetric_repeats: 3    # timed runs of the detector (seconds a frame here; after one warm-up)
+accuracy_scenes: 100     # synthetic test scenes (1-5 people) for both detectors' centre accuracy (0: skip)
 matmul_size: 2048        # the square fp32 torch.mm that measures the machine's rate
 flops: true              # count each stage's FLOPs (torch.utils.flop_counter)
 torch_threads: 1

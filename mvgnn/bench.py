@@ -253,6 +253,8 @@ def bench(cfg: DictConfig) -> dict:
         report["volumetric_voxels"] = int(detector.num_voxels(first))
     if cfg.get("space_sizes"):
         report["space_scaling"] = _space_scaling(cfg, rig, pipeline, detector, stages)
+    if int(cfg.get("accuracy_scenes") or 0) > 0:
+        report["centre_accuracy"] = _accuracy(cfg, rig, pipeline, detector)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -334,6 +336,46 @@ def _row(label: str, cells) -> str:
     return f"| {label} | " + " | ".join(cells) + " |"
 
 
+def _accuracy(cfg, rig, pipeline, detector) -> dict:
+    """Centre AP (%) and MPJPE (mm) of the chain's localisation (MMG + CRG) and of the
+    volumetric detector on ``accuracy_scenes`` synthetic test scenes of the rig (1-5 people,
+    the test seed 2); the detector only if it is a trained checkpoint."""
+    import torch
+
+    from mvgnn.evaluation import ground_truth_centres
+    from mvgnn.metrics import centre_ap
+
+    frames = validation_scenes_of(rig, int(cfg.accuracy_scenes), seed=2)
+    found = {"crg": ([], [])}
+    if detector is not None and cfg.volumetric_detector != "untrained":
+        found["volumetric"] = ([], [])
+    truth = [ground_truth_centres(f).double().numpy() for f in frames]
+    with torch.inference_mode():
+        for frame in frames:
+            centres, scores, _ = pipeline.centres(frame)
+            found["crg"][0].append(centres.double().numpy().reshape(-1, 3))
+            found["crg"][1].append(scores.double().numpy().reshape(-1))
+            if "volumetric" in found:
+                centres, scores = detector.detect(frame)
+                found["volumetric"][0].append(centres.double().numpy().reshape(-1, 3))
+                found["volumetric"][1].append(scores.double().numpy().reshape(-1))
+    keys = ("AP@100", "AP@150", "mAP", "mAR", "MPJPE")
+    out = {}
+    for name, (centres, scores) in found.items():
+        result = centre_ap(centres, scores, truth).as_dict()
+        out[name] = {k: result[k] for k in keys} | {"frames": len(frames)}
+    return out
+
+
+def validation_scenes_of(rig, count: int, seed: int):
+    """``count`` synthetic scenes of 1-5 people through ``rig`` (the data configs' sampler)."""
+    from mvgnn.data.synthetic import capture_space_from_cameras, validation_scenes
+
+    center, size = capture_space_from_cameras(rig.cameras)
+    return validation_scenes(rig.cameras, center, size, num_scenes=count, seed=seed,
+                             view_names=list(rig.names))  # fmt: skip
+
+
 def to_markdown(report: dict) -> str:
     """The report's tables as markdown."""
     people = list(report["stages"]["total"])
@@ -363,6 +405,13 @@ def to_markdown(report: dict) -> str:
         for stage, row in report["machine_fraction"].items():
             if row:
                 lines.append(per_count(stage, {n: 100 * v for n, v in row.items()}, "{:.1f} %"))
+    if report.get("centre_accuracy"):
+        lines += ["", "| centres | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+        for name, row in report["centre_accuracy"].items():
+            lines.append(_row(name, [f"{row[k]:.1f}" for k in ("AP@100", "AP@150", "mAP",
+                                                                "mAR", "MPJPE")]
+                              + [str(row["frames"])]))  # fmt: skip
     if report.get("space_scaling"):
         lines += ["", "| space (mm on a side) | CRG ms | volumetric ms | voxels |",
                   "| ---: | ---: | ---: | ---: |"]  # fmt: skip

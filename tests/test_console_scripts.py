@@ -142,7 +142,7 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
 
     _run(monkeypatch, main, "people=[1,2]", "scenes=1", "repeats=1", "warmup=1",
          "volumetric_detector=null", "space_sizes=[8000,16000]", "matmul_size=256",
-         f"hydra.run.dir={tmp_path}")  # fmt: skip
+         "accuracy_scenes=2", f"hydra.run.dir={tmp_path}")  # fmt: skip
     report = json.loads((tmp_path / "bench.json").read_text())
     assert {"machine", "threads", "stages", "total_graph_ms", "crg_queries",
             "volumetric_ms"} <= set(report)  # fmt: skip
@@ -155,6 +155,8 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
     assert report["gflop"]["total"]["2"] > 0
     assert report["total_graph_ms"]["2"] <= 2 * report["stages"]["total"]["2"] + 1
     assert set(report["space_scaling"]) == {"8000", "16000"}
+    assert set(report["centre_accuracy"]) == {"crg"}  # no trained detector given
+    assert 0 <= report["centre_accuracy"]["crg"]["mAP"] <= 100
     assert (tmp_path / "bench.md").read_text().startswith("Machine:")
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
