@@ -36,8 +36,11 @@ def symmetric_pair_scores(edge_index: Tensor, scores: Tensor) -> tuple[Tensor, T
     """
     lo = torch.minimum(edge_index[0], edge_index[1])
     hi = torch.maximum(edge_index[0], edge_index[1])
-    keys = torch.stack([lo, hi])
-    pairs, inverse = torch.unique(keys, dim=1, return_inverse=True)
+    # One integer key per unordered pair: a 1-D unique is several times cheaper than
+    # unique(dim=1), and sorts the pairs the same way (by lo, then hi).
+    n = int(hi.max()) + 1 if hi.numel() else 1
+    keys, inverse = torch.unique(lo * n + hi, return_inverse=True)
+    pairs = torch.stack([keys // n, keys % n])
     total = scores.new_zeros(pairs.shape[1]).index_add_(0, inverse, scores)
     count = scores.new_zeros(pairs.shape[1]).index_add_(0, inverse, torch.ones_like(scores))
     return pairs, total / count
