@@ -30,6 +30,7 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
@@ -215,14 +216,17 @@ def sample_training_queries(
     return torch.cat([positives, negatives])
 
 
-def query_batch(frame: Frame, points: Tensor, offsets: Tensor) -> Batch:
+def query_batch(
+    frame: Frame, points: Tensor, offsets: Tensor, source: FeatureSource | None = None
+) -> Batch:
     """The query graphs of ``points [Q, 3]`` (mm) in ``frame``, with the CRG node inputs.
 
     A :func:`~mvgnn.data.graphs.query_graphs` batch (nodes ``q * V + v``; ``xyz``, ``mask``,
     ``edge_index`` with the edges out of masked nodes dropped) plus ``x [Q V, 16 K]``: the
     evidence descriptor (:func:`~mvgnn.models.descriptors.sample_descriptor`, ``offsets
     [K, 2]`` px, the origin first) and ``score [Q V, 1]``: its centre channel at the pixel.
-    Both are float32; ``views_per_query = V`` is set.
+    Both are float32; ``views_per_query = V`` is set. ``source``: the frame's evidence
+    features when the caller already has them (a search scores several levels of one frame).
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     graphs = query_graphs(
@@ -231,7 +235,7 @@ def query_batch(frame: Frame, points: Tensor, offsets: Tensor) -> Batch:
     num_views, num_queries = frame.num_views, points.shape[0]
     if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
         raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
-    source = frame_features(frame)
+    source = frame_features(frame) if source is None else source
     pixels = graphs.pixel.view(num_queries, num_views, 2).transpose(0, 1)  # [V, Q, 2]
     desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
     x = desc.transpose(0, 1).reshape(num_queries * num_views, -1)
@@ -385,11 +389,14 @@ class CentreScorerModule(FrameGraphModule):
         """The confidence function of ``frame``: ``points [Q, 3] (mm) -> [Q]`` in [0, 1]
         (0 for a point no view sees), ``chunk`` queries per network call."""
 
+        source = frame_features(frame)  # once for every level of the search
+        offsets = self.offsets.cpu()
+
         @torch.inference_mode()
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
-                batch = query_batch(frame, points[start : start + chunk], self.offsets.cpu())
+                batch = query_batch(frame, points[start : start + chunk], offsets, source)
                 out.append(torch.sigmoid(self(batch.to(self.device))).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 
