@@ -337,7 +337,7 @@ def _row(label: str, cells) -> str:
 
 
 def _accuracy(cfg, rig, pipeline, detector) -> dict:
-    """Centre AP (%) and MPJPE (mm) of the chain's localisation (MMG + CRG) and of the
+    """Centre AP (%) and MPJPE (mm) of the chain's localisation (e.g. MMG + CRG) and of the
     volumetric detector on ``accuracy_scenes`` synthetic test scenes of the rig (1-5 people,
     the test seed 2); the detector only if it is a trained checkpoint."""
     import torch
@@ -346,15 +346,15 @@ def _accuracy(cfg, rig, pipeline, detector) -> dict:
     from mvgnn.metrics import centre_ap
 
     frames = validation_scenes_of(rig, int(cfg.accuracy_scenes), seed=2)
-    found = {"crg": ([], [])}
+    found = {"chain": ([], [])}
     if detector is not None and cfg.volumetric_detector != "untrained":
         found["volumetric"] = ([], [])
     truth = [ground_truth_centres(f).double().numpy() for f in frames]
     with torch.inference_mode():
         for frame in frames:
             centres, scores, _ = pipeline.centres(frame)
-            found["crg"][0].append(centres.double().numpy().reshape(-1, 3))
-            found["crg"][1].append(scores.double().numpy().reshape(-1))
+            found["chain"][0].append(centres.double().numpy().reshape(-1, 3))
+            found["chain"][1].append(scores.double().numpy().reshape(-1))
             if "volumetric" in found:
                 centres, scores = detector.detect(frame)
                 found["volumetric"][0].append(centres.double().numpy().reshape(-1, 3))

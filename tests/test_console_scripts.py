@@ -155,8 +155,8 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
     assert report["gflop"]["total"]["2"] > 0
     assert report["total_graph_ms"]["2"] <= 2 * report["stages"]["total"]["2"] + 1
     assert set(report["space_scaling"]) == {"8000", "16000"}
-    assert set(report["centre_accuracy"]) == {"crg"}  # no trained detector given
-    assert 0 <= report["centre_accuracy"]["crg"]["mAP"] <= 100
+    assert set(report["centre_accuracy"]) == {"chain"}  # no trained detector given
+    assert 0 <= report["centre_accuracy"]["chain"]["mAP"] <= 100
     assert (tmp_path / "bench.md").read_text().startswith("Machine:")
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
