@@ -177,7 +177,9 @@ def bench(cfg: DictConfig) -> dict:
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     torch.manual_seed(int(cfg.seed))
-    rig = _rig(str(cfg.rig))
+    from mvgnn.data.readers import read_rig_or_shipped
+
+    rig = read_rig_or_shipped(str(cfg.rig))
     frames = {n: scenes_with(rig, n, int(cfg.scenes), int(cfg.seed) + n) for n in people}
     first = frames[people[0]][0]
     from mvgnn.data.synthetic import validation_scenes
@@ -262,13 +264,6 @@ def bench(cfg: DictConfig) -> dict:
     _plot_scaling(report, out / "scaling.png")
     log.info("\n%s", to_markdown(report))
     return report
-
-
-def _rig(value: str):
-    from mvgnn.assets import SHIPPED_RIGS
-    from mvgnn.data.readers import load_shipped_rig, read_rig
-
-    return load_shipped_rig(value) if value in SHIPPED_RIGS else read_rig(value)
 
 
 def _detector(value):

@@ -22,13 +22,6 @@ log = logging.getLogger(__name__)
 EVIDENCE_MODES = ("candidates", "heatmap", None)
 
 
-def _rig(value: str):
-    from mvgnn.assets import SHIPPED_RIGS
-    from mvgnn.data.readers import load_shipped_rig
-
-    return load_shipped_rig(value) if value in SHIPPED_RIGS else value
-
-
 def infer(cfg: DictConfig) -> dict:
     """Run the configured chain over every frame of ``cfg.detections``; write
     ``<output_dir>/<cfg.output>`` and ``<output_dir>/pictures/``. Returns a summary:
@@ -52,7 +45,7 @@ def infer(cfg: DictConfig) -> dict:
     space = [cfg.get("space_center"), cfg.get("space_size")]
     space = [None if s is None else list(s) for s in space]
     frames = load_user_frames(
-        _rig(str(cfg.rig)), str(cfg.detections), min_score=float(cfg.min_score),
+        str(cfg.rig), str(cfg.detections), min_score=float(cfg.min_score),
         space_center=space[0], space_size=space[1],
     )  # fmt: skip
     if not frames:

@@ -23,7 +23,7 @@ from mvgnn.data.readers import (
     DetectionSequence,
     ReaderError,
     read_detections,
-    read_rig,
+    read_rig_or_shipped,
 )
 from mvgnn.data.real_evidence import evidence_from_people
 from mvgnn.geometry import Rig
@@ -58,7 +58,8 @@ def load_user_frames(
     """One :class:`~mvgnn.data.frame.Frame` per frame of a user's detections.
 
     Args:
-        rig: a :class:`~mvgnn.geometry.Rig` or the path of a calibration file.
+        rig: a :class:`~mvgnn.geometry.Rig`, the path of a calibration file, or a shipped
+            rig's name (``"shelf"``, ``"campus"``).
         detections: a :class:`~mvgnn.data.readers.DetectionSequence` or the path of a
             detections file / OpenPose folder.
         min_score: joints scoring below it are dropped (see
@@ -83,7 +84,7 @@ def load_user_frames(
     rig_source = "the rig"
     if not isinstance(rig, Rig):
         rig_source = str(rig)
-        rig = read_rig(rig, dtype=dtype)
+        rig = read_rig_or_shipped(rig, dtype=dtype)
     if not isinstance(detections, DetectionSequence):
         detections = read_detections(detections)
     source = detections.source

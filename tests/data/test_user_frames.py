@@ -298,3 +298,12 @@ def test_frames_to_detections_rejects_frames_it_cannot_export(synthetic_frames):
         ValueError, match="frame 0 has evidence in 'canonical15', expected 'coco17'"
     ):
         frames_to_detections([frame], skeleton="coco17")
+
+
+def test_a_shipped_rig_by_name(tmp_path):
+    from mvgnn.data.readers import load_shipped_rig, read_rig_or_shipped
+
+    rig = load_shipped_rig("shelf")
+    assert read_rig_or_shipped("shelf").names == rig.names
+    with pytest.raises(ReaderError, match="nothing.yaml"):
+        read_rig_or_shipped(tmp_path / "nothing.yaml")

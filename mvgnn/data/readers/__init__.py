@@ -65,6 +65,7 @@ from mvgnn.data.readers.rig_files import (
     load_shipped_rig,
     read_rig,
     read_rig_file,
+    read_rig_or_shipped,
     write_rig_yaml,
 )
 from mvgnn.data.readers.voxelpose import (
@@ -103,6 +104,7 @@ __all__ = [
     "read_panoptic_poses",
     "read_rig",
     "read_rig_file",
+    "read_rig_or_shipped",
     "read_skeletons",
     "read_skeletons_with_confidence",
     "read_voxelpose_calibration",

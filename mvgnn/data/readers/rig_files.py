@@ -36,6 +36,7 @@ __all__ = [
     "load_shipped_rig",
     "read_rig",
     "read_rig_file",
+    "read_rig_or_shipped",
     "write_rig_yaml",
 ]
 
@@ -171,3 +172,11 @@ def load_shipped_rig(name: str, *, dtype: torch.dtype = torch.float32) -> Rig:
     if info.format == "voxelpose":
         return read_voxelpose_calibration(path, info.image_size, dtype=dtype)
     return read_rig(path, dtype=dtype)
+
+
+def read_rig_or_shipped(value: str | os.PathLike, *, dtype: torch.dtype = torch.float32) -> Rig:
+    """A shipped rig by name (``"shelf"``, ``"campus"``), else the calibration file at
+    ``value`` (:func:`read_rig`; a relative path is relative to the working directory)."""
+    if str(value) in SHIPPED_RIGS:
+        return load_shipped_rig(str(value), dtype=dtype)
+    return read_rig(value, dtype=dtype)
