@@ -249,6 +249,37 @@ def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor, Ten
     return table.view(*shape, 3), (row >= 0).view(shape), row.view(shape)
 
 
+def _pair_hypotheses(near: Tensor, needed: Tensor | None = None) -> tuple[Tensor, ...]:
+    """Every (person p, joint j, views va < vb, candidates ka, kb) with both candidates near
+    the person (``near [P, V, J, K]``; only the (p, j) of ``needed [P, J]`` where given):
+    six ``[H]`` long tensors, in the order of the dense enumeration (p, j, view pair, ka,
+    kb), built from the near candidates alone (a crowd's dense product has millions of
+    entries, its near pairs thousands)."""
+    num_people, num_views, num_joints, kmax = near.shape
+    if needed is not None:
+        near = near & needed[:, None, :, None]
+    p, v, j, k = torch.nonzero(near, as_tuple=True)  # sorted by (p, v, j, k)
+    group = p * num_joints + j
+    order = torch.argsort(group, stable=True)  # by (p, j), then v, k
+    p, v, j, k, group = p[order], v[order], j[order], k[order], group[order]
+    counts = torch.bincount(group, minlength=num_people * num_joints)
+    starts = torch.cumsum(counts, 0) - counts
+    partners = counts[group]  # each entry pairs with every entry of its (p, j)
+    left = torch.repeat_interleave(torch.arange(group.numel()), partners)
+    run_start = torch.repeat_interleave(torch.cumsum(partners, 0) - partners, partners)
+    right = starts[group[left]] + torch.arange(left.numel()) - run_start
+    keep = v[left] < v[right]
+    left, right = left[keep], right[keep]
+    pair = torch.full((num_views, num_views), -1, dtype=torch.long)
+    va, vb = torch.triu_indices(num_views, num_views, offset=1)
+    pair[va, vb] = torch.arange(va.numel())
+    m = pair[v[left], v[right]]
+    dense = ((group[left] * va.numel() + m) * kmax + k[left]) * kmax + k[right]
+    order = torch.argsort(dense)
+    left, right = left[order], right[order]
+    return p[left], j[left], v[left], v[right], k[left], k[right]
+
+
 class TriangulationPoseEstimator:
     """Learning-free initial poses from the 2D keypoint candidates of a frame.
 
@@ -305,30 +336,34 @@ class TriangulationPoseEstimator:
         person's; the taken views are dropped from its inliers), so two people close together
         do not both claim the same joint. Returns the hypothesis of each (person, joint)
         ``[P J]`` (``-1`` where none) and the inliers left to each hypothesis ``[H, V]``."""
-        winner = torch.full((num_people * num_joints,), -1, dtype=torch.long)
         kept = inlier.clone()
         order = torch.argsort(rank, descending=True)
         order = order[rank[order] > 0].tolist()
+        # Plain lists: the loop reads single entries, which tensors serve slowly (a crowd
+        # has ~1e5 hypotheses, most of them skipped once their slot is filled).
         slot = (person * num_joints + joint).tolist()
-        views = [torch.nonzero(row).flatten().tolist() for row in inlier]
-        cand = best_k.tolist()
+        inlier_rows, cand = inlier.tolist(), best_k.tolist()
+        winner = [-1] * (num_people * num_joints)
         taken: set[tuple[int, int, int]] = set()
         left = num_people * num_joints
         for h in order:
             if winner[slot[h]] >= 0:
                 continue
             j = slot[h] % num_joints
-            free = [v for v in views[h] if (v, j, cand[h][v]) not in taken]
+            row = cand[h]
+            free = [
+                v for v, seen in enumerate(inlier_rows[h]) if seen and (v, j, row[v]) not in taken
+            ]
             if len(free) < 2:
                 continue
             winner[slot[h]] = h
             kept[h] = False
             kept[h, free] = True
-            taken.update((v, j, cand[h][v]) for v in free)
+            taken.update((v, j, row[v]) for v in free)
             left -= 1
             if left == 0:
                 break
-        return winner, kept
+        return torch.tensor(winner, dtype=torch.long), kept
 
     def _support(self, points, person, joint, table, near, cams):
         """For points ``[H, 3]`` of (person, joint) ``[H]``: per view the nearest of the
@@ -395,7 +430,6 @@ class TriangulationPoseEstimator:
             return InitialPoses(nan, torch.zeros(num_people, num_joints, dtype=dtype))
         table, valid, row = _candidate_table(frame, num_joints)  # [V, J, K, 3], [V, J, K] x2
         table = table.to(dtype)
-        kmax = table.shape[2]
 
         # Which candidates may belong to each person: near its projected centre.
         centre_px, depth = project(centres, cams, return_depth=True)  # [V, P, 2], [V, P]
@@ -409,21 +443,8 @@ class TriangulationPoseEstimator:
             mine = torch.arange(num_people)[:, None, None, None]
             near &= (own[None] < 0) | (own[None] == mine)
 
-        # Hypotheses: person p, joint j, views va < vb, candidates ka, kb.
-        va, vb = torch.triu_indices(num_views, num_views, offset=1)  # [M]
-        ka, kb = torch.meshgrid(torch.arange(kmax), torch.arange(kmax), indexing="ij")
-        ka, kb = ka.reshape(-1), kb.reshape(-1)
-        p, j, m, k = torch.meshgrid(
-            torch.arange(num_people), torch.arange(num_joints), torch.arange(va.numel()),
-            torch.arange(ka.numel()), indexing="ij",
-        )  # fmt: skip
-        p, j, m, k = p.reshape(-1), j.reshape(-1), m.reshape(-1), k.reshape(-1)
-        view_a, view_b, cand_a, cand_b = va[m], vb[m], ka[k], kb[k]
-        usable = near[p, view_a, j, cand_a] & near[p, view_b, j, cand_b]
-        if needed is not None:
-            usable &= needed[p, j]
-        p, j, view_a, view_b = p[usable], j[usable], view_a[usable], view_b[usable]
-        cand_a, cand_b = cand_a[usable], cand_b[usable]
+        # Hypotheses: person p, joint j, views va < vb, candidates ka, kb, both near p.
+        p, j, view_a, view_b, cand_a, cand_b = _pair_hypotheses(near, needed)
         if p.numel() == 0:
             return InitialPoses(nan, torch.zeros(num_people, num_joints, dtype=dtype))
         pixels = torch.stack([table[view_a, j, cand_a, :2], table[view_b, j, cand_b, :2]], 1)

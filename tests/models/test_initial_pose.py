@@ -231,3 +231,27 @@ def test_bad_settings_name_the_argument():
         TriangulationPoseEstimator(inlier_mm=0)
     with pytest.raises(ValueError, match="radius_mm"):
         TriangulationPoseEstimator(radius_mm=-1)
+
+
+def test_pair_hypotheses_equal_the_dense_enumeration_in_its_order():
+    from mvgnn.models.initial_pose import _pair_hypotheses
+
+    generator = torch.Generator().manual_seed(0)
+    for shape, density in (((3, 4, 5, 6), 0.3), ((2, 5, 15, 3), 0.7), ((1, 2, 1, 1), 1.0)):
+        near = torch.rand(shape, generator=generator) < density
+        needed = torch.rand(shape[0], shape[2], generator=generator) < 0.8
+        num_people, num_views, num_joints, kmax = shape
+        va, vb = torch.triu_indices(num_views, num_views, offset=1)
+        ka, kb = torch.meshgrid(torch.arange(kmax), torch.arange(kmax), indexing="ij")
+        ka, kb = ka.reshape(-1), kb.reshape(-1)
+        p, j, m, k = (t.reshape(-1) for t in torch.meshgrid(
+            torch.arange(num_people), torch.arange(num_joints), torch.arange(va.numel()),
+            torch.arange(ka.numel()), indexing="ij"))  # fmt: skip
+        a, b, c, d = va[m], vb[m], ka[k], kb[k]
+        usable = near[p, a, j, c] & near[p, b, j, d] & needed[p, j]
+        dense = [t[usable] for t in (p, j, a, b, c, d)]
+        sparse = _pair_hypotheses(near, needed)
+        for want, got in zip(dense, sparse, strict=True):
+            assert torch.equal(want, got)
+    empty = _pair_hypotheses(torch.zeros(2, 3, 4, 5, dtype=torch.bool))
+    assert all(t.numel() == 0 for t in empty)
