@@ -243,6 +243,7 @@ def query_graphs(
     space_center: Tensor | Sequence[float] = (0.0, 0.0, 0.0),
     space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
     drop_masked_edges: bool = True,
+    edges: bool = True,
 ) -> Batch:
     """CRG's query graphs of one frame: a complete graph over the ``V`` views per 3D query.
 
@@ -259,6 +260,8 @@ def query_graphs(
         drop_masked_edges: drop the edges out of a node whose point is outside its image or
             behind its camera (such a node sends no message; its own feature is still there,
             masked by ``mask``).
+        edges: ``False`` for a consumer of the dense path (complete graphs as ``[Q, V, F]``
+            tensors, e.g. CRG's search), which needs no ``edge_index``: it is left empty.
 
     Returns:
         a PyG ``Batch`` of ``Q`` graphs with ``pixel [Q V, 2]``, ``mask [Q V]`` (in front of
@@ -279,7 +282,7 @@ def query_graphs(
     extent = torch.as_tensor(space_size, dtype=points.dtype)
     xyz = ((points - center) / extent * 2).repeat_interleave(num_views, 0)  # [Q V, 3]
 
-    base = _complete_graph_edges(num_views)  # [2, V(V-1)]
+    base = _complete_graph_edges(num_views if edges else 1)  # [2, V(V-1)]; [2, 0] without
     offsets = torch.arange(num_queries) * num_views
     edge_index = (base[:, None, :] + offsets[None, :, None]).reshape(2, -1)
     mask = inside.T.reshape(-1)  # node order q * V + v
@@ -287,7 +290,7 @@ def query_graphs(
     if drop_masked_edges:
         keep = mask[edge_index[0]]
         edge_index = edge_index[:, keep]
-        edges_per_graph = keep.view(num_queries, -1).sum(1)
+        edges_per_graph = keep.view(num_queries, base.shape[1]).sum(1)
 
     nodes_per_graph = torch.full((num_queries,), num_views, dtype=torch.long)
     batch = Batch(

@@ -217,7 +217,11 @@ def sample_training_queries(
 
 
 def query_batch(
-    frame: Frame, points: Tensor, offsets: Tensor, source: FeatureSource | None = None
+    frame: Frame,
+    points: Tensor,
+    offsets: Tensor,
+    source: FeatureSource | None = None,
+    edges: bool = True,
 ) -> Batch:
     """The query graphs of ``points [Q, 3]`` (mm) in ``frame``, with the CRG node inputs.
 
@@ -226,12 +230,15 @@ def query_batch(
     evidence descriptor (:func:`~mvgnn.models.descriptors.sample_descriptor`, ``offsets
     [K, 2]`` px, the origin first) and ``score [Q V, 1]``: its centre channel at the pixel.
     Both are float32; ``views_per_query = V`` is set. ``source``: the frame's evidence
-    features when the caller already has them (a search scores several levels of one frame).
+    features when the caller already has them (a search scores several levels of one frame);
+    ``edges=False``: no ``edge_index`` (the dense path, which every CRG forward takes, needs
+    none).
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     graphs = query_graphs(
-        points, frame.cameras, space_center=frame.space_center, space_size=frame.space_size
-    )
+        points, frame.cameras, space_center=frame.space_center, space_size=frame.space_size,
+        edges=edges,
+    )  # fmt: skip
     num_views, num_queries = frame.num_views, points.shape[0]
     if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
         raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
@@ -396,7 +403,9 @@ class CentreScorerModule(FrameGraphModule):
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
-                batch = query_batch(frame, points[start : start + chunk], offsets, source)
+                batch = query_batch(
+                    frame, points[start : start + chunk], offsets, source, edges=False
+                )
                 out.append(torch.sigmoid(self(batch.to(self.device))).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 

@@ -296,3 +296,19 @@ def test_pose_graphs_unbatch_and_rebatch_keep_pooling_indices():
 def test_pose_graph_rejects_bad_limbs():
     with pytest.raises(ValueError, match="limb index"):
         pose_graphs(torch.zeros(1, 3, 3), ring_rig(2), [(0, 3)])
+
+
+def test_query_graphs_without_edges_and_without_queries():
+    from mvgnn.data.graphs import query_graphs
+    from mvgnn.data.readers import load_shipped_rig
+
+    rig = load_shipped_rig("shelf")
+    points = torch.tensor([[0.0, 0.0, 1000.0], [500.0, -300.0, 900.0]])
+    full = query_graphs(points, rig.cameras)
+    bare = query_graphs(points, rig.cameras, edges=False)
+    assert bare.edge_index.shape == (2, 0) and bare.get_example(1).edge_index.shape == (2, 0)
+    for key in ("pixel", "mask", "xyz", "view_index", "batch"):
+        assert torch.equal(full[key], bare[key])
+    for edges in (True, False):
+        empty = query_graphs(torch.zeros(0, 3), rig.cameras, edges=edges)
+        assert empty.num_graphs == 0 and empty.edge_index.shape == (2, 0)
