@@ -124,7 +124,19 @@ class PosePipeline:
 
     def centres(self, frame: Frame) -> tuple[Tensor, Tensor, dict[str, float]]:
         """The person centres ``[P, 3]`` (mm) and scores ``[P]`` of ``frame``, and the
-        milliseconds of each localisation stage."""
+        milliseconds of each localisation stage.
+
+        Raises:
+            ValueError: when ``frame`` has fewer than two views: a centre is triangulated
+                from two views or more, so nobody could ever be found (an empty answer
+                would pass for an empty scene). A view without evidence is fine: people
+                seen by two others are found, people seen by one view only are not.
+        """
+        if frame.num_views < 2:
+            raise ValueError(
+                "PosePipeline: localising people triangulates them, which needs at least "
+                f"two views (cameras); the frame has {frame.num_views}"
+            )
         ms = {}
         start = time.perf_counter()
         with torch.inference_mode():
@@ -142,7 +154,12 @@ class PosePipeline:
     @torch.inference_mode()
     def poses_at(self, frame: Frame, centres: Tensor, scores: Tensor | None = None) -> FramePoses:
         """The pose stage alone: poses of the people at ``centres [P, 3]`` (mm), e.g. the
-        ground-truth roots for an oracle-localisation row."""
+        ground-truth roots for an oracle-localisation row.
+
+        A frame of one view works too: where the estimator finds nothing of a person (one
+        view triangulates nothing), all of the person's joints are flagged in ``missing``
+        and start from the template at its centre (see :class:`FramePoses`).
+        """
         dtype = frame.cameras.dtype
         centres = torch.as_tensor(centres, dtype=dtype).reshape(-1, 3)
         scores = torch.ones(centres.shape[0], dtype=dtype) if scores is None else scores
@@ -174,7 +191,8 @@ class PosePipeline:
         )
 
     def __call__(self, frame: Frame) -> FramePoses:
-        """The people of ``frame``: centres, then poses."""
+        """The people of ``frame``: centres, then poses (a frame of fewer than two views
+        raises ValueError, see :meth:`centres`)."""
         centres, scores, ms = self.centres(frame)
         out = self.poses_at(frame, centres, scores)
         out.milliseconds = ms | out.milliseconds

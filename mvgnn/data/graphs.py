@@ -305,7 +305,8 @@ def query_graphs(
     )
     node_keys = ["pixel", "mask", "xyz", "view_index"]
     if features is not None:
-        batch.x = features.sample(pixel).transpose(0, 1).reshape(num_queries * num_views, -1)
+        sampled = features.sample(pixel)  # [V, Q, C]; C spelled out: Q may be 0
+        batch.x = sampled.transpose(0, 1).reshape(num_queries * num_views, sampled.shape[-1])
         node_keys.append("x")
     if centre_scores is not None:
         batch.score = centre_scores.sample(pixel).transpose(0, 1).reshape(-1, 1)

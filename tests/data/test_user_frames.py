@@ -305,5 +305,5 @@ def test_a_shipped_rig_by_name(tmp_path):
 
     rig = load_shipped_rig("shelf")
     assert read_rig_or_shipped("shelf").names == rig.names
-    with pytest.raises(ReaderError, match="nothing.yaml"):
+    with pytest.raises(ReaderError, match=r"nothing\.yaml"):
         read_rig_or_shipped(tmp_path / "nothing.yaml")
