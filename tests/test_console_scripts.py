@@ -172,3 +172,28 @@ def test_mvgnn_bench_times_the_volumetric_detector_in_the_same_run(monkeypatch, 
     assert report["volumetric_ms"]["1"] > 0 and report["volumetric_voxels"] == 80 * 80 * 20
     scaled = report["space_scaling"]["8000"]
     assert scaled["volumetric_ms"] > 0 and scaled["volumetric_voxels"] == 80 * 80 * 20
+
+
+def test_the_launcher_configs_compose():
+    from hydra import compose, initialize_config_module
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        local = compose("eval", ["hydra/launcher=local_parallel"], return_hydra_config=True)
+        slurm = compose("train", ["hydra/launcher=slurm"], return_hydra_config=True)
+    assert local.hydra.launcher._target_.endswith("JoblibLauncher")
+    assert local.hydra.launcher.n_jobs == 2 and local.torch_threads == 1
+    assert slurm.hydra.launcher._target_.endswith("SlurmLauncher")
+    assert slurm.hydra.launcher.gpus_per_node == 1 and slurm.hydra.launcher.tasks_per_node == 1
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_its_jobs_in_parallel_processes(monkeypatch, tmp_path):
+    from mvgnn.evaluate import main
+
+    _run(monkeypatch, main, "-m", "hydra/launcher=local_parallel", "data=synthetic_shelf",
+         "data.test_size=2", "matcher=epipolar,ground_truth", "estimator=null",
+         "progress=false", f"hydra.sweep.dir={tmp_path}")  # fmt: skip
+    reports = [json.loads((tmp_path / job / "metrics.json").read_text()) for job in ("0", "1")]
+    assert [r["matcher"] for r in reports] == ["epipolar", "ground_truth"]
+    assert reports[1]["metrics"]["match_f1"] == 100.0  # the oracle matcher
