@@ -82,9 +82,9 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
         trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
         checkpoint = getattr(trainer, "checkpoint_callback", None)
-        if checkpoint is not None and checkpoint.best_model_path:
+        if checkpoint is not None and checkpoint.best_model_path and trainer.is_global_zero:
             log.info("best checkpoint: %s", checkpoint.best_model_path)
-        if cfg.get("curves", True):
+        if cfg.get("curves", True) and trainer.is_global_zero:
             _draw_curves(trainer, cfg.paths.output_dir)
     if cfg.get("test", False):
         ckpt = "best" if cfg.get("train", True) and trainer.checkpoint_callback else None

@@ -99,3 +99,39 @@ def test_tensorboard_and_csv_loggers_write_curves(tmp_path):
     assert "train/loss" in header and "val/loss" in header
     png = tmp_path / "training_curves.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _train_process(tmp_path, name: str, *overrides: str) -> Path:
+    """Runs the installed mvgnn-train in a process of its own (DDP starts its ranks)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / name
+    script = Path(sys.executable).parent / "mvgnn-train"
+    common = ["model=crg", "data.train_size=16", "data.val_size=8", "trainer.max_epochs=2",
+              "trainer.log_every_n_steps=1", "trainer.enable_progress_bar=false",
+              f"hydra.run.dir={out}"]  # fmt: skip
+    subprocess.run([str(script), *common, *overrides], check=True, capture_output=True,
+                   timeout=600)  # fmt: skip
+    return out
+
+
+def _last_val_loss(run: Path) -> float:
+    import csv
+
+    with open(run / "csv" / "version_0" / "metrics.csv", newline="") as f:
+        return [float(r["val/loss"]) for r in csv.DictReader(f) if r["val/loss"]][-1]
+
+
+@pytest.mark.slow
+def test_ddp_on_cpu_matches_one_process_and_writes_checkpoints_once(tmp_path):
+    # Two gloo ranks of batch 2 see the scenes one process sees in batches of 4 (the frames
+    # are sharded by blocks of the batch size), and validation is reduced across the ranks.
+    ddp = _train_process(tmp_path, "ddp", "trainer=ddp", "data.batch_size=2")
+    one = _train_process(tmp_path, "one", "trainer=cpu", "data.batch_size=4")
+    assert (ddp / "train_ddp_process_1.log").exists()  # the second rank ran
+    assert _last_val_loss(ddp) == pytest.approx(_last_val_loss(one), rel=1e-3)
+    for run in (ddp, one):
+        assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+            "epoch_001.ckpt", "last.ckpt",
+        ]  # fmt: skip

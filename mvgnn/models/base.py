@@ -38,6 +38,14 @@ class FrameGraphModule(L.LightningModule):
         """The loss of one batch, logged under ``stage/``."""
         raise NotImplementedError
 
+    def log(self, name: str, value, *args, **kwargs) -> None:
+        """Lightning's ``log``; validation and test metrics are reduced across DDP ranks
+        (each rank sees a shard of the frames, and the epoch figure is the mean over all;
+        a no-op in one process). Training metrics stay per rank (no sync per step)."""
+        if not name.startswith("train/"):
+            kwargs.setdefault("sync_dist", True)
+        super().log(name, value, *args, **kwargs)
+
     def on_before_batch_transfer(self, batch, dataloader_idx: int):
         """A list of frames -> one PyG batch (anything else passes through)."""
         if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
