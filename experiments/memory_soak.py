@@ -35,7 +35,12 @@ def main() -> None:
     from hydra import compose, initialize_config_module
 
     from mvgnn.data.readers import load_shipped_rig
-    from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, capture_space_from_cameras
+    from mvgnn.data.synthetic import (
+        SceneSampler,
+        SyntheticFrames,
+        capture_space_from_cameras,
+        validation_scenes,
+    )
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -52,8 +57,10 @@ def main() -> None:
     sampler = SceneSampler(rig.cameras, space_center=center, space_size=size)
     frames = SyntheticFrames(sampler, num_scenes=args.frames, seed=7, advance_epochs=False,
                              view_names=list(rig.names))  # fmt: skip
-    scenes = SyntheticFrames(sampler, num_scenes=100, seed=1, advance_epochs=False)
-    pipeline = build_pipeline(pipeline_settings(cfg), validation_frames=lambda: list(scenes))
+    pipeline = build_pipeline(
+        pipeline_settings(cfg),
+        validation_frames=lambda: validation_scenes(rig.cameras, center, size),
+    )
     samples, people, start = [(0, rss_mb())], 0, time.perf_counter()
     for k, frame in enumerate(frames, start=1):
         people += len(pipeline(frame).poses)

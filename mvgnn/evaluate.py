@@ -39,9 +39,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     if cfg.get("seed") is not None:
         torch.manual_seed(int(cfg.seed))
     datamodule = instantiate(cfg.data)
-    pipeline = build_pipeline(
-        pipeline_settings(cfg), validation_frames=lambda: datamodule.validation_scenes()
-    )
+    settings = pipeline_settings(cfg)
+    pipeline = build_pipeline(settings, validation_frames=lambda: datamodule.validation_scenes())
     matcher, refiner, estimator = pipeline.matcher, pipeline.refiner, pipeline.estimator
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
@@ -71,7 +70,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         "matcher": matcher.hparams.matcher,
         "threshold": float(matcher.hparams.threshold),
         "search": None if refiner is None else dict(refiner.search_settings),
-        "estimator": None if estimator is None else _plain(cfg.estimator),
+        "estimator": None if estimator is None else settings["estimator"],
         "refiner": None if refiner is None else cfg.get("refiner"),
         "prg_checkpoint": cfg.get("prg_checkpoint"),
         "oracle_centres": bool(cfg.get("oracle_centres", False)),
@@ -105,12 +104,6 @@ def _subset_views(frame, views: list):
     if len(indices) < 2:
         raise ValueError(f"views: {views} leaves fewer than 2 views")
     return frame.subset_views(indices)
-
-
-def _plain(node):
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(node, resolve=True)
 
 
 def main() -> None:

@@ -19,8 +19,6 @@ from omegaconf import DictConfig
 
 log = logging.getLogger(__name__)
 
-EVIDENCE_MODES = ("candidates", "heatmap", None)
-
 
 def infer(cfg: DictConfig) -> dict:
     """Run the configured chain over every frame of ``cfg.detections``; write
@@ -35,7 +33,9 @@ def infer(cfg: DictConfig) -> dict:
     from mvgnn.data.user_frames import load_user_frames
     from mvgnn.evaluation import progress
     from mvgnn.pipeline import build_pipeline, pipeline_settings
+    from mvgnn.plots import EVIDENCE_MODES
 
+    # Checked before the chain runs: a bad picture setting must not cost the user a whole run.
     if cfg.get("evidence") not in EVIDENCE_MODES:
         raise ValueError(f"evidence: {cfg.evidence!r} is not one of {EVIDENCE_MODES}")
     if int(cfg.get("pictures", 0)) < 0:

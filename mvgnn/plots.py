@@ -29,6 +29,7 @@ import numpy as np
 from mvgnn.skeletons import SkeletonError, get_skeleton
 
 __all__ = [
+    "EVIDENCE_MODES",
     "PERSON_COLOURS",
     "TRUTH_COLOUR",
     "person_colour",
@@ -331,7 +332,7 @@ def _equal_aspect(ax, points: np.ndarray) -> None:
 
 
 # --- camera views ------------------------------------------------------------------------------
-_EVIDENCE_MODES = ("candidates", "heatmap", None)
+EVIDENCE_MODES = ("candidates", "heatmap", None)
 _HEATMAP_STRIDE_PX = 4
 # Thick estimates under the thin ground truth, so both stay visible where they agree; the
 # small evidence dots on top of both.
@@ -392,7 +393,7 @@ def _views_figure(frame, poses, joints, *, truth, truth_joints, evidence, max_co
     """The :func:`plot_views` figure (unsaved); its axes are ``figure.axes[:V]`` in view order."""
     if not (hasattr(frame, "cameras") and hasattr(frame, "evidence")):
         raise ValueError(f"{func}: frame must be a mvgnn.data.frame.Frame, got {type(frame)}")
-    if evidence not in _EVIDENCE_MODES:
+    if evidence not in EVIDENCE_MODES:
         raise ValueError(
             f"{func}: evidence {evidence!r} is not one of 'candidates', 'heatmap' or None"
         )
