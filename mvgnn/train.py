@@ -23,6 +23,8 @@ _BY_DESIGN = (
     "You have overridden `on_before_batch_transfer`",
 )
 
+_RESUMING_INTO_OWN_DIRECTORY = r"Checkpoint directory .* exists and is not empty"
+
 
 def _instantiate_group(group: DictConfig | None) -> list:
     """Instantiate every ``_target_`` entry of a callbacks/logger group (a mapping)."""
@@ -65,6 +67,10 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
 
     for message in _BY_DESIGN:
         warnings.filterwarnings("ignore", message=message)
+    if cfg.get("ckpt_path"):
+        # Resuming writes into the interrupted run's checkpoint directory on purpose: there
+        # ModelCheckpoint also gets back its best-k record (another directory loses it).
+        warnings.filterwarnings("ignore", message=_RESUMING_INTO_OWN_DIRECTORY)
 
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))

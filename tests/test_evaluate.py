@@ -85,6 +85,15 @@ def test_shipped_modules_run_offline(tmp_path):
     shipped = ["mmg_checkpoint=shipped", "refiner_checkpoint=shipped", "prg_checkpoint=shipped"]
     metrics = evaluate(_compose([*TINY, *shipped], tmp_path))
     report = json.loads((tmp_path / "metrics.json").read_text())
+    predictions = (tmp_path / "predictions.json").read_text()
+    again = evaluate(_compose([*TINY, *shipped], tmp_path / "again"))
+    # The same input gives the same output: nothing in evaluation is drawn at random.
+    assert (tmp_path / "again" / "predictions.json").read_text() == predictions
+
+    def timeless(m):
+        return {k: v for k, v in m.items() if "ms/" not in k and "ms_per" not in k}
+
+    assert timeless(again) == timeless(metrics)
     assert report["matcher"] == "learned" and report["prg_checkpoint"] == "shipped"
     assert report["search"]["mode"] == "paper" and metrics["queries_per_frame"] > 0
     assert 0.0 <= metrics["pose/mAP"] <= 100.0 and metrics["ms/prg"] > 0

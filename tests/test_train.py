@@ -135,3 +135,105 @@ def test_ddp_on_cpu_matches_one_process_and_writes_checkpoints_once(tmp_path):
         assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
             "epoch_001.ckpt", "last.ckpt",
         ]  # fmt: skip
+
+
+# A run long enough to be killed inside its second epoch: 24 steps of the CRG per epoch.
+_RESUME = ["model=crg", "logger=none", "data.train_size=48", "data.val_size=4",
+           "data.batch_size=2", "trainer.max_epochs=3", "trainer.enable_progress_bar=false",
+           "curves=false"]  # fmt: skip
+
+
+def _resumable(out: Path, *overrides: str):
+    cfg = _compose([*_RESUME, *overrides])
+    with open_dict(cfg):
+        cfg.paths.output_dir = str(out)
+        cfg.trainer.default_root_dir = str(out)
+        if cfg.callbacks:
+            cfg.callbacks.model_checkpoint.dirpath = str(out / "checkpoints")
+    return cfg
+
+
+def test_resumed_run_ends_with_the_metrics_of_an_uninterrupted_one(tmp_path):
+    # The CRG draws its training queries from torch's global generator, and the synthetic
+    # scenes change with the epoch: both must continue where the checkpoint left them.
+    full = train(_resumable(tmp_path / "full", "data.train_size=8"))
+    train(_resumable(tmp_path / "part", "data.train_size=8", "trainer.max_epochs=1"))
+    last = tmp_path / "part" / "checkpoints" / "last.ckpt"
+    resumed = train(_resumable(tmp_path / "part", "data.train_size=8", f"ckpt_path={last}"))
+    assert resumed == full  # bit for bit, every metric
+    without_states = _resumable(tmp_path / "plain", "data.train_size=8", "trainer.max_epochs=1")
+    with open_dict(without_states):
+        del without_states.callbacks["random_state"]
+    train(without_states)
+    last = tmp_path / "plain" / "checkpoints" / "last.ckpt"
+    without_states.ckpt_path = str(last)
+    without_states.trainer.max_epochs = 3
+    assert train(without_states)["train/loss"] != full["train/loss"]  # what the callback buys
+
+
+def test_random_states_travel_in_a_weights_only_checkpoint(tmp_path):
+    import random
+
+    import numpy as np
+    import torch
+
+    from mvgnn.callbacks import RandomStateCheckpoint
+
+    # numpy's legacy global generator on purpose: the one the callback saves.
+    callback = RandomStateCheckpoint()
+    torch.manual_seed(3), np.random.seed(3), random.seed(3)  # noqa: NPY002
+    torch.save({"callbacks": {"RandomStateCheckpoint": callback.state_dict()}}, tmp_path / "c")
+    expected = (torch.rand(4), np.random.rand(4), random.random())  # noqa: NPY002
+    torch.manual_seed(0), np.random.seed(0), random.seed(0)  # noqa: NPY002
+    saved = torch.load(tmp_path / "c", weights_only=True)["callbacks"]["RandomStateCheckpoint"]
+    callback.load_state_dict(saved)
+    assert torch.equal(torch.rand(4), expected[0])
+    assert np.array_equal(np.random.rand(4), expected[1])  # noqa: NPY002
+    assert random.random() == expected[2]
+    with pytest.raises(ValueError, match=r"lacks \['numpy', 'python'\]"):
+        callback.load_state_dict({"torch": saved["torch"]})
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_from_its_last_checkpoint_to_the_same_metrics(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import torch
+
+    killed = tmp_path / "killed"
+    last = killed / "checkpoints" / "last.ckpt"
+    script = Path(sys.executable).parent / "mvgnn-train"
+    process = subprocess.Popen(
+        [str(script), *_RESUME, f"hydra.run.dir={killed}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 300
+        while not last.exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # into the second epoch (an epoch takes several seconds here)
+        assert process.poll() is None, "the run ended before it could be killed"
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(timeout=60) == -signal.SIGKILL
+    finally:
+        if process.poll() is None:
+            process.kill()
+    # Killed after the first epoch's checkpoint and before the second's.
+    assert torch.load(last, weights_only=True)["epoch"] == 0
+    full = train(_resumable(tmp_path / "full"))
+    # Into the killed run's own directory: ModelCheckpoint keeps its record of the best.
+    resumed = train(_resumable(killed, f"ckpt_path={last}"))
+    assert torch.load(last, weights_only=True)["epoch"] == 2
+    assert resumed == full
+
+
+def test_same_seed_gives_the_same_metrics_with_or_without_loader_workers(tmp_path):
+    tiny = ["data.train_size=8", "trainer.max_epochs=2", "callbacks=none"]
+    first = train(_resumable(tmp_path / "a", *tiny))
+    # Worker processes do not change what is drawn: the scenes are a function of (seed,
+    # epoch, index) and the models draw in the main process (on_before_batch_transfer).
+    assert train(_resumable(tmp_path / "b", *tiny, "data.num_workers=2")) == first
+    assert train(_resumable(tmp_path / "c", *tiny, "seed=1"))["val/loss"] != first["val/loss"]

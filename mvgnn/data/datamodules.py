@@ -235,8 +235,21 @@ class _RigData(L.LightningDataModule):
         )  # fmt: skip
 
     def _current_epoch(self) -> int | None:
+        """The epoch the training loader's next pass belongs to (None without a trainer).
+
+        Lightning's ``current_epoch`` counts *completed* epochs, and a checkpoint written at
+        the end of an epoch's validation holds that epoch as processed but not completed: a
+        run resumed from it makes its first training pass while ``current_epoch`` still says
+        the finished epoch, so it would see that epoch's scenes again. The fit loop's count of
+        processed epochs is the next epoch both in a fresh and in a resumed run.
+        """
         trainer = self.trainer
-        return None if trainer is None else int(trainer.current_epoch)
+        if trainer is None:
+            return None
+        progress = getattr(getattr(trainer, "fit_loop", None), "epoch_progress", None)
+        if progress is not None:
+            return int(progress.current.processed)
+        return int(trainer.current_epoch)
 
     def _loader(self, dataset, *, train: bool = False) -> FrameLoader:
         return FrameLoader(
