@@ -21,3 +21,4 @@ estimator:              # initial poses of the people found (null: localisation 
   name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
 prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)
 person_threshold: null  # with PRG: drop people below this confidence (null: the checkpoint's)
+device: cpu             # where the networks run: cpu | cuda | cuda:N (geometry and evidence stay on the CPU)

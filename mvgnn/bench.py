@@ -50,21 +50,20 @@ def machine() -> str:
     return f"{name}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}"
 
 
-def matmul_gflops(size: int, repeats: int = 5) -> float:
+def matmul_gflops(size: int, repeats: int = 5, device="cpu") -> float:
     """The machine's fp32 matmul rate: median GFLOP/s of ``torch.mm`` on two fresh
-    ``size x size`` matrices (reused buffers, so page faults do not count)."""
+    ``size x size`` matrices on ``device`` (reused buffers, so page faults do not count)."""
     import statistics
 
     import torch
 
-    a, b = torch.randn(size, size), torch.randn(size, size)
-    out = torch.empty(size, size)
+    a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
+    out = torch.empty(size, size, device=device)
     torch.mm(a, b, out=out)
     rates = []
     for _ in range(repeats):
-        start = time.perf_counter()
-        torch.mm(a, b, out=out)
-        rates.append(2 * size**3 / (time.perf_counter() - start) / 1e9)
+        ms = _timed(lambda: torch.mm(a, b, out=out), device)
+        rates.append(2 * size**3 / (ms / 1e3) / 1e9)
     return statistics.median(rates)
 
 
@@ -145,10 +144,28 @@ class _Stages:
         return steps, state
 
 
-def _timed(fn) -> float:
+def _timed(fn, device=None) -> float:
+    """Milliseconds of ``fn()``; on a GPU after its queued kernels have finished."""
+    import torch
+
+    sync = device is not None and torch.device(device).type == "cuda"
+    if sync:
+        torch.cuda.synchronize(device)
     start = time.perf_counter()
     fn()
+    if sync:
+        torch.cuda.synchronize(device)
     return 1e3 * (time.perf_counter() - start)
+
+
+def device_name(device) -> str:
+    """``cpu``, or the GPU's name (``cuda:0, NVIDIA H100 80GB HBM3``)."""
+    import torch
+
+    device = torch.device(device)
+    if device.type != "cuda":
+        return device.type
+    return f"{device}, {torch.cuda.get_device_name(device)}"
 
 
 def _flops(fn) -> int:
@@ -166,7 +183,7 @@ def bench(cfg: DictConfig) -> dict:
 
     import torch
 
-    from mvgnn.pipeline import build_pipeline, pipeline_settings
+    from mvgnn.pipeline import build_pipeline, pipeline_device, pipeline_settings
 
     people = [int(n) for n in cfg.people]
     if not people or min(people) < 1 or int(cfg.scenes) < 1 or int(cfg.repeats) < 1:
@@ -190,7 +207,10 @@ def bench(cfg: DictConfig) -> dict:
             first.cameras, first.space_center, first.space_size, view_names=first.view_names
         ),
     )
+    device = pipeline_device(cfg.get("device"))
     detector = _detector(cfg.get("volumetric_detector"))
+    if detector is not None:
+        detector.to(device)
     stages = _Stages(pipeline)
     samples = {(s, n): [] for s in (*STAGES, "volumetric") for n in people}
     queries, found = {n: [] for n in people}, {n: [] for n in people}
@@ -201,7 +221,7 @@ def bench(cfg: DictConfig) -> dict:
                 for frame in frames[n]:
                     steps, state = stages.run(frame)
                     for stage, step in steps.items():
-                        ms = _timed(step)
+                        ms = _timed(step, device)
                         if repeat >= int(cfg.warmup):
                             samples[stage, n].append(ms)
                         if repeat == 0 and cfg.flops:
@@ -209,7 +229,7 @@ def bench(cfg: DictConfig) -> dict:
                     timed = repeat - int(cfg.warmup)
                     if detector is not None and timed < int(cfg.volumetric_repeats):
                         # Seconds a frame here: fewer repeats (its spread is small).
-                        ms = _timed(lambda f=frame: detector.detect(f))
+                        ms = _timed(lambda f=frame: detector.detect(f), device)
                         if timed >= 0:
                             samples["volumetric", n].append(ms)
                         if repeat == 0 and cfg.flops:
@@ -220,10 +240,11 @@ def bench(cfg: DictConfig) -> dict:
                         queries[n].append(state.get("queries", 0))
                         found[n].append(len(state["centres"]))
     median = {k: statistics.median(v) for k, v in samples.items() if v}
-    rate = matmul_gflops(int(cfg.matmul_size))
+    rate = matmul_gflops(int(cfg.matmul_size), device=device)
     report = {
         "machine": machine(),
         "threads": torch.get_num_threads(),
+        "device": device_name(device),
         "torch": torch.__version__,
         "pipeline": {k: v for k, v in pipeline_settings(cfg).items() if v is not None},
         "views": len(rig),
@@ -238,6 +259,7 @@ def bench(cfg: DictConfig) -> dict:
         "matmul_gflops": rate,
         "peak_rss_mb": peak_rss_mb(),
     }  # fmt: skip
+    report["paper_comparison"] = paper_comparison(report)
     if cfg.flops:
         report["gflop"] = {
             s: {str(n): statistics.mean(flops[s, n]) / 1e9 for n in people if flops[s, n]}
@@ -289,6 +311,8 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
     from mvgnn.data.synthetic import capture_space_from_cameras
 
     base = scenes_with(rig, int(cfg.space_people), int(cfg.scenes), int(cfg.seed))
+    modules = pipeline.modules()
+    device = modules[0].device if modules else None
     center, size = capture_space_from_cameras(rig.cameras)
     rows = {}
     sized = None
@@ -298,7 +322,7 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
         # VoxelPose's grid: 80 x 80 x 20 voxels over an 8 x 8 x 2 m space, 100 mm each.
         sized = VolumetricPersonDetector(**{**detector.hparams, "voxel_mm": float(cfg.voxel_mm)})
         sized.load_state_dict(detector.state_dict())
-        sized.eval()
+        sized.eval().to(detector.device)
     for side in cfg.space_sizes:
         box = torch.tensor([float(side), float(side), float(size[2])], dtype=size.dtype)
         frames = [replace(f, space_center=center.clone(), space_size=box) for f in base]
@@ -310,13 +334,13 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
                     steps, _ = stages.run(frame)
                     for stage in ("evidence", "mmg", "cluster_triangulate"):
                         steps[stage]()
-                    ms = _timed(steps["crg"])
+                    ms = _timed(steps["crg"], device)
                     if repeat >= int(cfg.warmup):
                         crg.append(ms)
                 timed = repeat - int(cfg.warmup)
                 big = voxels is None or voxels > int(cfg.volumetric_max_voxels)
                 if not big and timed < int(cfg.volumetric_repeats):
-                    ms = _timed(lambda f=frames[0]: sized.detect(f))
+                    ms = _timed(lambda f=frames[0]: sized.detect(f), device)
                     if timed >= 0:
                         vol.append(ms)
         rows[str(int(side))] = {
@@ -371,6 +395,33 @@ def validation_scenes_of(rig, count: int, seed: int):
                              view_names=list(rig.names))  # fmt: skip
 
 
+#: The paper's batch-1 times on a Titan X (ms; its table "Memory and runtime analysis"): MMG,
+#: CRG, PRG per person, and VoxelPose's cuboid proposal network (its pose network: 52 ms per
+#: person).
+PAPER_MS = {"mmg": 2.4, "crg": 5.6, "prg_per_person": 6.8, "volumetric": 26.0}
+
+
+def paper_comparison(report: dict, people: str | None = None) -> list[dict]:
+    """The measured stages beside the paper's Titan X figures (:data:`PAPER_MS`) at one
+    people count (default: 4 if measured, else the largest): per stage the paper's ms, ours
+    and the ratio ours / paper. PRG is per person found (the paper's figure is per person)."""
+    counts = list(report["stages"]["total"])
+    if people is None:
+        people = "4" if "4" in counts else counts[-1]
+    found = report.get("people_found", {}).get(people) or 0.0
+    ours = {
+        "mmg": report["stages"]["mmg"][people],
+        "crg": report["stages"]["crg"][people],
+        "prg_per_person": report["stages"]["prg"][people] / found if found > 0 else None,
+        "volumetric": (report.get("volumetric_ms") or {}).get(people),
+    }
+    return [
+        {"stage": stage, "people": people, "paper_ms": paper, "ms": ours[stage],
+         "ratio": None if ours[stage] is None else ours[stage] / paper}
+        for stage, paper in PAPER_MS.items()
+    ]  # fmt: skip
+
+
 def to_markdown(report: dict) -> str:
     """The report's tables as markdown."""
     people = list(report["stages"]["total"])
@@ -379,7 +430,8 @@ def to_markdown(report: dict) -> str:
         return _row(label, [fmt.format(row[n]) if n in row else "" for n in people])
 
     lines = [
-        f"Machine: {report['machine']}; {report['threads']} torch thread(s); torch "
+        f"Machine: {report['machine']}; device {report.get('device', 'cpu')}; "
+        f"{report['threads']} torch thread(s); torch "
         f"{report['torch']}; {report['views']} views; medians of {report['repeats']} runs x "
         f"{report['scenes_per_count']} scenes per count; matmul rate "
         f"{report['matmul_gflops']:.0f} GFLOP/s; peak RSS {report['peak_rss_mb']:.0f} MB.",
@@ -400,6 +452,14 @@ def to_markdown(report: dict) -> str:
         for stage, row in report["machine_fraction"].items():
             if row:
                 lines.append(per_count(stage, {n: 100 * v for n, v in row.items()}, "{:.1f} %"))
+    rows = paper_comparison(report)
+    lines += ["", f"Beside the paper's Titan X figures, {rows[0]['people']} people (PRG per "
+              "person found):", "", "| stage | paper (ms) | here (ms) | here / paper |",
+              "| --- | ---: | ---: | ---: |"]  # fmt: skip
+    for row in rows:
+        if row["ms"] is not None:
+            lines.append(f"| {row['stage']} | {row['paper_ms']:.1f} | {row['ms']:.1f} | "
+                         f"{row['ratio']:.2f} |")  # fmt: skip
     if report.get("centre_accuracy"):
         lines += ["", "| centres | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
                   "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip

@@ -190,6 +190,22 @@ class PosePipeline:
             poses, scores, centres, start_poses, confidence, missing, frame.evidence.joints, ms
         )
 
+    def modules(self) -> list:
+        """The pipeline's networks (``torch.nn.Module``): matcher, refiner, the estimator's
+        module where it has one (the volumetric estimator), PRG."""
+        owners = (self.matcher, self.refiner, getattr(self.estimator, "__self__", self.estimator),
+                  self.prg)  # fmt: skip
+        return [m for m in owners if isinstance(m, torch.nn.Module)]
+
+    def to(self, device) -> PosePipeline:
+        """Moves the networks to ``device`` (``"cpu"``, ``"cuda"``, ``"cuda:1"``, a
+        ``torch.device``) and returns the pipeline. Only the networks move: each module sends
+        its graph batch there and its outputs back, while frames, geometry, evidence
+        features, clustering and triangulation stay on the CPU in float64."""
+        for module in self.modules():
+            module.to(device)
+        return self
+
     def __call__(self, frame: Frame) -> FramePoses:
         """The people of ``frame``: centres, then poses (a frame of fewer than two views
         raises ValueError, see :meth:`centres`)."""
@@ -203,7 +219,7 @@ class PosePipeline:
 #: mvgnn-eval, mvgnn-infer and mvgnn-bench; the ``pipeline`` config group sets them together).
 PIPELINE_KEYS = (
     "matcher", "mmg_checkpoint", "threshold", "refiner", "refiner_checkpoint", "search",
-    "estimator", "prg_checkpoint", "person_threshold",
+    "estimator", "prg_checkpoint", "person_threshold", "device",
 )  # fmt: skip
 
 #: The refiner classes by name (``refiner``).
@@ -257,6 +273,8 @@ def build_pipeline(
     * ``estimator``: a spec of :func:`~mvgnn.models.estimators.build_estimator` (default
       ``{"name": "triangulation"}``; None: the pipeline only localises);
       ``prg_checkpoint`` (None: no PRG) and ``person_threshold``.
+    * ``device``: where the networks run (default ``cpu``; ``cuda``, ``cuda:N``), see
+      :meth:`PosePipeline.to`.
 
     A checkpoint may be ``shipped`` / ``shipped:NAME`` (:func:`shipped_checkpoint`).
     Errors name the key that is wrong.
@@ -292,7 +310,31 @@ def build_pipeline(
         prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
         if get("person_threshold") is not None:
             prg.hparams.person_threshold = float(get("person_threshold"))
-    return PosePipeline(matcher, estimator, refiner=refiner, prg=prg)
+    return PosePipeline(matcher, estimator, refiner=refiner, prg=prg).to(
+        pipeline_device(get("device"))
+    )
+
+
+def pipeline_device(value) -> torch.device:
+    """The ``device`` setting as a ``torch.device`` (None: the CPU); a device this machine
+    does not have is a ValueError naming the key."""
+    if value is None:
+        return torch.device("cpu")
+    try:
+        device = torch.device(str(value))
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f"device: {value!r} is not a torch device (cpu, cuda, cuda:N)") from error
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device: {value!r}, but this machine has no CUDA device")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ValueError(
+                f"device: {value!r}, but this machine has {torch.cuda.device_count()} CUDA "
+                "device(s)"
+            )
+    elif device.type != "cpu":
+        raise ValueError(f"device: {value!r} is not supported (cpu, cuda, cuda:N)")
+    return device
 
 
 def _plain(node):

@@ -151,6 +151,11 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
         assert set(report["stages"][stage]) == {"1", "2"}
         assert all(ms >= 0 for ms in report["stages"][stage].values())
     assert report["threads"] == 1 and report["matmul_gflops"] > 0
+    assert report["device"] == "cpu" and report["pipeline"]["device"] == "cpu"
+    paper = {row["stage"]: row for row in report["paper_comparison"]}
+    assert paper["mmg"]["paper_ms"] == 2.4 and paper["mmg"]["people"] == "2"
+    assert paper["mmg"]["ratio"] == pytest.approx(report["stages"]["mmg"]["2"] / 2.4)
+    assert paper["volumetric"]["ms"] is None  # not timed in this run
     # The chain's own FLOPs are counted; the graph stages are a part of the whole.
     assert report["gflop"]["total"]["2"] > 0
     assert report["total_graph_ms"]["2"] <= 2 * report["stages"]["total"]["2"] + 1

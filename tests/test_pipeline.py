@@ -135,3 +135,36 @@ def test_the_three_line_api_on_a_users_files(tmp_path):
         roots = out.poses[:, 2]
         nearest = torch.cdist(frame.poses[:, 2].to(roots.dtype), roots).min(1).values
         assert (nearest < 300).sum() >= 2
+
+
+def test_device_setting_moves_only_the_networks(frames):
+    from mvgnn.pipeline import build_pipeline
+
+    settings = {"matcher": "learned", "mmg_checkpoint": "shipped", "refiner_checkpoint":
+                "shipped", "prg_checkpoint": "shipped", "device": "cpu"}  # fmt: skip
+    pipeline = build_pipeline(settings)
+    assert len(pipeline.modules()) == 3  # MMG, CRG, PRG; triangulation is no network
+    assert all(p.device.type == "cpu" for m in pipeline.modules() for p in m.parameters())
+    out = pipeline(frames[0])
+    assert out.poses.device.type == "cpu" and out.poses.dtype == frames[0].cameras.dtype
+    for bad, message in [
+        ("gpu9", "device: 'gpu9' is not a torch device"),
+        ("meta", "device: 'meta' is not supported"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            build_pipeline({**settings, "device": bad})
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="device: 'cuda', but this machine has no CUDA"):
+            build_pipeline({**settings, "device": "cuda"})
+
+
+def test_a_module_on_another_device_gets_a_moved_copy_of_the_graph(frames):
+    # PyG's Data.to moves in place; the callers keep the CPU graph, so it must not change.
+    # The meta device stands in for a GPU here: it has no data, only devices and shapes.
+    mmg = MMGModule()
+    graph = mmg.build_graph(frames[0])
+    assert mmg.on_module_device(graph) is graph  # already there: no copy
+    mmg.to("meta")
+    moved = mmg.on_module_device(graph)
+    assert moved.pixel.device.type == "meta" and graph.pixel.device.type == "cpu"
+    assert mmg.on_module_device(graph.pixel).device.type == "meta"

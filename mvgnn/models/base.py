@@ -8,6 +8,7 @@ batches), computes one loss per stage in ``_step`` and optimises with a partial
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
 
 import lightning as L
@@ -37,6 +38,18 @@ class FrameGraphModule(L.LightningModule):
     def _step(self, batch: Batch, stage: str) -> Tensor:
         """The loss of one batch, logged under ``stage/``."""
         raise NotImplementedError
+
+    def on_module_device(self, graph):
+        """``graph`` (a PyG ``Data`` / ``Batch`` or a tensor) on this module's device, for
+        inference: the same object where it is there already, else a moved shallow copy.
+        PyG's ``Data.to`` moves the attributes in place, and the callers keep using the
+        graph's CPU tensors (pixels, initial poses) after the network has run."""
+        if isinstance(graph, Tensor):
+            return graph.to(self.device)
+        devices = {t.device for st in graph.stores for t in st.values() if isinstance(t, Tensor)}
+        if devices <= {self.device}:
+            return graph
+        return copy.copy(graph).to(self.device)
 
     def log(self, name: str, value, *args, **kwargs) -> None:
         """Lightning's ``log``; validation and test metrics are reduced across DDP ranks

@@ -266,7 +266,9 @@ class MMGModule(FrameGraphModule):
         """Unordered candidate pairs ``[2, M]`` and their scores ``[M]`` for the matcher."""
         matcher = self.hparams.matcher
         if matcher == "learned":
-            scores = torch.sigmoid(self(graph)).to(graph.pixel.dtype)
+            # The network runs where the module is; the graph and its scores stay on the CPU.
+            logits = self(self.on_module_device(graph))
+            scores = torch.sigmoid(logits).to(graph.pixel.device, graph.pixel.dtype)
         elif matcher == "epipolar":
             scores = graph.edge_attr[:, 0].to(graph.pixel.dtype)
         else:

@@ -537,7 +537,7 @@ class PRGModule(FrameGraphModule):
                 f"{centres.shape[0]} centres"
             )
         graphs = _concat_pose_graphs([self._graphs(frame, initial, centres)])
-        offsets, logits = self(graphs.to(self.device))
+        offsets, logits = self(self.on_module_device(graphs))
         start = graphs.initial.view(-1, num_joints, 3)
         poses = start + offsets.to(dtype).cpu().view(-1, num_joints, 3)
         joint_conf = torch.sigmoid(logits).to(dtype).cpu().view(-1, num_joints)
