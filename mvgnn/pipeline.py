@@ -309,7 +309,10 @@ def build_pipeline(
         path = shipped_checkpoint(get("prg_checkpoint"), "prg", "prg_checkpoint")
         prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
         if get("person_threshold") is not None:
-            prg.hparams.person_threshold = float(get("person_threshold"))
+            value = get("person_threshold")
+            if isinstance(value, str) or not 0.0 <= float(value) <= 1.0:
+                raise ValueError(f"person_threshold: {value!r}, expected in [0, 1] (or null)")
+            prg.hparams.person_threshold = float(value)
     return PosePipeline(matcher, estimator, refiner=refiner, prg=prg).to(
         pipeline_device(get("device"))
     )
@@ -366,7 +369,7 @@ def _matcher(name: str, checkpoint: str | None):
 def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
     from hydra.utils import get_class
 
-    from mvgnn.models.crg import SEARCH_DEFAULTS, SEARCH_MODES
+    from mvgnn.models.crg import SEARCH_DEFAULTS, check_search_settings
 
     if not checkpoint:
         return None
@@ -381,12 +384,6 @@ def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
             f"search: unknown keys {sorted(unknown)}; known: {sorted(SEARCH_DEFAULTS)}"
         )
     settings = {**module.search_settings, **overrides}
-    if settings["mode"] not in SEARCH_MODES:
-        raise ValueError(f"search.mode: {settings['mode']!r} is not one of {SEARCH_MODES}")
-    if settings["eps"] > settings["tau0"]:
-        raise ValueError(
-            f"search.eps: {settings['eps']} mm is larger than search.tau0 "
-            f"({settings['tau0']} mm): the search would stop before its first step"
-        )
+    check_search_settings(settings, "search")
     module.search_settings = settings
     return module

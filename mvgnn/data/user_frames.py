@@ -46,6 +46,25 @@ def _space_vector(value, name: str, positive: bool) -> torch.Tensor:
     return vector
 
 
+def _check_pixels(detections: DetectionSequence, source: str) -> None:
+    """Raise if every detected joint lies in [0, 1] x [0, 1]: normalised coordinates (as
+    some tools and 4D-Association's files store them) would all land in the top-left pixel
+    and make nonsense 3D poses without any other sign of trouble."""
+    detected = 0
+    for people in detections.frames:
+        for pose in people:
+            seen = pose[..., 2] > 0
+            if seen.any():
+                if np.abs(pose[..., :2][seen]).max() > 1.0:
+                    return  # one joint beyond 1 px: pixels
+                detected += int(seen.sum())
+    if detected >= 2:
+        raise ReaderError(
+            f"{source}: all {detected} detected joints have x, y in [0, 1]: normalised "
+            "coordinates? expected pixels (x right, y down in the camera's image)"
+        )
+
+
 def load_user_frames(
     rig: Rig | str | os.PathLike,
     detections: DetectionSequence | str | os.PathLike,
@@ -78,9 +97,13 @@ def load_user_frames(
     ``index`` from the detections and ``source`` the detections' path.
 
     Raises:
-        ReaderError: a detected view that the rig lacks (naming the rig's cameras), or fewer
-            than 2 views.
+        ReaderError: a detected view that the rig lacks (naming the rig's cameras), fewer
+            than 2 views, or detections whose every detected joint lies in ``[0, 1]^2``
+            (coordinates normalised by the image size, not pixels).
+        ValueError: ``min_score`` outside [0, 1], a bad ``space_center`` / ``space_size``.
     """
+    if not 0.0 <= float(min_score) <= 1.0:  # NaN fails too
+        raise ValueError(f"load_user_frames: min_score = {min_score}, expected in [0, 1]")
     rig_source = "the rig"
     if not isinstance(rig, Rig):
         rig_source = str(rig)
@@ -120,6 +143,7 @@ def load_user_frames(
         size = _space_vector(space_size, "space_size", positive=True)
 
     sizes = cameras.image_size.cpu().double().numpy()  # [V, 2] (width, height) px
+    _check_pixels(detections, source)
     joints = get_skeleton(detections.skeleton).joints
     dropped, first = 0, None
     frames = []

@@ -17,13 +17,14 @@ geometry functions broadcast over them like kornia's batched cameras.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import torch
 from torch import Tensor
 
-__all__ = ["Camera", "CameraError", "Rig", "look_at_rotation"]
+__all__ = ["CAMERA_FIELDS", "Camera", "CameraError", "Rig", "look_at_rotation"]
 
 
 def look_at_rotation(center: Tensor, target: Tensor, up: Tensor | None = None) -> Tensor:
@@ -43,6 +44,10 @@ def look_at_rotation(center: Tensor, target: Tensor, up: Tensor | None = None) -
 
 class CameraError(ValueError):
     """A camera description that cannot be used; the message names the source and the field."""
+
+
+#: The fields of the plain camera schema (:meth:`Camera.from_dict`).
+CAMERA_FIELDS = ("name", "image_size", "K", "fx", "fy", "cx", "cy", "dist", "R", "t", "center")
 
 
 def _as_tensor(value, shape_tail: tuple[int, ...], name: str, source: str, dtype) -> Tensor:
@@ -95,12 +100,16 @@ class Camera:
         dtype: torch.dtype = torch.float32,
         source: str = "camera",
         rotation_tol: float = 1e-3,
+        require_image_size: bool = False,
     ) -> Camera:
         """Validated construction from array-likes.
 
         Raises :class:`CameraError` naming ``source`` and the field when a shape is wrong, a
-        value is not finite, a focal length is not positive, or ``R`` is not a rotation
-        (``|R R^T - I| > rotation_tol`` or ``det R < 0``).
+        value is not finite, a focal length is not positive, ``K``'s last row is not
+        ``(0, 0, 1)`` (a transposed ``K`` has ``(cx, cy, 1)`` there), ``R`` is not a rotation
+        (``|R R^T - I| > rotation_tol`` or ``det R < 0``), or ``image_size`` is negative or
+        not whole pixels. ``require_image_size``: a size of 0 is an error too (a calibration
+        file's camera has a known size; ``(0, 0)`` otherwise means "not given").
         """
         K = _as_tensor(K, (3, 3), "K", source, dtype)
         R = _as_tensor(R, (3, 3), "R", source, dtype)
@@ -113,6 +122,16 @@ class Camera:
                 raise CameraError(f"{source}: field {fname!r} has a NaN or infinite value")
         if (K[..., 0, 0] <= 0).any() or (K[..., 1, 1] <= 0).any():
             raise CameraError(f"{source}: field 'K' has a focal length <= 0, expected fx, fy > 0")
+        # Projection reads fx, fy, cx, cy and the skew from the first two rows only: any other
+        # lower part would be silently ignored, and a transposed K would put cx, cy there.
+        lower = torch.stack([K[..., 1, 0], K[..., 2, 0], K[..., 2, 1], K[..., 2, 2] - 1], -1)
+        off = lower.abs().reshape(-1, 4).amax(-1) > 1e-6
+        if off.any():
+            rows = K.reshape(-1, 3, 3)[int(off.nonzero()[0])]
+            raise CameraError(
+                f"{source}: field 'K' has the rows {rows[1].tolist()}, {rows[2].tolist()} under "
+                "fx; expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] (a transposed K?)"
+            )
         Rd = R.double()
         eye = torch.eye(3, dtype=torch.float64)
         orth_err = (Rd @ Rd.transpose(-1, -2) - eye).abs().amax()
@@ -121,8 +140,16 @@ class Camera:
                 f"{source}: field 'R' is not a rotation (|R R^T - I| = {orth_err:.2e}, "
                 f"det = {torch.linalg.det(Rd).min():.4f}); expected an orthonormal matrix, det +1"
             )
-        if (image_size < 0).any():
-            raise CameraError(f"{source}: field 'image_size' is negative")
+        if (image_size < 0).any() or (require_image_size and (image_size == 0).any()):
+            raise CameraError(
+                f"{source}: field 'image_size' is {image_size.tolist()}, expected the positive "
+                "(width, height) of the image in px"
+            )
+        if (image_size != image_size.round()).any():
+            raise CameraError(
+                f"{source}: field 'image_size' is {image_size.tolist()}, expected whole pixels "
+                "(width, height)"
+            )
         return cls(K=K, R=R, t=t, dist=dist, image_size=image_size.to(torch.int64), name=name)
 
     # --- derived quantities -------------------------------------------------------------
@@ -207,10 +234,21 @@ class Camera:
             R: [[...], [...], [...]]         # world -> camera rotation
             t: [tx, ty, tz]                  # world -> camera translation, mm
             # or, instead of t: center: [cx, cy, cz]   (camera centre in world, mm)
+
+        A field outside this schema is ignored with a warning (it may be the user's own
+        metadata, or a misspelt optional field such as ``distortion`` for ``dist``, which
+        would otherwise silently mean no distortion). The image size must be positive.
         """
         if not isinstance(d, Mapping):
             raise CameraError(
                 f"{source}: expected a mapping of camera fields, got {type(d).__name__}"
+            )
+        unknown = [str(k) for k in d if k not in CAMERA_FIELDS]
+        if unknown:
+            warnings.warn(
+                f"{source}: unknown field(s) {unknown} ignored; the camera fields are "
+                f"{list(CAMERA_FIELDS)}",
+                stacklevel=2,
             )
         if "K" in d:
             K = d["K"]
@@ -222,6 +260,10 @@ class Camera:
         if "R" not in d:
             raise CameraError(f"{source}: missing field 'R'")
         R = _as_tensor(d["R"], (3, 3), "R", source, torch.float64)
+        if "t" in d and "center" in d:
+            raise CameraError(
+                f"{source}: both 't' and 'center' given, expected one of them (t = -R center)"
+            )
         if "t" in d:
             t = d["t"]
         elif "center" in d:
@@ -240,6 +282,7 @@ class Camera:
             str(d.get("name", "")),
             dtype=dtype,
             source=source,
+            require_image_size=True,
         )
 
     @staticmethod
@@ -299,7 +342,13 @@ class Rig:
                 key = self.names.index(key)
             except ValueError:
                 raise KeyError(f"rig has no camera {key!r}; it has {self.names}") from None
-        return self._list[key]
+        try:
+            return self._list[key]
+        except IndexError:
+            raise IndexError(
+                f"rig has no camera {key}; it has {len(self._list)} (indices 0.."
+                f"{len(self._list) - 1}, names {self.names})"
+            ) from None
 
     def subset(self, keys: Sequence[int | str]) -> Rig:
         """A rig of the chosen views, in the given order (names or indices)."""
@@ -335,6 +384,13 @@ class Rig:
             raise CameraError(f"{source}: field 'cameras' must be a list or a mapping")
         if not items:
             raise CameraError(f"{source}: field 'cameras' is empty")
+        names = [name for name, _ in items]
+        repeated = sorted({name for name in names if names.count(name) > 1})
+        if repeated:
+            raise CameraError(
+                f"{source}: camera name(s) {repeated} repeat, expected unique names "
+                f"(the cameras are {names})"
+            )
         cams = [
             Camera.from_dict(v, source=f"{source}: cameras[{name!r}]", dtype=dtype)
             for name, v in items

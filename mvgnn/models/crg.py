@@ -23,6 +23,7 @@ holds everything that does not depend on the network, shared with the MLP-Baseli
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 
 import torch
@@ -47,6 +48,7 @@ __all__ = [
     "CRGNet",
     "CentreScorerModule",
     "centre_target",
+    "check_search_settings",
     "query_batch",
     "sample_training_queries",
 ]
@@ -67,6 +69,45 @@ SEARCH_DEFAULTS: dict = {
     "score_threshold": 0.5,
 }
 SEARCH_MODES = ("paper", "official")
+
+
+def check_search_settings(settings: Mapping, where: str = "model.search") -> None:
+    """Raise ``ValueError`` naming ``where.<key>`` for a search setting that cannot work.
+
+    ``settings`` holds every key of :data:`SEARCH_DEFAULTS`. Lengths in mm: ``tau0``,
+    ``eps``, ``ray_step`` > 0, ``eps <= tau0`` (else the search stops before its first
+    refinement), ``r0``, ``cube_half_width``, ``nms_distance`` >= 0; ``0 < radius_factor <=
+    1``, ``0 < step_factor < 1`` (the lattice must shrink), ``cube_points`` a whole number
+    >= 1 and ``score_threshold`` in [0, 1] (a confidence).
+    """
+    s = settings
+    if s["mode"] not in SEARCH_MODES:
+        raise ValueError(f"{where}.mode: {s['mode']!r} is not one of {SEARCH_MODES}")
+    for key in (k for k in SEARCH_DEFAULTS if k != "mode"):
+        value = s[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value):
+            raise ValueError(f"{where}.{key}: {value!r} is not a number")
+    rules = [
+        ("tau0", s["tau0"] > 0, "> 0 mm"),
+        ("eps", s["eps"] > 0, "> 0 mm"),
+        ("ray_step", s["ray_step"] > 0, "> 0 mm"),
+        ("r0", s["r0"] >= 0, ">= 0 mm"),
+        ("cube_half_width", s["cube_half_width"] >= 0, ">= 0 mm"),
+        ("nms_distance", s["nms_distance"] >= 0, ">= 0 mm"),
+        ("radius_factor", 0 < s["radius_factor"] <= 1, "in (0, 1]"),
+        ("step_factor", 0 < s["step_factor"] < 1, "in (0, 1)"),
+        ("cube_points", s["cube_points"] >= 1 and s["cube_points"] == int(s["cube_points"]),
+         "a whole number >= 1"),
+        ("score_threshold", 0 <= s["score_threshold"] <= 1, "in [0, 1] (a confidence)"),
+    ]  # fmt: skip
+    for key, ok, expected in rules:
+        if not ok:
+            raise ValueError(f"{where}.{key}: {s[key]}, expected {expected}")
+    if s["eps"] > s["tau0"]:
+        raise ValueError(
+            f"{where}.eps: {s['eps']} mm is larger than {where}.tau0 ({s['tau0']} mm): the "
+            "search would stop before its first refinement; expected eps <= tau0"
+        )
 
 
 def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
@@ -319,11 +360,10 @@ class CentreScorerModule(FrameGraphModule):
                 f"{sorted(SEARCH_DEFAULTS)}"
             )
         self.search_settings = {**SEARCH_DEFAULTS, **dict(search or {})}
-        if self.search_settings["mode"] not in SEARCH_MODES:
-            raise ValueError(
-                f"{name}: model.search.mode {self.search_settings['mode']!r} is not one of "
-                f"{SEARCH_MODES}"
-            )
+        try:
+            check_search_settings(self.search_settings, "model.search")
+        except ValueError as err:
+            raise ValueError(f"{name}: {err}") from None
         self.optimizer_factory = optimizer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
@@ -406,7 +446,8 @@ class CentreScorerModule(FrameGraphModule):
                 batch = query_batch(
                     frame, points[start : start + chunk], offsets, source, edges=False
                 )
-                out.append(torch.sigmoid(self(batch.to(self.device))).to(points.device))
+                logits = self(self.on_module_device(batch))
+                out.append(torch.sigmoid(logits).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 
         return score

@@ -116,6 +116,11 @@ class MLPBaselineModule(CentreScorerModule):
         optimizer: Callable | None = None,
     ):
         super().__init__()
+        if int(num_views) < 2:
+            raise ValueError(
+                f"MLPBaselineModule: num_views {num_views}, expected >= 2 (a centre needs two "
+                "views to be seen from)"
+            )
         self.save_hyperparameters(ignore=["optimizer"])
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,

@@ -41,17 +41,16 @@ supported.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mvgnn.data.readers._common import load_json
+from mvgnn.data.readers._common import load_json, write_text_atomically
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.skeletons import get_skeleton
 
@@ -71,6 +70,7 @@ MAX_CLAMPED_SCORE = 1.05
 _INDEX_KEY = "index"
 _OPENPOSE_GLOB = "*_keypoints.json"
 _OPENPOSE_COCO18_VALUES = 54
+_OPENPOSE_FRAME = re.compile(r"(\d+)_keypoints\.json$")
 
 
 def _num_joints(skeleton: str) -> int:
@@ -344,6 +344,25 @@ def _parse_openpose_file(path: Path) -> np.ndarray:
     return np.stack(people) if people else np.zeros((0, body25.num_joints, 3))
 
 
+def _missing_frames(mine: list[Path], theirs: list[Path], mine_dir: Path, their_dir: Path) -> str:
+    """Which frame numbers (OpenPose's ``..._<number>_keypoints.json``) one view lacks, for
+    the error message; empty if the names carry no frame numbers."""
+
+    def numbers(files: list[Path]) -> set[int] | None:
+        found = [_OPENPOSE_FRAME.search(f.name) for f in files]
+        return None if not all(found) else {int(m.group(1)) for m in found}
+
+    a, b = numbers(mine), numbers(theirs)
+    if a is None or b is None:
+        return ""
+    parts = []
+    for folder, lacking in ((mine_dir, sorted(b - a)), (their_dir, sorted(a - b))):
+        if lacking:
+            shown = ", ".join(map(str, lacking[:5])) + (", ..." if len(lacking) > 5 else "")
+            parts.append(f"{folder.name!r} lacks frame number(s) {shown}")
+    return f" ({'; '.join(parts)})" if parts else ""
+
+
 def read_openpose_folder(folder: str | os.PathLike) -> DetectionSequence:
     """OpenPose ``--write_json`` output of several cameras (see the module docstring).
 
@@ -367,6 +386,7 @@ def read_openpose_folder(folder: str | os.PathLike) -> DetectionSequence:
             raise ReaderError(
                 f"{d}: {len(files[d])} {_OPENPOSE_GLOB} files, but {first} has "
                 f"{len(files[first])}; every view needs one file per frame"
+                + _missing_frames(files[d], files[first], d, first)
             )
     per_view = [[_parse_openpose_file(p) for p in files[d]] for d in view_dirs]
     frames = [list(views) for views in zip(*per_view, strict=True)]
@@ -413,16 +433,4 @@ def write_detections(path: str | os.PathLike, sequence: DetectionSequence) -> Pa
         comma = "," if f + 1 < len(sequence.frames) else ""
         lines.append("  " + json.dumps(entry, allow_nan=False) + comma)
     lines.append("]}")
-    text = "\n".join(lines) + "\n"
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        # mkstemp creates the file private (0600); a written detections file is an ordinary one.
-        os.chmod(temp, 0o644)
-        os.replace(temp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
-    return path
+    return write_text_atomically(path, "\n".join(lines) + "\n")

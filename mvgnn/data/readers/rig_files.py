@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 
 from mvgnn.assets import SHIPPED_RIGS, rig_path
-from mvgnn.data.readers._common import load_json
+from mvgnn.data.readers._common import load_json, write_text_atomically
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.data.readers.four_d_association import read_4dassoc_calibration
 from mvgnn.data.readers.panoptic import PANOPTIC_HD_CAMERAS, read_panoptic_calibration
@@ -135,10 +135,16 @@ def write_rig_yaml(rig: Rig, path: str | os.PathLike) -> Path:
     """Write ``rig`` in the plain schema; :func:`read_rig_file` reads it back exactly.
 
     Values are written as the shortest decimals that give back the cameras' dtype exactly
-    (float32 cameras: ``1063.5121``, not ``1063.5120849609375``).
+    (float32 cameras: ``1063.5121``, not ``1063.5120849609375``). A rig that could not be
+    read back (a camera built unchecked with a NaN, a non-rotation ``R`` or no image size)
+    raises ``ValueError`` naming the camera and writes nothing; the file is replaced
+    atomically, so a failed write leaves the old file as it was.
     """
     import numpy as np
     import yaml
+
+    if not isinstance(rig, Rig):
+        raise ValueError(f"write_rig_yaml: rig is a {type(rig).__name__}, expected a Rig")
 
     def shortest(value):
         if isinstance(value, list):
@@ -153,14 +159,16 @@ def write_rig_yaml(rig: Rig, path: str | os.PathLike) -> Path:
             for camera in rig.to_dict()["cameras"]
         ]
     }
-    path = Path(path)
+    try:
+        Rig.from_dict(data, source=f"write_rig_yaml({path})", dtype=rig.cameras.dtype)
+    except CameraError as err:
+        raise ValueError(f"{err}; nothing written") from None
     header = (
         "# mvgnn rig: OpenCV pinhole, world -> camera x_cam = R X + t, millimetres;\n"
         "# K in px, dist = (k1, k2, p1, p2, k3), image_size = (width, height) px.\n"
     )
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
-    path.write_text(header + text, encoding="utf-8")
-    return path
+    return write_text_atomically(path, header + text)
 
 
 def load_shipped_rig(name: str, *, dtype: torch.dtype = torch.float32) -> Rig:
@@ -179,4 +187,10 @@ def read_rig_or_shipped(value: str | os.PathLike, *, dtype: torch.dtype = torch.
     ``value`` (:func:`read_rig`; a relative path is relative to the working directory)."""
     if str(value) in SHIPPED_RIGS:
         return load_shipped_rig(str(value), dtype=dtype)
+    path = Path(value)
+    if not path.exists() and not path.suffix:
+        raise ReaderError(
+            f"{value}: neither a shipped rig ({', '.join(sorted(SHIPPED_RIGS))}) nor a "
+            "calibration file"
+        )
     return read_rig(value, dtype=dtype)

@@ -93,7 +93,9 @@ def _size_pair(value, path) -> tuple[int, int]:
     if value is None:
         raise ReaderError(
             f"{path}: a VoxelPose calibration has no image size; pass image_size=(width, "
-            f"height) or one of {sorted(KNOWN_IMAGE_SIZES)}"
+            f"height) or one of {sorted(KNOWN_IMAGE_SIZES)} to read_rig, or, where only a "
+            "file can be given (load_user_frames, mvgnn-infer), convert it once: "
+            "write_rig_yaml(read_rig(path, image_size=(w, h)), 'rig.yaml')"
         )
     try:
         w, h = (int(v) for v in value)
