@@ -314,6 +314,12 @@ class SyntheticDataModule(_RigData):
     ):
         super().__init__(batch_size, num_workers, persistent_workers)
         self.save_hyperparameters()
+        sizes = {"train_size": train_size, "val_size": val_size, "test_size": test_size}
+        for key, value in sizes.items():
+            if isinstance(value, bool) or int(value) != value or value < 0:
+                raise ValueError(
+                    f"SyntheticDataModule: {key} {value!r}, expected a whole number of scenes >= 0"
+                )
         seeds = {"train_seed": train_seed, "val_seed": val_seed, "test_seed": test_seed}
         if len(set(seeds.values())) != 3:
             raise ValueError(f"SyntheticDataModule: seeds {seeds} must differ (else the sets "

@@ -53,8 +53,19 @@ class GroundTruthPoseEstimator:
 
 
 def build_estimator(spec: Mapping | str) -> Callable[[Frame, Tensor], InitialPoses]:
-    """The estimator of ``spec`` (a name, or ``{"name": ..., **settings}``)."""
+    """The estimator of ``spec`` (a name, or ``{"name": ..., **settings}``); a setting the
+    estimator does not take is a ValueError naming it."""
     spec = {"name": spec} if isinstance(spec, str) else dict(spec)
+    name = spec.get("name")
+    try:
+        return _build_estimator(dict(spec))
+    except TypeError as error:
+        if "unexpected keyword argument" not in str(error):
+            raise
+        raise ValueError(f"initial_estimator: {name}: {error}") from None
+
+
+def _build_estimator(spec: dict) -> Callable[[Frame, Tensor], InitialPoses]:
     name = spec.pop("name", None)
     if name == "triangulation":
         from mvgnn.models.initial_pose import TriangulationPoseEstimator
