@@ -237,3 +237,16 @@ def test_same_seed_gives_the_same_metrics_with_or_without_loader_workers(tmp_pat
     # epoch, index) and the models draw in the main process (on_before_batch_transfer).
     assert train(_resumable(tmp_path / "b", *tiny, "data.num_workers=2")) == first
     assert train(_resumable(tmp_path / "c", *tiny, "seed=1"))["val/loss"] != first["val/loss"]
+
+
+def test_last_checkpoint_is_the_latest_epoch_not_the_best(tmp_path):
+    import torch
+
+    # mode=max makes the first epoch the best (the loss falls): later epochs are not saved
+    # as the best, and last.ckpt must still follow them (Lightning's save_last does not).
+    cfg = _resumable(tmp_path, "data.train_size=8", "trainer.max_epochs=2",
+                     "callbacks.model_checkpoint.mode=max")  # fmt: skip
+    train(cfg)
+    files = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
+    assert files == ["epoch_000.ckpt", "last.ckpt"]
+    assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)["epoch"] == 1

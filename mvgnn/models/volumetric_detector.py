@@ -21,6 +21,32 @@ sigma_mm^2))`` with ``d`` its distance to the nearest ground-truth root (``mid_h
 :func:`~mvgnn.models.crg.centre_target`, 0 everywhere in a frame without people), the loss the
 mean squared error of the raw (sigmoid-free) output, as VoxelPose's L2 on the root heatmap.
 
+Training crops (``train_crop``): the network is fully convolutional, so a training step need
+not see the whole grid. With ``train_crop = [cx, cy, cz]`` each training frame contributes
+one box of ``cx x cy x cz`` voxels cut out of its full grid (the same voxel centres, the
+same spacing), and the input volume and the target are computed at those voxels only. A
+step of 8 frames on one core (measured): 6.7 s over full 80 x 80 x 20 grids (1.9 s of it the
+input volumes, the rest the V2V net's forward and backward), 0.7 s over 32 x 32 x 20 crops. With
+probability ``crop_near_root`` the crop is placed around a ground-truth root drawn at random
+(its voxel within the middle half of the crop on each axis, uniformly), otherwise anywhere
+in the grid, uniformly; a crop is clamped to lie inside the grid, and a side longer than the
+grid's is the grid's. The root-centred crops also raise the share of positive voxels: over a
+full grid a person's 200 mm Gaussian weighs as much as ~0.1 % of the voxels, and predicting 0
+everywhere is nearly optimal for the MSE (mean squared target ~0.0014). Validation
+(``val/centre_error_mm``) and detection always run on the full grid. Group norm is refused
+with crops: it normalises over the volume, which the crop changes; batch norm in eval mode is
+a fixed per-channel affine map and does not depend on the volume's extent.
+
+Measured (one core, 12 epochs x 200 steps of 8 crops of fresh synthetic Shelf scenes, 33 min):
+val/centre_error_mm 131 after the first epoch, 64 at best; on the bench's 100 synthetic test
+scenes centre mAP 52.1 (AP@100 71.3, AP@150 84.9), where the full-grid recipe had 1.1 after 43
+min. Detection at 80 x 80 x 20 takes ~0.4 s a frame.
+
+Normalisation: VoxelPose's batch norm, measured on this CPU budget (3 epochs x 100 steps of 8
+crops, 20 synthetic validation frames, full grids), learns several times slower than no
+normalisation: val/loss 0.0016 and val/centre_error_mm 288 with it, 0.0002 and 101 without
+(predicting 0 everywhere: ~0.0014). So ``norm="none"`` is the default here.
+
 Detection (:meth:`VolumetricPersonDetector.detect`): the output volume is suppressed to its
 local maxima by a ``(2 nms_voxels + 1)^3`` max-pool (VoxelPose: 3^3), the ``max_people``
 highest are kept and those below ``threshold`` dropped. Each peak is then refined to sub-voxel
@@ -60,6 +86,15 @@ INPUT_CHANNELS = ("centre", "all")
 
 # The distance (mm) val/centre_error_mm charges a root no detection comes closer to.
 CENTRE_ERROR_CAP_MM = 500.0
+
+
+#: A crop of a voxel grid: its first voxel's indices and its voxel counts, ``[x, y, z]`` each.
+Crop = tuple[Sequence[int], Sequence[int]]
+
+
+def _crop_slices(crop: Crop) -> tuple[slice, slice, slice]:
+    start, size = crop
+    return tuple(slice(int(a), int(a) + int(n)) for a, n in zip(start, size, strict=True))
 
 
 def _voxel_coordinates(index: Tensor, bins: Tensor, centre: Tensor, size: Tensor) -> Tensor:
@@ -143,11 +178,16 @@ class VolumetricPersonDetector(FrameGraphModule):
         widths: :class:`~mvgnn.nn.v2v.V2VNet` channels per resolution (VoxelPose: 32, 64,
             128; the default is small enough to train on a CPU).
         front_kernel: kernel of its first convolution (VoxelPose: 7).
-        norm: its normalisation, ``"batch"`` (VoxelPose), ``"group"`` or ``"none"``.
+        norm: its normalisation, ``"none"`` (default, see the module docstring),
+            ``"batch"`` (VoxelPose) or ``"group"`` (full-grid training only).
         sigma_mm: the target's Gaussian width (mm) around each ground-truth root.
         max_people: at most this many detections per frame.
         threshold: detections whose output is below this are dropped.
         nms_voxels: the non-maximum suppression's half-width (voxels; 1: a 3^3 max-pool).
+        train_crop: training crop ``[cx, cy, cz]`` (voxels; each a multiple of the pooling
+            factor), see the module docstring; None: train on the full grid.
+        crop_near_root: the share of training crops placed around a ground-truth root (the
+            rest uniformly in the grid; frames without people always uniformly).
         optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
             Adam(lr=1e-3) when omitted.
     """
@@ -161,11 +201,13 @@ class VolumetricPersonDetector(FrameGraphModule):
         input_channels: str = "all",
         widths: Sequence[int] = (16, 32),
         front_kernel: int = 3,
-        norm: str = "batch",
+        norm: str = "none",
         sigma_mm: float = 200.0,
         max_people: int = 10,
         threshold: float = 0.3,
         nms_voxels: int = 1,
+        train_crop: Sequence[int] | None = (32, 32, 20),
+        crop_near_root: float = 0.8,
         optimizer: Callable | None = None,
     ):
         super().__init__()
@@ -176,6 +218,9 @@ class VolumetricPersonDetector(FrameGraphModule):
         input_channels, norm = str(input_channels), str(norm)
         front_kernel, max_people, nms_voxels = int(front_kernel), int(max_people), int(nms_voxels)
         sigma_mm, threshold = float(sigma_mm), float(threshold)
+        if train_crop is not None:
+            train_crop = [int(c) for c in torch.as_tensor(train_crop).reshape(-1)]
+        crop_near_root = float(crop_near_root)
         if not widths or min(widths) < 1:
             raise ValueError(f"{name}: widths {widths} must be one or more positive widths")
         factor = 2 ** (len(widths) - 1)
@@ -198,6 +243,22 @@ class VolumetricPersonDetector(FrameGraphModule):
             raise ValueError(
                 f"{name}: need max_people >= 1 and nms_voxels >= 0, got {max_people}, {nms_voxels}"
             )
+        if train_crop is not None and (
+            len(train_crop) != 3 or min(train_crop) < 1 or any(c % factor for c in train_crop)
+        ):
+            raise ValueError(
+                f"{name}: train_crop {train_crop} must be null or three voxel counts [x, y, z], "
+                f"each a positive multiple of {factor} (widths {widths} pool "
+                f"{len(widths) - 1} times)"
+            )
+        if train_crop is not None and norm == "group":
+            raise ValueError(
+                f"{name}: norm 'group' with train_crop {train_crop}: group norm normalises over "
+                "the volume, so crops would not train the full-grid network; use 'none' or "
+                "'batch', or train_crop null"
+            )
+        if not 0 <= crop_near_root <= 1:
+            raise ValueError(f"{name}: crop_near_root {crop_near_root} must be a share in [0, 1]")
         self.save_hyperparameters(ignore=["optimizer"])
         self.optimizer_factory = optimizer
         self.net = V2VNet(self.num_input_channels, 1, widths, front_kernel, norm)
@@ -222,22 +283,51 @@ class VolumetricPersonDetector(FrameGraphModule):
         """How many voxels the detector evaluates for ``frame`` (``Bx By Bz``)."""
         return math.prod(self.bins_for(frame))
 
-    def voxel_centres(self, frame: Frame) -> Tensor:
-        """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest."""
-        return cube_grid(
-            self.bins_for(frame), frame.space_size, frame.space_center, dtype=torch.float64
-        )
+    def voxel_centres(self, frame: Frame, crop: Crop | None = None) -> Tensor:
+        """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest; with
+        ``crop = (start, size)`` (voxel indices ``[3]``, voxel counts ``[3]``) those of the
+        crop's ``[cx cy cz, 3]`` voxels, the very same points as the full grid's there."""
+        bins = self.bins_for(frame)
+        grid = cube_grid(bins, frame.space_size, frame.space_center, dtype=torch.float64)
+        if crop is None:
+            return grid
+        return grid.view(*bins, 3)[_crop_slices(crop)].reshape(-1, 3)
 
-    def volume(self, frame: Frame) -> Tensor:
+    def sample_crop(
+        self, frame: Frame, roots: Tensor, generator: torch.Generator | None = None
+    ) -> Crop:
+        """A training crop ``(start, size)`` of ``frame``'s grid (voxel indices and counts
+        ``[x, y, z]``, plain ints) around one of the ground-truth ``roots [R, 3]`` (mm) with
+        probability ``crop_near_root``, else anywhere (module docstring)."""
+        if self.hparams.train_crop is None:
+            raise ValueError(f"{type(self).__name__}: sample_crop needs train_crop set")
+        bins = torch.tensor(self.bins_for(frame))
+        size = torch.minimum(torch.tensor(self.hparams.train_crop), bins)
+        draw = torch.rand(4, generator=generator, dtype=torch.float64)
+        if roots.shape[0] > 0 and draw[0] < self.hparams.crop_near_root:
+            pick = int(torch.randint(roots.shape[0], (1,), generator=generator))
+            corner = frame.space_center.double() - frame.space_size.double() / 2
+            spacing = frame.space_size.double() / (bins - 1)
+            index = (roots[pick].double().cpu() - corner) / spacing  # fractional voxel index
+            # The root lands within the middle half of the crop, uniformly.
+            offset = (draw[1:] - 0.5) * size / 2
+            start = (index - (size - 1) / 2 - offset).round().long()
+        else:
+            start = (draw[1:] * (bins - size + 1)).floor().long()
+        start = torch.minimum(start.clamp(min=0), bins - size)
+        return start.tolist(), size.tolist()
+
+    def volume(self, frame: Frame, crop: Crop | None = None) -> Tensor:
         """The fused input volume ``[C, Bx, By, Bz]`` (float32, indexed ``[x, y, z]``) of
         ``frame``: per voxel the mean over the views that see it of the joint channels 0..14
-        then the centre channel (``"all"``), or of the centre channel alone (``"centre"``)."""
-        points = self.voxel_centres(frame)
+        then the centre channel (``"all"``), or of the centre channel alone (``"centre"``).
+        With ``crop = (start, size)``: only the crop's voxels, ``[C, cx, cy, cz]``."""
+        points = self.voxel_centres(frame, crop)
         fused, _ = fused_evidence(frame, points, with_centre=True)  # [N, 16]
         if self.hparams.input_channels == "centre":
             fused = fused[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1]
-        bins = self.bins_for(frame)
-        return fused.float().T.reshape(-1, *bins).contiguous()
+        shape = self.bins_for(frame) if crop is None else list(crop[1])
+        return fused.float().T.reshape(-1, *shape).contiguous()
 
     def forward(self, volumes: Tensor) -> Tensor:
         """Root likelihoods ``[B, Bx, By, Bz]`` (raw, sigmoid-free) of input volumes
@@ -247,30 +337,35 @@ class VolumetricPersonDetector(FrameGraphModule):
     # --- batches -----------------------------------------------------------------------------
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> dict[str, Tensor]:
         """The frames' input volumes ``[B, C, Bx, By, Bz]``, targets ``[B, Bx, By, Bz]``,
-        boxes ``space_center``, ``space_size [B, 3]`` (mm) and ground-truth roots ``roots
-        [R, 3]`` (mm) with their frame ``root_frame [R]``. All frames of a batch must have
-        the same grid shape."""
+        boxes ``space_center``, ``space_size [B, 3]`` (mm), ground-truth roots ``roots [R,
+        3]`` (mm) with their frame ``root_frame [R]``, and each volume's first voxel in its
+        frame's grid, ``crop_start [B, 3]``. With ``training`` and ``train_crop`` set the
+        volumes and targets are random crops (:meth:`sample_crop`), else full grids. All
+        frames of a batch must have the same grid shape."""
         name = type(self).__name__
-        volumes, targets, roots, root_frame = [], [], [], []
+        cropped = training and self.hparams.train_crop is not None
+        volumes, targets, roots, root_frame, starts = [], [], [], [], []
         for i, frame in enumerate(frames):
             if frame.poses is None:
                 raise ValueError(
                     f"{name}: frame {frame.index} of {frame.source!r} has no ground-truth "
                     "poses to train on"
                 )
-            volume = self.volume(frame)
-            if volumes and volume.shape != volumes[0].shape:
+            if volumes and self.bins_for(frame) != self.bins_for(frames[0]):
                 raise ValueError(
                     f"{name}: frames of one batch need one grid shape, got "
-                    f"{list(volumes[0].shape[1:])} and {list(volume.shape[1:])} (capture boxes "
+                    f"{self.bins_for(frames[0])} and {self.bins_for(frame)} (capture boxes "
                     "differ under voxel_mm)"
                 )
             root = mid_hip(frame.poses.to(torch.float64), frame.pose_joints).reshape(-1, 3)
-            target = centre_target(self.voxel_centres(frame), root, self.hparams.sigma_mm)
+            crop = self.sample_crop(frame, root) if cropped else None
+            volume = self.volume(frame, crop)
+            target = centre_target(self.voxel_centres(frame, crop), root, self.hparams.sigma_mm)
             volumes.append(volume)
             targets.append(target.float().view(volume.shape[1:]))
             roots.append(root.float())
             root_frame.append(torch.full((root.shape[0],), i, dtype=torch.long))
+            starts.append(torch.tensor([0, 0, 0] if crop is None else crop[0]))
         return {
             "volumes": torch.stack(volumes),
             "target": torch.stack(targets),
@@ -278,6 +373,7 @@ class VolumetricPersonDetector(FrameGraphModule):
             "space_size": torch.stack([torch.as_tensor(f.space_size).float() for f in frames]),
             "roots": torch.cat(roots),
             "root_frame": torch.cat(root_frame),
+            "crop_start": torch.stack(starts),
         }
 
     # --- training ----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The volumetric person detector (VoxelPose's CPN): the grid and its voxel counts, the fused
-input volume, peak extraction, view-order invariance, empty frames, overfitting, Lightning,
-checkpoints, bad settings and the config."""
+input volume, training crops, peak extraction, view-order invariance, empty frames, overfitting
+(full grids and crops), Lightning, checkpoints, bad settings and the config."""
 
 from __future__ import annotations
 
@@ -25,7 +25,11 @@ from mvgnn.skeletons import mid_hip
 
 # A 16 x 16 x 8 grid over the Shelf box (~570 x 450 x 290 mm voxels) and two levels: small
 # enough to overfit in a few seconds; a 400 mm target is still resolved by such voxels.
-TINY = dict(bins=[16, 16, 8], widths=[8, 16], sigma_mm=400.0)
+# Full-grid training with batch norm (VoxelPose's recipe) unless a test asks for crops.
+TINY = dict(bins=[16, 16, 8], widths=[8, 16], sigma_mm=400.0, train_crop=None, norm="batch")
+# The defaults' recipe: no normalisation, crops of a quarter of the tiny grid's x-y area
+# (~4.0 x 3.2 x 2.0 m) at its full height.
+TINY_CROP = TINY | dict(train_crop=[8, 8, 8], norm="none")
 
 
 def _datamodule(n: int = 4, batch_size: int = 2) -> SyntheticDataModule:
@@ -133,6 +137,95 @@ def test_input_volume_is_the_mean_over_the_views_that_see_a_voxel(frames):
     torch.testing.assert_close(centre_only[0], volume[15])
 
 
+def _crop_box(model, frame, start, size):
+    """The crop's first and last voxel centres (mm), from the grid's spacing alone."""
+    corner = frame.space_center.double() - frame.space_size.double() / 2
+    spacing = _spacing(model, frame)
+    first = corner + torch.tensor(start, dtype=torch.float64) * spacing
+    return first, first + (torch.tensor(size, dtype=torch.float64) - 1) * spacing
+
+
+def test_training_crops_are_the_full_grid_restricted_to_the_crop(frames):
+    torch.manual_seed(0)
+    model = VolumetricPersonDetector(**TINY_CROP)
+    batch = model.frames_to_batch(frames, training=True)
+    assert batch["volumes"].shape == (3, 16, 8, 8, 8) and batch["target"].shape == (3, 8, 8, 8)
+    for i, frame in enumerate(frames):
+        start = batch["crop_start"][i].tolist()
+        assert all(0 <= a <= b - 8 for a, b in zip(start, [16, 16, 8], strict=True)), start
+        assert start[2] == 0  # the crop's height is the grid's
+        crop = (start, [8, 8, 8])
+        window = tuple(slice(a, a + 8) for a in start)
+        # The crop's voxel centres are the full grid's there, and lie on its spacing.
+        centres = model.voxel_centres(frame, crop)
+        full = model.voxel_centres(frame).view(16, 16, 8, 3)
+        assert torch.equal(centres, full[window].reshape(-1, 3))
+        first, last = _crop_box(model, frame, start, [8, 8, 8])
+        torch.testing.assert_close(centres[0], first)
+        torch.testing.assert_close(centres[-1], last)
+        # Input and target: the full grid's, restricted to the crop.
+        torch.testing.assert_close(batch["volumes"][i], model.volume(frame)[(slice(None), *window)])
+        target = centre_target(model.voxel_centres(frame), _roots(frame).double(), 400.0)
+        torch.testing.assert_close(batch["target"][i], target.float().view(16, 16, 8)[window])
+        # Near-root crops (80 %): all three of these frames' crops hold a person's root.
+        roots = _roots(frame).double()
+        inside = ((roots >= first - 1e-6) & (roots <= last + 1e-6)).all(-1)
+        assert inside.any(), (start, roots)
+    # Outside training: the full grid, at the origin.
+    full_batch = model.frames_to_batch(frames, training=False)
+    assert full_batch["volumes"].shape == (3, 16, 16, 16, 8)
+    assert full_batch["crop_start"].abs().sum() == 0
+
+
+def test_crop_placement_around_roots_and_anywhere(frames):
+    frame = frames[0]
+    roots = _roots(frame).double()
+    near = VolumetricPersonDetector(**TINY_CROP | dict(crop_near_root=1.0))
+    anywhere = VolumetricPersonDetector(**TINY_CROP | dict(crop_near_root=0.0))
+    generator = torch.Generator().manual_seed(0)
+    starts = []
+    for _ in range(200):
+        start, size = near.sample_crop(frame, roots, generator)
+        assert size == [8, 8, 8]
+        first, last = _crop_box(near, frame, start, size)
+        assert ((roots >= first - 1e-6) & (roots <= last + 1e-6)).all(-1).any()
+        starts.append(anywhere.sample_crop(frame, roots, generator)[0])
+    starts = torch.tensor(starts)
+    # Uniform starts cover every x and y start of the grid (0..8) and only those.
+    assert set(starts[:, 0].tolist()) == set(range(9)) == set(starts[:, 1].tolist())
+    assert starts[:, 2].eq(0).all()
+    # No people: anywhere, even when crops should be near a root.
+    empty_start, _ = near.sample_crop(frame, roots[:0], generator)
+    assert all(0 <= a <= 8 for a in empty_start)
+    # A crop side longer than the grid's is the grid's.
+    wide = VolumetricPersonDetector(**TINY | dict(train_crop=[32, 8, 16]))
+    assert wide.sample_crop(frame, roots)[1] == [16, 8, 8]
+
+
+def test_overfits_with_crops_and_finds_the_roots_on_the_full_grid(frames):
+    torch.manual_seed(0)
+    model = VolumetricPersonDetector(**TINY_CROP)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+    for _ in range(200):
+        batch = model.frames_to_batch(frames, training=True)  # fresh crops every step
+        loss = F.mse_loss(model(batch["volumes"]), batch["target"])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    full = model.frames_to_batch(frames, training=False)
+    model.eval()
+    with torch.no_grad():
+        full_loss = F.mse_loss(model(full["volumes"]), full["target"]).item()
+    zero_loss = full["target"].square().mean().item()
+    # Measured: 0.0001 on the full grids (eval mode), 0.0053 for predicting 0 everywhere.
+    assert full_loss < 0.1 * zero_loss, (full_loss, zero_loss)
+    for frame in frames:
+        centres, _ = model.detect(frame)
+        error = torch.cdist(_roots(frame).double(), centres.double()).min(dim=1).values
+        # Measured: all within 170 mm, under a third of the voxel's 570 mm.
+        assert (error < 2 * _spacing(model, frame).min()).all(), error
+
+
 def test_peaks_of_a_gaussian_volume_are_the_roots_to_sub_voxel_precision(frames):
     model = VolumetricPersonDetector()
     frame = frames[0]
@@ -185,8 +278,9 @@ def test_detections_do_not_depend_on_the_view_order(trained):
 
 def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames):
     torch.manual_seed(0)
-    model = VolumetricPersonDetector(**TINY)
+    model = VolumetricPersonDetector(**TINY_CROP)  # crops in training, full grids in validation
     assert model.hparams.bins == [16, 16, 8] and type(model.hparams.widths) is list
+    assert model.hparams.train_crop == [8, 8, 8] and type(model.hparams.train_crop) is list
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", logger=False, enable_checkpointing=False,
         enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path,
@@ -223,6 +317,17 @@ def test_rejects_bad_settings(frames):
         VolumetricPersonDetector(norm="layer")
     with pytest.raises(ValueError, match="max_people"):
         VolumetricPersonDetector(max_people=0)
+    with pytest.raises(ValueError, match="train_crop"):
+        VolumetricPersonDetector(train_crop=[32, 32, 21])
+    with pytest.raises(ValueError, match="train_crop"):
+        VolumetricPersonDetector(train_crop=[32, 32])
+    with pytest.raises(ValueError, match="group"):
+        VolumetricPersonDetector(norm="group")  # with the default crops
+    VolumetricPersonDetector(norm="group", train_crop=None)  # full grids: fine
+    with pytest.raises(ValueError, match="crop_near_root"):
+        VolumetricPersonDetector(crop_near_root=1.5)
+    with pytest.raises(ValueError, match="train_crop"):
+        VolumetricPersonDetector(**TINY).sample_crop(frames[0], _roots(frames[0]))
     model = VolumetricPersonDetector(voxel_mm=1200.0, widths=[8, 16])
     wide = replace(frames[1], space_size=frames[1].space_size * 2)
     with pytest.raises(ValueError, match="grid shape"):
@@ -238,6 +343,8 @@ def test_config_composes_with_mvgnn_train():
     assert model.hparams.bins == [80, 80, 20] and type(model.hparams.bins) is list
     assert model.hparams.voxel_mm is None and model.hparams.input_channels == "all"
     assert model.hparams.sigma_mm == 200.0 and model.hparams.threshold == 0.3
+    assert model.hparams.train_crop == [32, 32, 20] and type(model.hparams.train_crop) is list
+    assert model.hparams.norm == "none" and model.hparams.crop_near_root == 0.8
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
