@@ -5,7 +5,7 @@
 # scaling PNGs) into the run directory.
 #   mvgnn-bench
 #   mvgnn-bench people=[1,4] repeats=5 space_sizes=[]          (a quick look)
-#   mvgnn-bench volumetric_detector=DET.ckpt                   (a trained detector: its accuracy too)
+#   mvgnn-bench volumetric_detector=DET.ckpt                   (another trained detector)
 defaults:
   - _self_
   - pipeline_defaults
@@ -23,8 +23,9 @@ seed: 0
 space_people: 4          # the people of the space-size scaling
 space_sizes: [8000, 16000, 32000, 64000, 100000]   # mm on a side (x and y; z stays 2000)
 voxel_mm: 100.0          # the detector's voxel there (VoxelPose: 80 x 80 x 20 over 8 x 8 x 2 m)
-volumetric_detector: untrained   # a VolumetricPersonDetector checkpoint; untrained: the default
-                                 # config's network (same cost, no accuracy); null: skip it
+volumetric_detector: shipped     # a VolumetricPersonDetector checkpoint; shipped: the packaged one
+                                 # (33 min of crop training); untrained: the default config's
+                                 # network (same cost, no accuracy); null: skip it
 volumetric_max_voxels: 3000000   # larger grids are not run (reported as skipped)
 volumetric_repeats: 3    # timed runs of the detector (seconds a frame here; after one warm-up)
 accuracy_scenes: 100     # synthetic test scenes (1-5 people) for both detectors' centre accuracy (0: skip)

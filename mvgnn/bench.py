@@ -289,14 +289,17 @@ def bench(cfg: DictConfig) -> dict:
 
 
 def _detector(value):
-    """The volumetric person detector to time (``untrained``: the default config's)."""
+    """The volumetric person detector to time: ``shipped`` (the packaged trained one),
+    ``untrained`` (the default config's network: the same cost, no accuracy) or a path."""
     if value is None:
         return None
     from mvgnn.models.volumetric_detector import VolumetricPersonDetector
+    from mvgnn.pipeline import shipped_checkpoint
 
     if value == "untrained":
         return VolumetricPersonDetector().eval()
-    return VolumetricPersonDetector.load_from_checkpoint(str(value), map_location="cpu").eval()
+    path = shipped_checkpoint(value, "volumetric_detector", "volumetric_detector")
+    return VolumetricPersonDetector.load_from_checkpoint(path, map_location="cpu").eval()
 
 
 def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:

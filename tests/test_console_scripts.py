@@ -172,8 +172,11 @@ def test_mvgnn_bench_times_the_volumetric_detector_in_the_same_run(monkeypatch, 
 
     _run(monkeypatch, main, "people=[1]", "scenes=1", "repeats=1", "warmup=0",
          "volumetric_repeats=1", "space_sizes=[8000]", "flops=false", "matmul_size=256",
-         f"hydra.run.dir={tmp_path}")  # fmt: skip
+         "accuracy_scenes=3", f"hydra.run.dir={tmp_path}")  # fmt: skip
     report = json.loads((tmp_path / "bench.json").read_text())
+    # The shipped (trained) detector by default: its accuracy beside the chain's.
+    assert set(report["centre_accuracy"]) == {"chain", "volumetric"}
+    assert report["centre_accuracy"]["volumetric"]["frames"] == 3
     assert report["volumetric_ms"]["1"] > 0 and report["volumetric_voxels"] == 80 * 80 * 20
     scaled = report["space_scaling"]["8000"]
     assert scaled["volumetric_ms"] > 0 and scaled["volumetric_voxels"] == 80 * 80 * 20

@@ -27,11 +27,12 @@ def test_shipped_checkpoints_load_as_their_modules():
     from mvgnn.models.mmg import MMGModule
     from mvgnn.models.prg import PRGModule
     from mvgnn.models.volumetric import VolumetricPoseModule
+    from mvgnn.models.volumetric_detector import VolumetricPersonDetector
 
     classes = {
         "mmg": MMGModule, "crg": CRGModule, "prg": PRGModule, "mlp_baseline": MLPBaselineModule,
         "volumetric": VolumetricPoseModule, "prg_heatmap_fusion": PRGModule,
-        "prg_volumetric": PRGModule,
+        "prg_volumetric": PRGModule, "volumetric_detector": VolumetricPersonDetector,
     }  # fmt: skip
     assert set(SHIPPED_CHECKPOINTS) == set(classes)
     total = 0

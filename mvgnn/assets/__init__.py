@@ -57,6 +57,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     "volumetric": "volumetric.ckpt",
     "prg_heatmap_fusion": "prg_heatmap_fusion.ckpt",
     "prg_volumetric": "prg_volumetric.ckpt",
+    "volumetric_detector": "volumetric_detector.ckpt",  # VoxelPose's CPN, the bench's baseline
 }
 
 
