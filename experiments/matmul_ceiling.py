@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -65,12 +64,6 @@ def _replay(name: str, shapes: tuple, dtype: torch.dtype):
     return lambda: op(*operands)
 
 
-def _timed(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=15)
@@ -80,7 +73,7 @@ def main() -> None:
     torch.set_num_threads(1)
     from hydra import compose, initialize_config_module
 
-    from mvgnn.bench import _Stages, machine, matmul_gflops, scenes_with
+    from mvgnn.bench import _Stages, _timed, machine, matmul_gflops, scenes_with
     from mvgnn.data.readers import read_rig_or_shipped
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 
@@ -105,12 +98,12 @@ def main() -> None:
                     steps[stage]()
                 calls[stage].append(recorder.calls)
         replays = {s: [[_replay(*c) for c in frame] for frame in calls[s]] for s in names}
-        stage_s = {s: [] for s in names}
-        matmul_s = {s: [] for s in names}
+        stage_ms = {s: [] for s in names}
+        matmul_ms = {s: [] for s in names}
         for _ in range(2 + args.rounds):  # round robin: the stage, then its products alone
             for stage in names:
-                stage_s[stage].append(sum(_timed(steps[stage]) for steps in prepared))
-                matmul_s[stage].append(sum(_timed(fn) for frame in replays[stage] for fn in frame))
+                stage_ms[stage].append(sum(_timed(steps[stage]) for steps in prepared))
+                matmul_ms[stage].append(sum(_timed(fn) for frame in replays[stage] for fn in frame))
     rate = matmul_gflops(2048) * 1e9
     lines = [
         "# The matmul ceiling of CRG and PRG (issue 8)",
@@ -131,12 +124,12 @@ def main() -> None:
     for stage in names:
         count = sum(len(f) for f in calls[stage]) / len(frames)
         flop = sum(_flops(n, s) for f in calls[stage] for n, s, _ in f) / len(frames)
-        stage_ms = 1e3 * statistics.median(stage_s[stage]) / len(frames)
-        alone_ms = 1e3 * statistics.median(matmul_s[stage]) / len(frames)
-        share = flop / (stage_ms / 1e3) / rate
+        per_frame_ms = statistics.median(stage_ms[stage]) / len(frames)
+        alone_ms = statistics.median(matmul_ms[stage]) / len(frames)
+        share = flop / (per_frame_ms / 1e3) / rate
         ceiling = flop / (alone_ms / 1e3) / rate
         lines.append(
-            f"| {stage} | {count:.0f} | {flop / 1e6:.1f} | {stage_ms:.2f} | {alone_ms:.2f} | "
+            f"| {stage} | {count:.0f} | {flop / 1e6:.1f} | {per_frame_ms:.2f} | {alone_ms:.2f} | "
             f"{100 * share:.1f} % | {100 * ceiling:.1f} % |"
         )
         common = Counter(
