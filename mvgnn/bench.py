@@ -276,7 +276,7 @@ def bench(cfg: DictConfig) -> dict:
     if detector is not None:
         report["volumetric_voxels"] = int(detector.num_voxels(first))
     if cfg.get("space_sizes"):
-        report["space_scaling"] = _space_scaling(cfg, rig, pipeline, detector, stages)
+        report["space_scaling"] = _space_scaling(cfg, rig, detector, stages, device)
     if int(cfg.get("accuracy_scenes") or 0) > 0:
         report["centre_accuracy"] = _accuracy(cfg, rig, pipeline, detector)
     out = Path(cfg.paths.output_dir)
@@ -302,7 +302,7 @@ def _detector(value):
     return VolumetricPersonDetector.load_from_checkpoint(path, map_location="cpu").eval()
 
 
-def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
+def _space_scaling(cfg, rig, detector, stages, device) -> dict:
     """CRG and the volumetric detector against the size of the capture space: the same
     ``space_people`` people (placed in the rig's own box), the box enlarged about its centre;
     the detector keeps a fixed voxel size (``voxel_mm``), so its grid grows with the box."""
@@ -314,8 +314,6 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
     from mvgnn.data.synthetic import capture_space_from_cameras
 
     base = scenes_with(rig, int(cfg.space_people), int(cfg.scenes), int(cfg.seed))
-    modules = pipeline.modules()
-    device = modules[0].device if modules else None
     center, size = capture_space_from_cameras(rig.cameras)
     rows = {}
     sized = None
@@ -325,7 +323,7 @@ def _space_scaling(cfg, rig, pipeline, detector, stages) -> dict:
         # VoxelPose's grid: 80 x 80 x 20 voxels over an 8 x 8 x 2 m space, 100 mm each.
         sized = VolumetricPersonDetector(**{**detector.hparams, "voxel_mm": float(cfg.voxel_mm)})
         sized.load_state_dict(detector.state_dict())
-        sized.eval().to(detector.device)
+        sized.eval().to(device)
     for side in cfg.space_sizes:
         box = torch.tensor([float(side), float(side), float(size[2])], dtype=size.dtype)
         frames = [replace(f, space_center=center.clone(), space_size=box) for f in base]

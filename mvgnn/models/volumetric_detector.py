@@ -102,6 +102,12 @@ def _voxel_coordinates(index: Tensor, bins: Tensor, centre: Tensor, size: Tensor
     return centre - size / 2 + index * size / (bins - 1)
 
 
+def _voxel_index(points: Tensor, bins: Tensor, centre: Tensor, size: Tensor) -> Tensor:
+    """The fractional voxel indices ``[..., 3]`` of ``points [..., 3]`` (mm): the inverse of
+    :func:`_voxel_coordinates`."""
+    return (points - (centre - size / 2)) * (bins - 1) / size
+
+
 def volume_peaks(
     volume: Tensor,
     space_center: Tensor,
@@ -306,9 +312,10 @@ class VolumetricPersonDetector(FrameGraphModule):
         draw = torch.rand(4, generator=generator, dtype=torch.float64)
         if roots.shape[0] > 0 and draw[0] < self.hparams.crop_near_root:
             pick = int(torch.randint(roots.shape[0], (1,), generator=generator))
-            corner = frame.space_center.double() - frame.space_size.double() / 2
-            spacing = frame.space_size.double() / (bins - 1)
-            index = (roots[pick].double().cpu() - corner) / spacing  # fractional voxel index
+            index = _voxel_index(
+                roots[pick].double().cpu(), bins.double(), frame.space_center.double(),
+                frame.space_size.double(),
+            )  # fmt: skip
             # The root lands within the middle half of the crop, uniformly.
             offset = (draw[1:] - 0.5) * size / 2
             start = (index - (size - 1) / 2 - offset).round().long()
