@@ -17,6 +17,8 @@ search:                 # CRG search settings to override (null: the checkpoint'
   eps: null
   nms_distance: null
   score_threshold: null
+  pair_seed_gap: null
+  pair_seed_threshold: null
 estimator:              # initial poses of the people found (null: localisation only)
   name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
 prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)

@@ -35,14 +35,21 @@ from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.geometry import project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
-from mvgnn.models.search import SearchResult, coarse_to_fine_search, cube_search
+from mvgnn.models.search import (
+    SearchResult,
+    coarse_to_fine_search,
+    cube_search,
+    ray_pair_seeds,
+)
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
 
 __all__ = [
+    "OFFSET_UNIT_MM",
     "SEARCH_DEFAULTS",
     "CRGModule",
     "CRGNet",
@@ -67,6 +74,8 @@ SEARCH_DEFAULTS: dict = {
     "ray_step": 200.0,
     "nms_distance": 300.0,
     "score_threshold": 0.5,
+    "pair_seed_gap": 0.0,
+    "pair_seed_threshold": 0.3,
 }
 SEARCH_MODES = ("paper", "official")
 
@@ -99,6 +108,8 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
         ("cube_points", s["cube_points"] >= 1 and s["cube_points"] == int(s["cube_points"]),
          "a whole number >= 1"),
         ("score_threshold", 0 <= s["score_threshold"] <= 1, "in [0, 1] (a confidence)"),
+        ("pair_seed_gap", s["pair_seed_gap"] >= 0, ">= 0 mm (0: no seeds)"),
+        ("pair_seed_threshold", 0 <= s["pair_seed_threshold"] <= 1, "in [0, 1] (a confidence)"),
     ]  # fmt: skip
     for key, ok, expected in rules:
         if not ok:
@@ -108,6 +119,11 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
             f"{where}.eps: {s['eps']} mm is larger than {where}.tau0 ({s['tau0']} mm): the "
             "search would stop before its first refinement; expected eps <= tau0"
         )
+
+
+#: The offset head's unit (mm): its outputs are displacements in units of this, so that
+#: they are of order 1 near a person.
+OFFSET_UNIT_MM = 100.0
 
 
 def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
@@ -134,6 +150,11 @@ class CRGNet(nn.Module):
         num_layers: residual EdgeConv layers (the paper: 3).
         edge_hidden: hidden widths of each EdgeConv's ``h_theta`` (default: one layer).
         head_hidden: hidden width of the output MLP; 0 for the paper's single FC.
+        view_mean_embed: > 0: a fourth input FC of this width embeds the mean of ``f`` over
+            the views that see the query (the fused evidence a volumetric detector reads),
+            given to every node; 0 (the paper) leaves it out.
+        offset_head: also a linear map of the pooled features to a 3D displacement (in
+            units of :data:`OFFSET_UNIT_MM`) from the query to the person's centre.
     """
 
     def __init__(
@@ -146,12 +167,17 @@ class CRGNet(nn.Module):
         num_layers: int = 3,
         edge_hidden: Sequence[int] = (),
         head_hidden: int = 0,
+        view_mean_embed: int = 0,
+        offset_head: bool = False,
     ):
         super().__init__()
         self.visual = nn.Sequential(nn.Linear(visual_channels, visual_embed), nn.ReLU())
         self.coords = nn.Sequential(nn.Linear(3, coord_embed), nn.ReLU())
         self.score = nn.Sequential(nn.Linear(1, score_embed), nn.ReLU())
-        width = visual_embed + coord_embed + score_embed
+        self.view_mean = None
+        if view_mean_embed > 0:
+            self.view_mean = nn.Sequential(nn.Linear(visual_channels, view_mean_embed), nn.ReLU())
+        width = visual_embed + coord_embed + score_embed + max(view_mean_embed, 0)
         self.convs = nn.ModuleList()
         self.skips = nn.ModuleList()
         for _ in range(num_layers):
@@ -168,10 +194,16 @@ class CRGNet(nn.Module):
             )
         else:
             self.head = nn.Linear(width, 1)
+        self.offset = nn.Linear(width, 3) if offset_head else None
 
-    def embed(self, x: Tensor, xyz: Tensor, score: Tensor) -> Tensor:
-        """``[..., F] , [..., 3], [..., 1]`` -> the first node features ``[..., H0]``."""
-        return torch.cat([self.visual(x), self.coords(xyz), self.score(score)], dim=-1)
+    def embed(self, x: Tensor, xyz: Tensor, score: Tensor, mean: Tensor | None = None) -> Tensor:
+        """``[..., F] , [..., 3], [..., 1]`` (and with ``view_mean_embed``, the mean ``[...,
+        F]`` of ``x`` over the views that see the node's query) -> the first node features
+        ``[..., H0]``."""
+        parts = [self.visual(x), self.coords(xyz), self.score(score)]
+        if self.view_mean is not None:
+            parts.append(self.view_mean(mean))
+        return torch.cat(parts, dim=-1)
 
     def forward(
         self,
@@ -182,7 +214,8 @@ class CRGNet(nn.Module):
         edge_index: Tensor,
         batch: Tensor,
         num_graphs: int,
-    ) -> Tensor:
+        with_offsets: bool = False,
+    ) -> Tensor | tuple[Tensor, Tensor]:
         """The sparse path, on any PyG batch of view graphs.
 
         Args:
@@ -193,31 +226,51 @@ class CRGNet(nn.Module):
             batch: ``[N]`` the query of each node; num_graphs: ``B``.
 
         Returns:
-            logits ``[B]``, ``-inf`` for a query no view sees.
+            logits ``[B]``, ``-inf`` for a query no view sees; ``with_offsets``: also the
+            displacements ``[B, 3]`` of the offset head (0 for a query no view sees).
         """
         edge_index = edge_index[:, mask[edge_index[0]]]
-        h = self.embed(x, xyz, score)
+        mean = None
+        if self.view_mean is not None:
+            per_query = scatter(x[mask], batch[mask], dim=0, dim_size=num_graphs, reduce="mean")
+            mean = per_query[batch]
+        h = self.embed(x, xyz, score, mean)
         for conv, skip in zip(self.convs, self.skips, strict=True):
             h = skip(h) + conv(h, edge_index)
         pooled = scatter(h[mask], batch[mask], dim=0, dim_size=num_graphs, reduce="max")
         seen = torch.zeros(num_graphs, dtype=torch.bool, device=mask.device)
         seen[batch[mask]] = True
-        return _masked_logits(self.head(pooled).squeeze(-1), seen)
+        return self._outputs(pooled, seen, with_offsets)
 
-    def forward_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
+    def _outputs(self, pooled: Tensor, seen: Tensor, with_offsets: bool):
+        logits = _masked_logits(self.head(pooled).squeeze(-1), seen)
+        if not with_offsets:
+            return logits
+        if self.offset is None:
+            raise ValueError("CRGNet: with_offsets needs a network built with offset_head=True")
+        return logits, self.offset(pooled) * seen[:, None]
+
+    def forward_dense(
+        self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor, with_offsets: bool = False
+    ) -> Tensor | tuple[Tensor, Tensor]:
         """The same network on ``B`` complete graphs of ``V`` views as dense tensors.
 
         ``x [B, V, F]``, ``xyz [B, V, 3]``, ``score [B, V, 1]``, ``mask [B, V]`` -> logits
-        ``[B]`` (``-inf`` where ``mask`` is all False). Equals :meth:`forward` on the
-        complete view graphs.
+        ``[B]`` (``-inf`` where ``mask`` is all False), and the displacements ``[B, 3]``
+        ``with_offsets``. Equals :meth:`forward` on the complete view graphs.
         """
-        h = self.embed(x, xyz, score)
+        mean = None
+        if self.view_mean is not None:
+            seen_x = torch.where(mask[..., None], x, torch.zeros_like(x))
+            count = mask.sum(dim=1, keepdim=True).clamp_min(1)[..., None]
+            mean = (seen_x.sum(dim=1, keepdim=True) / count).expand_as(x)
+        h = self.embed(x, xyz, score, mean)
         for conv, skip in zip(self.convs, self.skips, strict=True):
             h = skip(h) + conv.forward_dense(h, mask=mask)
         seen = mask.any(dim=1)
         pooled = h.masked_fill(~mask[..., None], -math.inf).amax(dim=1)
         pooled = torch.where(seen[:, None], pooled, torch.zeros_like(pooled))
-        return _masked_logits(self.head(pooled).squeeze(-1), seen)
+        return self._outputs(pooled, seen, with_offsets)
 
 
 # --- queries and targets ------------------------------------------------------------------
@@ -228,6 +281,14 @@ def centre_target(points: Tensor, centres: Tensor, sigma: float = 200.0) -> Tens
         return points.new_zeros(points.shape[0])
     d2 = torch.cdist(points.double(), centres.double().to(points.device)).square()
     return torch.exp(-d2.min(dim=1).values / (2.0 * sigma**2)).to(points.dtype)
+
+
+def _to_nearest(points: Tensor, centres: Tensor) -> Tensor:
+    """``[Q, 3]`` (mm): from each point to its nearest centre; NaN if there is none."""
+    if centres.shape[0] == 0:
+        return torch.full_like(points, math.nan)
+    nearest = torch.cdist(points.double(), centres.double()).argmin(dim=1)
+    return (centres.double()[nearest] - points.double()).to(points.dtype)
 
 
 def sample_training_queries(
@@ -263,6 +324,7 @@ def query_batch(
     offsets: Tensor,
     source: FeatureSource | None = None,
     edges: bool = True,
+    body_offsets: Tensor | None = None,
 ) -> Batch:
     """The query graphs of ``points [Q, 3]`` (mm) in ``frame``, with the CRG node inputs.
 
@@ -273,7 +335,10 @@ def query_batch(
     Both are float32; ``views_per_query = V`` is set. ``source``: the frame's evidence
     features when the caller already has them (a search scores several levels of one frame);
     ``edges=False``: no ``edge_index`` (the dense path, which every CRG forward takes, needs
-    none).
+    none). ``body_offsets [M, 3]`` (mm, world): the evidence is also read at the projections
+    of ``point + offset`` (e.g. where a standing person's knees, shoulders and head would be
+    if the point were their pelvis), appended to ``x`` as ``M`` more blocks of ``C``
+    channels (``x [Q V, 16 (K + M)]``); such a point behind a camera reads 0.
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     graphs = query_graphs(
@@ -286,6 +351,8 @@ def query_batch(
     source = frame_features(frame) if source is None else source
     pixels = graphs.pixel.view(num_queries, num_views, 2).transpose(0, 1)  # [V, Q, 2]
     desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
+    if body_offsets is not None and body_offsets.shape[0]:
+        desc = torch.cat([desc, _body_descriptor(frame, points, body_offsets, source)], dim=-1)
     x = desc.transpose(0, 1).reshape(num_queries * num_views, -1)
     graphs.x = x.float()
     # Offset-major with the origin first: the first C columns are the pixel itself.
@@ -293,6 +360,22 @@ def query_batch(
     graphs.xyz = graphs.xyz.float()
     graphs.views_per_query = num_views
     return graphs
+
+
+def _body_descriptor(
+    frame: Frame, points: Tensor, body_offsets: Tensor, source: FeatureSource
+) -> Tensor:
+    """The evidence at the projections of ``points [Q, 1, 3] + body_offsets [M, 3]`` (mm):
+    ``[V, Q, M C]``, offset-major, 0 where the moved point is behind a camera (its
+    projection would mirror through the centre of the image)."""
+    num_queries, num_offsets = points.shape[0], body_offsets.shape[0]
+    moved = (points[:, None, :] + body_offsets.to(points)[None]).reshape(-1, 3)
+    pixels, depth = project(moved, frame.cameras, return_depth=True)  # [V, Q M, 2], [V, Q M]
+    in_front = depth > 0
+    pixels = torch.where(in_front[..., None], pixels, torch.full_like(pixels, -1e6))
+    values = source.sample(pixels).to(points.dtype)  # [V, Q M, C]
+    values = values * in_front[..., None]
+    return values.reshape(values.shape[0], num_queries, num_offsets * values.shape[-1])
 
 
 def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
@@ -343,6 +426,7 @@ class CentreScorerModule(FrameGraphModule):
         val_proposal_noise: float,
         search: Mapping | None,
         optimizer: Callable | None,
+        body_offsets_mm: Sequence[Sequence[float]] = (),
     ) -> int:
         """Checks and stores the shared settings; returns the visual input width."""
         name = type(self).__name__
@@ -368,7 +452,20 @@ class CentreScorerModule(FrameGraphModule):
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
-        return NUM_CHANNELS * int(self.offsets.shape[0])
+        body = torch.as_tensor([list(o) for o in body_offsets_mm], dtype=torch.float64)
+        body = body.reshape(0, 3) if body.numel() == 0 else body
+        if (
+            body.dim() != 2
+            or body.shape[1] != 3
+            or not torch.isfinite(body).all()
+            or bool((body.abs().sum(1) == 0).any())
+        ):
+            raise ValueError(
+                f"{name}: body_offsets_mm must be finite [dx, dy, dz] triples (mm), none of "
+                "them the origin (the descriptor already reads the query point itself)"
+            )
+        self.register_buffer("body_offsets", body, persistent=False)
+        return NUM_CHANNELS * int(self.offsets.shape[0] + body.shape[0])
 
     # --- batches -----------------------------------------------------------------------------
     def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
@@ -377,7 +474,7 @@ class CentreScorerModule(FrameGraphModule):
         Validation queries are drawn from a generator seeded by the frame's index, so that
         the validation loss of two epochs compares like with like.
         """
-        parts, targets = [], []
+        parts, targets, displacements = [], [], []
         hp = self.hparams
         for frame in frames:
             if frame.poses is None:
@@ -391,9 +488,20 @@ class CentreScorerModule(FrameGraphModule):
                 centres, frame.space_center, frame.space_size, hp.queries_per_frame,
                 hp.positive_fraction, hp.positive_sigma, generator,
             )  # fmt: skip
-            parts.append(query_batch(frame, points, self.offsets.cpu()))
+            parts.append(
+                query_batch(frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu())
+            )
             targets.append(centre_target(points, centres, hp.target_sigma))
-        return _concat_queries(parts, targets)
+            if self._offset_head:
+                displacements.append(_to_nearest(points, centres))
+        batch = _concat_queries(parts, targets)
+        if self._offset_head:
+            displacement = torch.cat(displacements)  # [B, 3] mm, NaN where nobody is
+            near = displacement.isfinite().all(dim=1)
+            near &= displacement.nan_to_num(0.0).norm(dim=1) <= float(self.hparams.offset_radius)
+            batch.offset_target = (displacement.nan_to_num(0.0) / OFFSET_UNIT_MM).float()
+            batch.offset_near = near
+        return batch
 
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
         """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
@@ -402,34 +510,61 @@ class CentreScorerModule(FrameGraphModule):
         return self.training_batch(frames, validation=not training)
 
     # --- network -----------------------------------------------------------------------------
-    def forward(self, batch: Batch) -> Tensor:
-        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view)."""
+    @property
+    def _offset_head(self) -> bool:
+        return getattr(self.net, "offset", None) is not None
+
+    def forward(self, batch: Batch, with_offsets: bool = False) -> Tensor | tuple[Tensor, Tensor]:
+        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view); with
+        ``with_offsets`` (a network with an offset head) also its displacements ``[B, 3]``
+        (units of :data:`OFFSET_UNIT_MM`)."""
         v = int(batch.views_per_query)
         b = batch.num_nodes // v
-        return self.net.forward_dense(
-            batch.x.view(b, v, -1),
-            batch.xyz.view(b, v, 3),
-            batch.score.view(b, v, 1),
-            batch.mask.view(b, v),
-        )
+        dense = (batch.x.view(b, v, -1), batch.xyz.view(b, v, 3), batch.score.view(b, v, 1),
+                 batch.mask.view(b, v))  # fmt: skip
+        if with_offsets:
+            return self.net.forward_dense(*dense, with_offsets=True)
+        return self.net.forward_dense(*dense)
 
     # --- training ----------------------------------------------------------------------------
-    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
-        """The L2 loss between confidence and target over the queries some view sees, and
-        the mean absolute confidence error; ``(loss, mae)``."""
-        logits = self(batch)
+    def losses(self, batch: Batch) -> dict[str, Tensor]:
+        """``loss``: the L2 loss between confidence and target over the queries some view
+        sees (plus, with an offset head, ``offset_weight`` x its smooth-L1 loss over the
+        queries within ``offset_radius`` of a person); ``mae``: the mean absolute confidence
+        error; with an offset head ``offset_error_mm``: its mean displacement error."""
+        if self._offset_head:
+            logits, offsets = self(batch, with_offsets=True)
+        else:
+            logits, offsets = self(batch), None
         seen = torch.isfinite(logits)
         # Unseen queries: sigmoid(-inf) = 0 and a zero weight, so no NaN and no gradient.
         error = (torch.sigmoid(logits) - batch.target) * seen
         count = seen.sum().clamp_min(1)
-        return error.square().sum() / count, error.abs().sum() / count
+        out = {"loss": error.square().sum() / count, "mae": error.abs().sum() / count}
+        if offsets is not None:
+            near = batch.offset_near & seen
+            diff = offsets[near] - batch.offset_target[near]
+            if near.any():
+                offset_loss = nn.functional.smooth_l1_loss(diff, torch.zeros_like(diff), beta=0.5)
+                out["offset_error_mm"] = diff.detach().norm(dim=1).mean() * OFFSET_UNIT_MM
+            else:
+                offset_loss = offsets.sum() * 0.0
+            out["loss"] = out["loss"] + float(self.hparams.offset_weight) * offset_loss
+        return out
+
+    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
+        """``(loss, mae)`` of :meth:`losses`."""
+        out = self.losses(batch)
+        return out["loss"], out["mae"]
 
     def _step(self, batch: Batch, stage: str) -> Tensor:
-        loss, mae = self.loss(batch)
+        out = self.losses(batch)
         size = batch.num_graphs
-        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
-        self.log(f"{stage}/confidence_mae", mae, batch_size=size)
-        return loss
+        self.log(f"{stage}/loss", out["loss"], batch_size=size, prog_bar=True)
+        self.log(f"{stage}/confidence_mae", out["mae"], batch_size=size)
+        if "offset_error_mm" in out:
+            self.log(f"{stage}/offset_error_mm", out["offset_error_mm"], batch_size=size)
+        return out["loss"]
 
     # --- inference ---------------------------------------------------------------------------
     def scorer(self, frame: Frame, chunk: int = 8192) -> Callable[[Tensor], Tensor]:
@@ -437,15 +572,16 @@ class CentreScorerModule(FrameGraphModule):
         (0 for a point no view sees), ``chunk`` queries per network call."""
 
         source = frame_features(frame)  # once for every level of the search
-        offsets = self.offsets.cpu()
+        offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
 
         @torch.inference_mode()
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
                 batch = query_batch(
-                    frame, points[start : start + chunk], offsets, source, edges=False
-                )
+                    frame, points[start : start + chunk], offsets, source, edges=False,
+                    body_offsets=body,
+                )  # fmt: skip
                 logits = self(self.on_module_device(batch))
                 out.append(torch.sigmoid(logits).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
@@ -464,7 +600,8 @@ class CentreScorerModule(FrameGraphModule):
         """Refined person centres of ``frame`` from coarse centres ``proposals [P, 3]`` (mm),
         by the configured search (``model.search``); the rays (``[R, 3]``, the unmatched 2D
         candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
-        official variant only."""
+        official variant, and the paper's with ``pair_seed_gap > 0`` (where two of them
+        nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`)."""
         s = self.search_settings
         threshold = s["score_threshold"] if score_threshold is None else score_threshold
         if isinstance(proposals, CentreProposals):  # MMG's output: its unmatched rays too
@@ -474,17 +611,43 @@ class CentreScorerModule(FrameGraphModule):
         proposals = torch.as_tensor(proposals, dtype=frame.cameras.dtype).reshape(-1, 3)
         score = self.scorer(frame)
         if s["mode"] == "paper":
-            return coarse_to_fine_search(
+            seeds = None
+            if s["pair_seed_gap"] > 0 and ray_origin is not None and ray_direction is not None:
+                seeds = ray_pair_seeds(
+                    ray_origin.to(proposals), ray_direction.to(proposals), frame.space_center,
+                    frame.space_size, s["pair_seed_gap"],
+                )  # fmt: skip
+            result = coarse_to_fine_search(
                 score, proposals, r0=s["r0"], tau0=s["tau0"], radius_factor=s["radius_factor"],
                 step_factor=s["step_factor"], eps=s["eps"], nms_distance=s["nms_distance"],
-                score_threshold=threshold,
+                score_threshold=threshold, seeds=seeds,
+                seed_threshold=s["pair_seed_threshold"],
             )  # fmt: skip
-        return cube_search(
+            return self._moved_by_offsets(frame, result)
+        result = cube_search(
             score, proposals, half_width=s["cube_half_width"], points_per_axis=s["cube_points"],
             ray_origins=ray_origin, ray_directions=ray_direction,
             space_center=frame.space_center, space_size=frame.space_size,
             ray_step=s["ray_step"], nms_distance=s["nms_distance"], score_threshold=threshold,
         )  # fmt: skip
+        return self._moved_by_offsets(frame, result)
+
+    @torch.inference_mode()
+    def _moved_by_offsets(self, frame: Frame, result: SearchResult) -> SearchResult:
+        """With an offset head: each found centre moved by the head's displacement there
+        (capped at ``offset_radius``, the farthest it was trained at), one query each."""
+        if not self._offset_head or result.centres.shape[0] == 0:
+            return result
+        batch = query_batch(
+            frame, result.centres, self.offsets.cpu(), edges=False,
+            body_offsets=self.body_offsets.cpu(),
+        )  # fmt: skip
+        _, offsets = self(self.on_module_device(batch), with_offsets=True)
+        step = offsets.to(result.centres.device).double() * OFFSET_UNIT_MM
+        cap = float(self.hparams.offset_radius)
+        step = step * (cap / step.norm(dim=1, keepdim=True).clamp_min(cap))
+        centres = (result.centres.double() + step).to(result.centres.dtype)
+        return SearchResult(centres, result.scores, result.queries + centres.shape[0])
 
     def on_validation_batch_end(self, outputs, batch, batch_idx: int, dataloader_idx: int = 0):
         """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres
@@ -526,6 +689,13 @@ class CRGModule(CentreScorerModule):
         search: the search settings (keys of :data:`SEARCH_DEFAULTS`; missing ones default).
         optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
             Adam(lr=1e-4) when omitted.
+        body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
+            around each query (:func:`query_batch`); empty: the paper's descriptor.
+        view_mean_embed: of :class:`CRGNet`.
+        offset_weight: > 0: the network also has an offset head, trained with this weight
+            (smooth L1, in units of :data:`OFFSET_UNIT_MM`) on the queries within
+            ``offset_radius`` (mm) of a person to point at their centre; the search then
+            moves each centre it found by the head's displacement there. 0: the paper.
     """
 
     def __init__(
@@ -546,14 +716,24 @@ class CRGModule(CentreScorerModule):
         val_proposal_noise: float = 0.0,
         search: Mapping | None = None,
         optimizer: Callable | None = None,
+        body_offsets_mm: Sequence[Sequence[float]] = (),
+        view_mean_embed: int = 0,
+        offset_weight: float = 0.0,
+        offset_radius: float = 400.0,
     ):
         super().__init__()
+        if offset_weight < 0 or offset_radius <= 0:
+            raise ValueError(
+                f"CRGModule: need offset_weight >= 0 and offset_radius > 0 mm, got "
+                f"{offset_weight}, {offset_radius}"
+            )
         self.save_hyperparameters(ignore=["optimizer"])
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
             positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
+            body_offsets_mm,
         )  # fmt: skip
         self.net = CRGNet(
             visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,
-            list(edge_hidden), head_hidden,
+            list(edge_hidden), head_hidden, view_mean_embed, offset_head=offset_weight > 0,
         )  # fmt: skip

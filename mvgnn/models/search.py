@@ -10,6 +10,10 @@ are a Python loop.
   ``r0`` around the coarse centres, sampled on a lattice of step ``tau0``; the best query of
   each proposal becomes the centre of the next, smaller ball (``r <- gamma r``,
   ``tau <- gamma' tau``) until the step reaches ``eps``; then 3D NMS and a score threshold.
+* Seeds from pairs of rays (:func:`ray_pair_seeds`, an option of the paper's search here,
+  not in the paper): where the rays of two unmatched 2D centre candidates of different views
+  pass close to each other, the midpoint is scored; the good ones become proposals too, so
+  a person the matcher missed can still be found, at one query per seed.
 * :func:`cube_search`, the official code's variant: one level, a cubic ``8^3`` lattice of
   +-200 mm around each coarse centre, plus coarse proposals found along the rays of the 2D
   centre candidates that matched no other view.
@@ -36,6 +40,7 @@ __all__ = [
     "cube_lattice",
     "cube_search",
     "nms_3d",
+    "ray_pair_seeds",
     "ray_points",
     "search_levels",
 ]
@@ -204,6 +209,8 @@ def coarse_to_fine_search(
     eps: float = 50.0,
     nms_distance: float = 300.0,
     score_threshold: float = 0.5,
+    seeds: Tensor | None = None,
+    seed_threshold: float = 0.3,
 ) -> SearchResult:
     """The paper's search (section 3.3.1) around coarse centres ``proposals [P, 3]`` (mm).
 
@@ -214,19 +221,80 @@ def coarse_to_fine_search(
 
     With the paper's values a proposal costs 19 + 179 = 198 queries (the lattice points of
     the balls of 300 mm at step 200 and of 180 mm at step 50).
+
+    ``seeds [S, 3]`` (mm, e.g. :func:`ray_pair_seeds`) are scored first (one query each, one
+    call); those scoring ``>= seed_threshold``, thinned by :func:`nms_3d` and farther than
+    ``r0`` from every proposal (whose ball already covers them), become proposals too.
     """
     func = "coarse_to_fine_search"
     centres = _check_points(proposals, "proposals", func)
     levels = search_levels(r0, tau0, radius_factor, step_factor, eps)
-    scores = centres.new_zeros(centres.shape[0])
     queries = 0
+    if seeds is not None and seeds.shape[0] > 0:
+        seeds = _check_points(seeds, "seeds", func).to(centres)
+        seed_scores = _score(scorer, seeds, func)
+        queries += seeds.shape[0]
+        good = seed_scores >= seed_threshold
+        seeds, seed_scores = seeds[good], seed_scores[good]
+        seeds = seeds[nms_3d(seeds, seed_scores, nms_distance)]
+        if centres.shape[0] and seeds.shape[0]:
+            seeds = seeds[torch.cdist(seeds, centres).min(dim=1).values > r0]
+        centres = torch.cat([centres, seeds])
+    scores = centres.new_zeros(centres.shape[0])
     if centres.shape[0] == 0:
-        return SearchResult(centres.reshape(0, 3), scores, 0)
+        return SearchResult(centres.reshape(0, 3), scores, queries)
     for radius, step in levels:
         offsets = ball_lattice(radius, step, dtype=centres.dtype, device=centres.device)
         centres, scores = _refine(scorer, centres, offsets, func)
         queries += centres.shape[0] * offsets.shape[0]
     return _finish(centres, scores, queries, nms_distance, score_threshold)
+
+
+def ray_pair_seeds(
+    origins: Tensor,
+    directions: Tensor,
+    space_center: Tensor | Sequence[float],
+    space_size: Tensor | Sequence[float],
+    max_gap: float = 200.0,
+) -> Tensor:
+    """Where two rays from different cameras nearly meet: seeds ``[S, 3]`` (mm).
+
+    For every pair of rays ``origins/directions [R, 3]`` (mm, world; unit directions) whose
+    origins differ (two candidates of one view never see one person), the midpoint of their
+    closest approach, kept where the two closest points are less than ``max_gap`` (mm) apart,
+    in front of both cameras and inside the capture box (``space_center``, ``space_size``:
+    centre and full extent). Parallel rays give nothing. Pairs in row-major order of
+    ``(i, j), i < j``.
+    """
+    func = "ray_pair_seeds"
+    origins = _check_points(origins, "ray origins", func)
+    directions = _check_points(directions, "ray directions", func).to(origins)
+    if origins.shape != directions.shape:
+        raise ValueError(
+            f"{func}: ray origins {tuple(origins.shape)} and directions "
+            f"{tuple(directions.shape)} differ in shape"
+        )
+    i, j = torch.triu_indices(origins.shape[0], origins.shape[0], 1, device=origins.device)
+    other_camera = (origins[i] - origins[j]).norm(dim=-1) > 1e-6
+    i, j = i[other_camera], j[other_camera]
+    # Closest points o_i + t d_i and o_j + u d_j of two lines (least squares in t, u).
+    w = origins[i] - origins[j]
+    b = (directions[i] * directions[j]).sum(-1)
+    di, dj = (directions[i] * w).sum(-1), (directions[j] * w).sum(-1)
+    det = 1.0 - b * b  # unit directions: a = c = 1
+    parallel = det <= 1e-9
+    det = torch.where(parallel, torch.ones_like(det), det)
+    t, u = (b * dj - di) / det, (dj - b * di) / det
+    p = origins[i] + t[:, None] * directions[i]
+    q = origins[j] + u[:, None] * directions[j]
+    mid = (p + q) / 2
+    center = torch.as_tensor(space_center, dtype=origins.dtype, device=origins.device)
+    half = torch.as_tensor(space_size, dtype=origins.dtype, device=origins.device) / 2
+    keep = (
+        ~parallel & (t > 0) & (u > 0) & ((p - q).norm(dim=-1) < max_gap)
+        & ((mid - center).abs() <= half).all(dim=-1)
+    )  # fmt: skip
+    return mid[keep]
 
 
 def ray_points(

@@ -23,6 +23,16 @@ from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 SMALL = dict(descriptor_radii_px=(24.0,), descriptor_directions=4)  # K = 5 offsets: 80 dims
+# + 2 body offsets (112 dims), the views' mean descriptor embedded into every node, and the
+# offset head.
+BODY = dict(SMALL, body_offsets_mm=[[0.0, 0.0, 500.0], [0.0, 0.0, -400.0]], view_mean_embed=8,
+            offset_weight=1.0)  # fmt: skip
+
+
+def _module(kind: str, **kw):
+    if kind == "mlp":
+        return MLPBaselineModule(num_views=5, **SMALL, **kw)
+    return CRGModule(**(BODY if kind == "crg_body" else SMALL), **kw)
 
 
 def _datamodule(n: int = 4, batch_size: int = 2, **kw) -> SyntheticDataModule:
@@ -75,12 +85,15 @@ def test_query_batch_fields_and_network_shapes(frames):
     assert torch.isneginf(logits[~seen]).all() and torch.isfinite(logits[seen]).all()
 
 
-def test_dense_path_equals_sparse_path(frames):
+@pytest.mark.parametrize("body", [False, True])
+def test_dense_path_equals_sparse_path(frames, body):
     torch.manual_seed(0)
-    net = CRGNet(80, hidden_channels=24, visual_embed=16, coord_embed=4, score_embed=4,
-                 edge_hidden=[20], head_hidden=12)  # fmt: skip
-    model = CRGModule(**SMALL)
-    batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets)
+    model = CRGModule(**(BODY if body else SMALL))
+    net = CRGNet(112 if body else 80, hidden_channels=24, visual_embed=16, coord_embed=4,
+                 score_embed=4, edge_hidden=[20], head_hidden=12,
+                 view_mean_embed=6 if body else 0, offset_head=body)  # fmt: skip
+    batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets,
+                        body_offsets=model.body_offsets)  # fmt: skip
     assert (~batch.mask).any() and batch.mask.any()  # both kinds of nodes are exercised
     sparse = net(batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
                  batch.num_graphs)  # fmt: skip
@@ -95,13 +108,24 @@ def test_dense_path_equals_sparse_path(frames):
     again = net(batch.x, batch.xyz, batch.score, batch.mask, full.edge_index, batch.batch,
                 batch.num_graphs)  # fmt: skip
     torch.testing.assert_close(again[finite], dense[finite], rtol=1e-5, atol=1e-5)
+    if body:  # the offset head agrees too, and is 0 for a query no view sees
+        args = (batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
+                batch.num_graphs)  # fmt: skip
+        _, sparse_offsets = net(*args, with_offsets=True)
+        _, dense_offsets = net.forward_dense(*_dense(batch), with_offsets=True)
+        torch.testing.assert_close(sparse_offsets, dense_offsets, rtol=1e-5, atol=1e-5)
+        assert dense_offsets[~finite].eq(0).all() and dense_offsets[finite].abs().sum() > 0
+    else:
+        with pytest.raises(ValueError, match="offset_head=True"):
+            net.forward_dense(*_dense(batch), with_offsets=True)
 
 
-@pytest.mark.parametrize("kind", ["crg", "mlp"])
+@pytest.mark.parametrize("kind", ["crg", "crg_body", "mlp"])
 def test_masked_views_change_nothing(frames, kind):
     torch.manual_seed(1)
-    model = CRGModule(**SMALL) if kind == "crg" else MLPBaselineModule(num_views=5, **SMALL)
-    batch = query_batch(frames[0], _mixed_points(frames[0]), model.offsets)
+    model = _module(kind)
+    batch = query_batch(frames[0], _mixed_points(frames[0]), model.offsets,
+                        body_offsets=model.body_offsets)  # fmt: skip
     x, xyz, score, mask = _dense(batch)
     partly = mask.any(1) & ~mask.all(1)
     assert partly.any()
@@ -118,11 +142,13 @@ def test_masked_views_change_nothing(frames, kind):
     assert (moved[partly] - base[partly]).abs().max() > 1e-3
 
 
-def test_view_order_invariance_and_another_view_count(frames):
+@pytest.mark.parametrize("kind", ["crg", "crg_body"])
+def test_view_order_invariance_and_another_view_count(frames, kind):
     torch.manual_seed(2)
-    model = CRGModule(**SMALL)
+    model = _module(kind)
     model.eval()
-    batch = query_batch(frames[2], _mixed_points(frames[2]), model.offsets)
+    body = model.body_offsets
+    batch = query_batch(frames[2], _mixed_points(frames[2]), model.offsets, body_offsets=body)
     x, xyz, score, mask = _dense(batch)
     base = model.net.forward_dense(x, xyz, score, mask)
     perm = torch.tensor([3, 0, 4, 2, 1])
@@ -130,11 +156,12 @@ def test_view_order_invariance_and_another_view_count(frames):
     torch.testing.assert_close(permuted, base, rtol=1e-5, atol=1e-5)
     # The same frame through its views in another order gives the same confidences.
     reordered = frames[2].subset_views(perm.tolist())
-    again = model(query_batch(reordered, _mixed_points(frames[2]), model.offsets))
+    again = model(query_batch(reordered, _mixed_points(frames[2]), model.offsets,
+                              body_offsets=body))  # fmt: skip
     torch.testing.assert_close(again, base, rtol=1e-5, atol=1e-5)
     # Built (and trained) for 5 views, it runs on 3 with no change; the MLP cannot.
     three = frames[2].subset_views([0, 2, 4])
-    out = model(query_batch(three, _mixed_points(frames[2]), model.offsets))
+    out = model(query_batch(three, _mixed_points(frames[2]), model.offsets, body_offsets=body))
     assert out.shape == base.shape
     mlp = MLPBaselineModule(num_views=5, **SMALL)
     with pytest.raises(ValueError, match="built for 5 views"):
@@ -187,11 +214,10 @@ def test_parameter_counts_match_for_the_ablation():
     assert isinstance(mlp.net, MLPBaselineNet)
 
 
-@pytest.mark.parametrize("kind", ["crg", "mlp"])
+@pytest.mark.parametrize("kind", ["crg", "crg_body", "mlp"])
 def test_overfits_a_small_batch(frames, kind):
     torch.manual_seed(0)
-    kw = dict(SMALL, queries_per_frame=96)
-    model = CRGModule(**kw) if kind == "crg" else MLPBaselineModule(num_views=5, **kw)
+    model = _module(kind, queries_per_frame=96)
     batch = model.training_batch(frames)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []
@@ -224,11 +250,11 @@ def test_search_with_the_network_as_scorer(frames):
         CRGModule(search={"mode": "grid"})
 
 
-@pytest.mark.parametrize("kind", ["crg", "mlp"])
+@pytest.mark.parametrize("kind", ["crg", "crg_body", "mlp"])
 def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     dm = _datamodule(n=2)
-    kw = dict(SMALL, queries_per_frame=32, val_proposal_noise=100.0, search={"nms_distance": 250})
-    model = CRGModule(hidden_channels=16, **kw) if kind == "crg" else MLPBaselineModule(**kw)
+    kw = dict(queries_per_frame=32, val_proposal_noise=100.0, search={"nms_distance": 250})
+    model = _module(kind, **kw, **({} if kind == "mlp" else {"hidden_channels": 16}))
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", logger=False, enable_progress_bar=False,
         enable_model_summary=False, default_root_dir=tmp_path,
@@ -245,9 +271,94 @@ def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     model.eval()
     again.eval()
     torch.testing.assert_close(again(batch), model(batch))
+    torch.testing.assert_close(again.body_offsets, model.body_offsets)
 
 
-@pytest.mark.parametrize("name", ["crg", "crg_official", "mlp_baseline"])
+def test_offset_head_trains_toward_the_centre_and_moves_what_the_search_found(frames):
+    torch.manual_seed(0)
+    model = CRGModule(**dict(BODY, queries_per_frame=96, positive_sigma=200.0))
+    batch = model.training_batch(frames)
+    # The offset target points from each query to its nearest person, in 100 mm units.
+    centres = mid_hip(frames[0].poses, frames[0].pose_joints).double()
+    first = batch.frame == 0
+    points = batch.xyz.view(batch.num_graphs, -1, 3)[first, 0].double()
+    points = points / 2 * frames[0].space_size + frames[0].space_center
+    nearest = torch.cdist(points, centres).argmin(dim=1)
+    expected = (centres[nearest] - points) / 100.0
+    torch.testing.assert_close(batch.offset_target[first].double(), expected, atol=1e-3, rtol=0)
+    near = expected.norm(dim=1) * 100.0 <= 400.0
+    assert torch.equal(batch.offset_near[first], near) and near.any() and (~near).any()
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    errors = []
+    for _ in range(150):
+        out = model.losses(batch)
+        errors.append(out["offset_error_mm"].item())
+        optimizer.zero_grad()
+        out["loss"].backward()
+        optimizer.step()
+    assert errors[-1] < 0.25 * errors[0], (errors[0], errors[-1])
+    # The search's centres move by the head's displacement (here made a constant 100 mm in
+    # x), one more query each; a displacement beyond offset_radius is cut to it.
+    model.eval()
+    plain = CRGModule(**SMALL).eval()
+    frame = frames[0]
+    with torch.no_grad():
+        model.net.offset.weight.zero_()
+        model.net.offset.bias.copy_(torch.tensor([1.0, 0.0, 0.0]))
+    found = model.refine(frame, centres + 40.0, score_threshold=0.0)
+    unmoved = found.centres.shape[0]
+    with torch.no_grad():
+        model.net.offset.bias.zero_()
+    still = model.refine(frame, centres + 40.0, score_threshold=0.0)
+    assert found.queries == still.queries and unmoved == still.centres.shape[0] > 0
+    moved = found.centres.double() - still.centres.double()
+    seen = moved.abs().sum(dim=1) > 0
+    torch.testing.assert_close(
+        moved[seen], torch.tensor([[100.0, 0.0, 0.0]]).expand_as(moved[seen]).double()
+    )
+    with torch.no_grad():
+        model.net.offset.bias.copy_(torch.tensor([30.0, 0.0, 0.0]))
+    far = model.refine(frame, centres + 40.0, score_threshold=0.0)
+    step = (far.centres.double() - still.centres.double()).norm(dim=1)
+    assert step.max() == pytest.approx(400.0)
+    assert (
+        plain.refine(frame, centres + 40.0, score_threshold=0.0).queries == still.queries - unmoved
+    )
+    with pytest.raises(ValueError, match="offset_weight >= 0"):
+        CRGModule(offset_weight=-1.0)
+
+
+def test_body_offsets_read_the_evidence_where_they_point(frames):
+    from mvgnn.geometry import project
+    from mvgnn.models.descriptors import frame_features
+
+    model = CRGModule(**BODY)
+    frame = frames[0]
+    points = _mixed_points(frame, 24).double()
+    batch = query_batch(frame, points, model.offsets, body_offsets=model.body_offsets)
+    v, c = frame.num_views, 16
+    assert batch.x.shape == (24 * v, c * 7)
+    # The first 5 blocks are the ring descriptor, unchanged by the body offsets.
+    plain = query_batch(frame, points, model.offsets)
+    torch.testing.assert_close(batch.x[:, : 5 * c], plain.x)
+    source = frame_features(frame)
+    for m, offset in enumerate(model.body_offsets):
+        pixels = project(points + offset, frame.cameras)  # [V, Q, 2]
+        expected = source.sample(pixels).transpose(0, 1).reshape(24 * v, c).float()
+        torch.testing.assert_close(batch.x[:, (5 + m) * c : (6 + m) * c], expected)
+    assert batch.x[:, 5 * c :].abs().sum() > 0  # the people's evidence is found there
+    # A query just in front of camera 0 whose offset point lies behind it reads 0 in view 0.
+    cam = frame.cameras
+    axis = cam.R[0, 2]  # the optical axis in world coordinates
+    near = cam.center[0] + 100.0 * axis
+    behind = query_batch(frame, near[None], model.offsets, body_offsets=(-300.0 * axis)[None])
+    assert behind.mask[0] and behind.x[0, 5 * c :].eq(0).all()
+    for bad in ([[0.0, 0.0, 0.0]], [[float("nan"), 0.0, 1.0]], [[1.0, 2.0]]):
+        with pytest.raises(ValueError, match="body_offsets_mm"):
+            CRGModule(body_offsets_mm=bad)
+
+
+@pytest.mark.parametrize("name", ["crg", "crg_official", "crg_fused", "mlp_baseline"])
 def test_configs_compose_and_instantiate(name):
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
@@ -258,6 +369,9 @@ def test_configs_compose_and_instantiate(name):
     expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
     assert type(model) is expected
     assert model.search_settings["mode"] == ("official" if name == "crg_official" else "paper")
+    if name == "crg_fused":  # as many reads a view as the paper's 17, so the same cost
+        assert model.offsets.shape[0] + model.body_offsets.shape[0] == 18
+        assert model.net.view_mean is not None
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)

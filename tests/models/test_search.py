@@ -14,6 +14,7 @@ from mvgnn.models.search import (
     cube_lattice,
     cube_search,
     nms_3d,
+    ray_pair_seeds,
     ray_points,
     search_levels,
 )
@@ -155,3 +156,66 @@ def test_cube_search_with_ray_seeds_finds_an_unmatched_person():
     # Without rays the unmatched person is missed.
     alone = cube_search(PeakScorer(peaks, width=300.0), peaks[:1] + 60.0, **space)
     assert alone.centres.shape == (1, 3) and alone.queries == 512
+
+
+def _rays_through(point, origins):
+    origins = torch.as_tensor(origins, dtype=torch.float64)
+    d = torch.as_tensor(point, dtype=torch.float64) - origins
+    return origins, d / d.norm(dim=1, keepdim=True)
+
+
+SPACE = dict(space_center=(0.0, 0.0, 1000.0), space_size=(8000.0, 8000.0, 2000.0))
+
+
+def test_ray_pair_seeds_are_where_rays_of_two_cameras_meet():
+    person = torch.tensor([1000.0, -500.0, 900.0], dtype=torch.float64)
+    cams = [[-4000.0, -4000.0, 2500.0], [4000.0, -4000.0, 2500.0], [0.0, 4500.0, 2500.0]]
+    origins, directions = _rays_through(person, cams)
+    seeds = ray_pair_seeds(origins, directions, max_gap=200.0, **SPACE)
+    # Three cameras: three pairs, each meeting exactly at the person.
+    assert seeds.shape == (3, 3)
+    torch.testing.assert_close(seeds, person.expand(3, 3))
+    # Two candidates of one camera (same origin) never pair, however close their rays.
+    same = torch.cat([origins[:1], origins[:1]])
+    other = torch.tensor([[1000.0, -400.0, 900.0]], dtype=torch.float64) - origins[0]
+    twin = torch.cat([directions[:1], other / other.norm()])
+    assert ray_pair_seeds(same, twin, max_gap=200.0, **SPACE).shape == (0, 3)
+    # A ray lifted 300 mm misses the other by 300 mm: kept at max_gap 400, not at 200.
+    lifted = origins[1] + torch.tensor([0.0, 0.0, 300.0], dtype=torch.float64)
+    pair_o = torch.stack([origins[0], lifted])
+    pair_d = torch.stack([directions[0], directions[1]])
+    assert ray_pair_seeds(pair_o, pair_d, max_gap=200.0, **SPACE).shape == (0, 3)
+    (mid,) = ray_pair_seeds(pair_o, pair_d, max_gap=400.0, **SPACE)
+    assert (mid - person).norm() < 300.0
+    # Behind a camera (the rays meet at negative depth), outside the box, parallel: none.
+    assert ray_pair_seeds(origins[:2], -directions[:2], max_gap=200.0, **SPACE).shape == (0, 3)
+    high = torch.tensor([0.0, 0.0, 5000.0], dtype=torch.float64)
+    assert ray_pair_seeds(*_rays_through(high, cams[:2]), max_gap=200.0, **SPACE).shape[0] == 0
+    parallel = torch.tensor([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], dtype=torch.float64)
+    assert ray_pair_seeds(origins[:2], parallel, max_gap=1e9, **SPACE).shape == (0, 3)
+    assert ray_pair_seeds(origins[:0], directions[:0], **SPACE).shape == (0, 3)
+
+
+def test_seeded_search_finds_a_person_the_matcher_missed_for_one_query_a_seed():
+    peaks = torch.tensor([[0.0, 0.0, 900.0], [1500.0, 800.0, 1000.0]], dtype=torch.float64)
+    cams = [[-4000.0, -4000.0, 2500.0], [4000.0, -4000.0, 2500.0], [0.0, 4500.0, 2500.0]]
+    # Person 1 has no proposal, only the unmatched rays of three views through it ...
+    seeds = ray_pair_seeds(*_rays_through(peaks[1], cams), max_gap=200.0, **SPACE)
+    # ... plus a seed where nobody is (scores ~0: dropped) and one inside person 0's ball.
+    seeds = torch.cat([seeds, torch.tensor([[-3000.0, 3000.0, 900.0], [50.0, 0.0, 900.0]])])
+    scorer = PeakScorer(peaks)
+    result = coarse_to_fine_search(scorer, peaks[:1] + 40.0, score_threshold=0.5, seeds=seeds)
+    # One call for the 5 seeds; the 3 on person 1 collapse to one proposal by NMS, the one
+    # 50 mm from person 0's proposal adds nothing: 2 proposals x 198 queries.
+    assert scorer.calls == [5, 2 * 19, 2 * 179]
+    assert result.queries == 5 + 2 * 198
+    assert result.centres.shape == (2, 3)
+    assert (torch.cdist(peaks, result.centres).min(dim=1).values < 50.0).all()
+    # Without seeds person 1 is missed; seeds below the threshold add nothing.
+    assert coarse_to_fine_search(PeakScorer(peaks), peaks[:1] + 40.0).centres.shape == (1, 3)
+    high = coarse_to_fine_search(PeakScorer(peaks), peaks[:1] + 40.0, seeds=seeds,
+                                 seed_threshold=1.01)  # fmt: skip
+    assert high.centres.shape == (1, 3) and high.queries == 5 + 198
+    # Seeds alone (no proposal at all) are searched too.
+    alone = coarse_to_fine_search(PeakScorer(peaks), torch.zeros(0, 3), seeds=seeds)
+    assert alone.centres.shape == (2, 3)
