@@ -19,6 +19,7 @@ search:                 # CRG search settings to override (null: the checkpoint'
   score_threshold: null
   pair_seed_gap: null
   pair_seed_threshold: null
+  pair_seed_rays: null
 estimator:              # initial poses of the people found (null: localisation only)
   name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
 prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)

@@ -14,8 +14,6 @@ descriptor_radii_px: [24.0, 48.0]
 descriptor_directions: 8
 body_offsets_mm: []            # [[dx, dy, dz], ...] mm: the evidence is also read at query + offset
 view_mean_embed: 0             # > 0: embed the views' mean descriptor into every node (0: the paper)
-offset_weight: 0.0             # > 0: an offset head, trained to point at the centre (0: the paper)
-offset_radius: 400.0           # mm: the queries that train it; the farthest a centre is moved
 queries_per_frame: 256         # training queries per frame
 positive_fraction: 0.8         # the paper: positives : negatives = 4 : 1
 positive_sigma: 400.0          # mm per axis around a ground-truth centre
@@ -36,6 +34,7 @@ search:
   pair_seed_gap: 0.0           # mm; > 0: also seed where two unmatched candidates' rays pass
                                # this close (not in the paper; 0: off)
   pair_seed_threshold: 0.3     # a seed becomes a proposal at this confidence
+  pair_seed_rays: unmatched    # unmatched: the candidates the matcher left alone | all
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -35,7 +35,7 @@ from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
-from mvgnn.geometry import project
+from mvgnn.geometry import pixel_rays, project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
@@ -49,7 +49,6 @@ from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
 
 __all__ = [
-    "OFFSET_UNIT_MM",
     "SEARCH_DEFAULTS",
     "CRGModule",
     "CRGNet",
@@ -76,8 +75,12 @@ SEARCH_DEFAULTS: dict = {
     "score_threshold": 0.5,
     "pair_seed_gap": 0.0,
     "pair_seed_threshold": 0.3,
+    "pair_seed_rays": "unmatched",
 }
 SEARCH_MODES = ("paper", "official")
+#: Whose rays pair into seeds: the 2D centre candidates the matcher left unmatched, or all.
+SEED_RAYS = ("unmatched", "all")
+_WORDS = ("mode", "pair_seed_rays")
 
 
 def check_search_settings(settings: Mapping, where: str = "model.search") -> None:
@@ -92,7 +95,11 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     s = settings
     if s["mode"] not in SEARCH_MODES:
         raise ValueError(f"{where}.mode: {s['mode']!r} is not one of {SEARCH_MODES}")
-    for key in (k for k in SEARCH_DEFAULTS if k != "mode"):
+    if s["pair_seed_rays"] not in SEED_RAYS:
+        raise ValueError(
+            f"{where}.pair_seed_rays: {s['pair_seed_rays']!r} is not one of {SEED_RAYS}"
+        )
+    for key in (k for k in SEARCH_DEFAULTS if k not in _WORDS):
         value = s[key]
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value):
             raise ValueError(f"{where}.{key}: {value!r} is not a number")
@@ -119,11 +126,6 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
             f"{where}.eps: {s['eps']} mm is larger than {where}.tau0 ({s['tau0']} mm): the "
             "search would stop before its first refinement; expected eps <= tau0"
         )
-
-
-#: The offset head's unit (mm): its outputs are displacements in units of this, so that
-#: they are of order 1 near a person.
-OFFSET_UNIT_MM = 100.0
 
 
 def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
@@ -153,8 +155,6 @@ class CRGNet(nn.Module):
         view_mean_embed: > 0: a fourth input FC of this width embeds the mean of ``f`` over
             the views that see the query (the fused evidence a volumetric detector reads),
             given to every node; 0 (the paper) leaves it out.
-        offset_head: also a linear map of the pooled features to a 3D displacement (in
-            units of :data:`OFFSET_UNIT_MM`) from the query to the person's centre.
     """
 
     def __init__(
@@ -168,7 +168,6 @@ class CRGNet(nn.Module):
         edge_hidden: Sequence[int] = (),
         head_hidden: int = 0,
         view_mean_embed: int = 0,
-        offset_head: bool = False,
     ):
         super().__init__()
         self.visual = nn.Sequential(nn.Linear(visual_channels, visual_embed), nn.ReLU())
@@ -194,7 +193,6 @@ class CRGNet(nn.Module):
             )
         else:
             self.head = nn.Linear(width, 1)
-        self.offset = nn.Linear(width, 3) if offset_head else None
 
     def embed(self, x: Tensor, xyz: Tensor, score: Tensor, mean: Tensor | None = None) -> Tensor:
         """``[..., F] , [..., 3], [..., 1]`` (and with ``view_mean_embed``, the mean ``[...,
@@ -214,8 +212,7 @@ class CRGNet(nn.Module):
         edge_index: Tensor,
         batch: Tensor,
         num_graphs: int,
-        with_offsets: bool = False,
-    ) -> Tensor | tuple[Tensor, Tensor]:
+    ) -> Tensor:
         """The sparse path, on any PyG batch of view graphs.
 
         Args:
@@ -226,8 +223,7 @@ class CRGNet(nn.Module):
             batch: ``[N]`` the query of each node; num_graphs: ``B``.
 
         Returns:
-            logits ``[B]``, ``-inf`` for a query no view sees; ``with_offsets``: also the
-            displacements ``[B, 3]`` of the offset head (0 for a query no view sees).
+            logits ``[B]``, ``-inf`` for a query no view sees.
         """
         edge_index = edge_index[:, mask[edge_index[0]]]
         mean = None
@@ -240,24 +236,14 @@ class CRGNet(nn.Module):
         pooled = scatter(h[mask], batch[mask], dim=0, dim_size=num_graphs, reduce="max")
         seen = torch.zeros(num_graphs, dtype=torch.bool, device=mask.device)
         seen[batch[mask]] = True
-        return self._outputs(pooled, seen, with_offsets)
+        return _masked_logits(self.head(pooled).squeeze(-1), seen)
 
-    def _outputs(self, pooled: Tensor, seen: Tensor, with_offsets: bool):
-        logits = _masked_logits(self.head(pooled).squeeze(-1), seen)
-        if not with_offsets:
-            return logits
-        if self.offset is None:
-            raise ValueError("CRGNet: with_offsets needs a network built with offset_head=True")
-        return logits, self.offset(pooled) * seen[:, None]
-
-    def forward_dense(
-        self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor, with_offsets: bool = False
-    ) -> Tensor | tuple[Tensor, Tensor]:
+    def forward_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
         """The same network on ``B`` complete graphs of ``V`` views as dense tensors.
 
         ``x [B, V, F]``, ``xyz [B, V, 3]``, ``score [B, V, 1]``, ``mask [B, V]`` -> logits
-        ``[B]`` (``-inf`` where ``mask`` is all False), and the displacements ``[B, 3]``
-        ``with_offsets``. Equals :meth:`forward` on the complete view graphs.
+        ``[B]`` (``-inf`` where ``mask`` is all False). Equals :meth:`forward` on the
+        complete view graphs.
         """
         mean = None
         if self.view_mean is not None:
@@ -270,7 +256,7 @@ class CRGNet(nn.Module):
         seen = mask.any(dim=1)
         pooled = h.masked_fill(~mask[..., None], -math.inf).amax(dim=1)
         pooled = torch.where(seen[:, None], pooled, torch.zeros_like(pooled))
-        return self._outputs(pooled, seen, with_offsets)
+        return _masked_logits(self.head(pooled).squeeze(-1), seen)
 
 
 # --- queries and targets ------------------------------------------------------------------
@@ -281,14 +267,6 @@ def centre_target(points: Tensor, centres: Tensor, sigma: float = 200.0) -> Tens
         return points.new_zeros(points.shape[0])
     d2 = torch.cdist(points.double(), centres.double().to(points.device)).square()
     return torch.exp(-d2.min(dim=1).values / (2.0 * sigma**2)).to(points.dtype)
-
-
-def _to_nearest(points: Tensor, centres: Tensor) -> Tensor:
-    """``[Q, 3]`` (mm): from each point to its nearest centre; NaN if there is none."""
-    if centres.shape[0] == 0:
-        return torch.full_like(points, math.nan)
-    nearest = torch.cdist(points.double(), centres.double()).argmin(dim=1)
-    return (centres.double()[nearest] - points.double()).to(points.dtype)
 
 
 def sample_training_queries(
@@ -474,7 +452,7 @@ class CentreScorerModule(FrameGraphModule):
         Validation queries are drawn from a generator seeded by the frame's index, so that
         the validation loss of two epochs compares like with like.
         """
-        parts, targets, displacements = [], [], []
+        parts, targets = [], []
         hp = self.hparams
         for frame in frames:
             if frame.poses is None:
@@ -492,16 +470,7 @@ class CentreScorerModule(FrameGraphModule):
                 query_batch(frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu())
             )
             targets.append(centre_target(points, centres, hp.target_sigma))
-            if self._offset_head:
-                displacements.append(_to_nearest(points, centres))
-        batch = _concat_queries(parts, targets)
-        if self._offset_head:
-            displacement = torch.cat(displacements)  # [B, 3] mm, NaN where nobody is
-            near = displacement.isfinite().all(dim=1)
-            near &= displacement.nan_to_num(0.0).norm(dim=1) <= float(self.hparams.offset_radius)
-            batch.offset_target = (displacement.nan_to_num(0.0) / OFFSET_UNIT_MM).float()
-            batch.offset_near = near
-        return batch
+        return _concat_queries(parts, targets)
 
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
         """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
@@ -510,61 +479,34 @@ class CentreScorerModule(FrameGraphModule):
         return self.training_batch(frames, validation=not training)
 
     # --- network -----------------------------------------------------------------------------
-    @property
-    def _offset_head(self) -> bool:
-        return getattr(self.net, "offset", None) is not None
-
-    def forward(self, batch: Batch, with_offsets: bool = False) -> Tensor | tuple[Tensor, Tensor]:
-        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view); with
-        ``with_offsets`` (a network with an offset head) also its displacements ``[B, 3]``
-        (units of :data:`OFFSET_UNIT_MM`)."""
+    def forward(self, batch: Batch) -> Tensor:
+        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view)."""
         v = int(batch.views_per_query)
         b = batch.num_nodes // v
-        dense = (batch.x.view(b, v, -1), batch.xyz.view(b, v, 3), batch.score.view(b, v, 1),
-                 batch.mask.view(b, v))  # fmt: skip
-        if with_offsets:
-            return self.net.forward_dense(*dense, with_offsets=True)
-        return self.net.forward_dense(*dense)
+        return self.net.forward_dense(
+            batch.x.view(b, v, -1),
+            batch.xyz.view(b, v, 3),
+            batch.score.view(b, v, 1),
+            batch.mask.view(b, v),
+        )
 
     # --- training ----------------------------------------------------------------------------
-    def losses(self, batch: Batch) -> dict[str, Tensor]:
-        """``loss``: the L2 loss between confidence and target over the queries some view
-        sees (plus, with an offset head, ``offset_weight`` x its smooth-L1 loss over the
-        queries within ``offset_radius`` of a person); ``mae``: the mean absolute confidence
-        error; with an offset head ``offset_error_mm``: its mean displacement error."""
-        if self._offset_head:
-            logits, offsets = self(batch, with_offsets=True)
-        else:
-            logits, offsets = self(batch), None
+    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
+        """The L2 loss between confidence and target over the queries some view sees, and
+        the mean absolute confidence error; ``(loss, mae)``."""
+        logits = self(batch)
         seen = torch.isfinite(logits)
         # Unseen queries: sigmoid(-inf) = 0 and a zero weight, so no NaN and no gradient.
         error = (torch.sigmoid(logits) - batch.target) * seen
         count = seen.sum().clamp_min(1)
-        out = {"loss": error.square().sum() / count, "mae": error.abs().sum() / count}
-        if offsets is not None:
-            near = batch.offset_near & seen
-            diff = offsets[near] - batch.offset_target[near]
-            if near.any():
-                offset_loss = nn.functional.smooth_l1_loss(diff, torch.zeros_like(diff), beta=0.5)
-                out["offset_error_mm"] = diff.detach().norm(dim=1).mean() * OFFSET_UNIT_MM
-            else:
-                offset_loss = offsets.sum() * 0.0
-            out["loss"] = out["loss"] + float(self.hparams.offset_weight) * offset_loss
-        return out
-
-    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
-        """``(loss, mae)`` of :meth:`losses`."""
-        out = self.losses(batch)
-        return out["loss"], out["mae"]
+        return error.square().sum() / count, error.abs().sum() / count
 
     def _step(self, batch: Batch, stage: str) -> Tensor:
-        out = self.losses(batch)
+        loss, mae = self.loss(batch)
         size = batch.num_graphs
-        self.log(f"{stage}/loss", out["loss"], batch_size=size, prog_bar=True)
-        self.log(f"{stage}/confidence_mae", out["mae"], batch_size=size)
-        if "offset_error_mm" in out:
-            self.log(f"{stage}/offset_error_mm", out["offset_error_mm"], batch_size=size)
-        return out["loss"]
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        self.log(f"{stage}/confidence_mae", mae, batch_size=size)
+        return loss
 
     # --- inference ---------------------------------------------------------------------------
     def scorer(self, frame: Frame, chunk: int = 8192) -> Callable[[Tensor], Tensor]:
@@ -601,7 +543,8 @@ class CentreScorerModule(FrameGraphModule):
         by the configured search (``model.search``); the rays (``[R, 3]``, the unmatched 2D
         candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
         official variant, and the paper's with ``pair_seed_gap > 0`` (where two of them
-        nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`)."""
+        nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`; ``pair_seed_rays: all``:
+        the rays of every 2D centre candidate of the frame instead)."""
         s = self.search_settings
         threshold = s["score_threshold"] if score_threshold is None else score_threshold
         if isinstance(proposals, CentreProposals):  # MMG's output: its unmatched rays too
@@ -612,42 +555,29 @@ class CentreScorerModule(FrameGraphModule):
         score = self.scorer(frame)
         if s["mode"] == "paper":
             seeds = None
+            if s["pair_seed_gap"] > 0 and s["pair_seed_rays"] == "all":
+                ev = frame.evidence
+                rays = pixel_rays(
+                    ev.centres[:, None, :2].to(proposals), frame.cameras[ev.centre_view]
+                )
+                ray_origin, ray_direction = rays.origin[:, 0], rays.direction[:, 0]
             if s["pair_seed_gap"] > 0 and ray_origin is not None and ray_direction is not None:
                 seeds = ray_pair_seeds(
                     ray_origin.to(proposals), ray_direction.to(proposals), frame.space_center,
                     frame.space_size, s["pair_seed_gap"],
                 )  # fmt: skip
-            result = coarse_to_fine_search(
+            return coarse_to_fine_search(
                 score, proposals, r0=s["r0"], tau0=s["tau0"], radius_factor=s["radius_factor"],
                 step_factor=s["step_factor"], eps=s["eps"], nms_distance=s["nms_distance"],
                 score_threshold=threshold, seeds=seeds,
                 seed_threshold=s["pair_seed_threshold"],
             )  # fmt: skip
-            return self._moved_by_offsets(frame, result)
-        result = cube_search(
+        return cube_search(
             score, proposals, half_width=s["cube_half_width"], points_per_axis=s["cube_points"],
             ray_origins=ray_origin, ray_directions=ray_direction,
             space_center=frame.space_center, space_size=frame.space_size,
             ray_step=s["ray_step"], nms_distance=s["nms_distance"], score_threshold=threshold,
         )  # fmt: skip
-        return self._moved_by_offsets(frame, result)
-
-    @torch.inference_mode()
-    def _moved_by_offsets(self, frame: Frame, result: SearchResult) -> SearchResult:
-        """With an offset head: each found centre moved by the head's displacement there
-        (capped at ``offset_radius``, the farthest it was trained at), one query each."""
-        if not self._offset_head or result.centres.shape[0] == 0:
-            return result
-        batch = query_batch(
-            frame, result.centres, self.offsets.cpu(), edges=False,
-            body_offsets=self.body_offsets.cpu(),
-        )  # fmt: skip
-        _, offsets = self(self.on_module_device(batch), with_offsets=True)
-        step = offsets.to(result.centres.device).double() * OFFSET_UNIT_MM
-        cap = float(self.hparams.offset_radius)
-        step = step * (cap / step.norm(dim=1, keepdim=True).clamp_min(cap))
-        centres = (result.centres.double() + step).to(result.centres.dtype)
-        return SearchResult(centres, result.scores, result.queries + centres.shape[0])
 
     def on_validation_batch_end(self, outputs, batch, batch_idx: int, dataloader_idx: int = 0):
         """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres
@@ -692,10 +622,6 @@ class CRGModule(CentreScorerModule):
         body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
             around each query (:func:`query_batch`); empty: the paper's descriptor.
         view_mean_embed: of :class:`CRGNet`.
-        offset_weight: > 0: the network also has an offset head, trained with this weight
-            (smooth L1, in units of :data:`OFFSET_UNIT_MM`) on the queries within
-            ``offset_radius`` (mm) of a person to point at their centre; the search then
-            moves each centre it found by the head's displacement there. 0: the paper.
     """
 
     def __init__(
@@ -718,15 +644,8 @@ class CRGModule(CentreScorerModule):
         optimizer: Callable | None = None,
         body_offsets_mm: Sequence[Sequence[float]] = (),
         view_mean_embed: int = 0,
-        offset_weight: float = 0.0,
-        offset_radius: float = 400.0,
     ):
         super().__init__()
-        if offset_weight < 0 or offset_radius <= 0:
-            raise ValueError(
-                f"CRGModule: need offset_weight >= 0 and offset_radius > 0 mm, got "
-                f"{offset_weight}, {offset_radius}"
-            )
         self.save_hyperparameters(ignore=["optimizer"])
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
@@ -735,5 +654,5 @@ class CRGModule(CentreScorerModule):
         )  # fmt: skip
         self.net = CRGNet(
             visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,
-            list(edge_hidden), head_hidden, view_mean_embed, offset_head=offset_weight > 0,
+            list(edge_hidden), head_hidden, view_mean_embed,
         )  # fmt: skip

@@ -222,9 +222,10 @@ def coarse_to_fine_search(
     With the paper's values a proposal costs 19 + 179 = 198 queries (the lattice points of
     the balls of 300 mm at step 200 and of 180 mm at step 50).
 
-    ``seeds [S, 3]`` (mm, e.g. :func:`ray_pair_seeds`) are scored first (one query each, one
-    call); those scoring ``>= seed_threshold``, thinned by :func:`nms_3d` and farther than
-    ``r0`` from every proposal (whose ball already covers them), become proposals too.
+    ``seeds [S, 3]`` (mm, best first, e.g. :func:`ray_pair_seeds`) can add proposals: those
+    farther than ``r0`` from every proposal (whose ball covers the others), thinned to one
+    within ``nms_distance / 2`` (the first kept), are scored (one query each, one call); the
+    ones scoring ``>= seed_threshold``, after :func:`nms_3d`, become proposals too.
     """
     func = "coarse_to_fine_search"
     centres = _check_points(proposals, "proposals", func)
@@ -232,14 +233,16 @@ def coarse_to_fine_search(
     queries = 0
     if seeds is not None and seeds.shape[0] > 0:
         seeds = _check_points(seeds, "seeds", func).to(centres)
-        seed_scores = _score(scorer, seeds, func)
-        queries += seeds.shape[0]
-        good = seed_scores >= seed_threshold
-        seeds, seed_scores = seeds[good], seed_scores[good]
-        seeds = seeds[nms_3d(seeds, seed_scores, nms_distance)]
-        if centres.shape[0] and seeds.shape[0]:
+        if centres.shape[0]:
             seeds = seeds[torch.cdist(seeds, centres).min(dim=1).values > r0]
-        centres = torch.cat([centres, seeds])
+        rank = -torch.arange(seeds.shape[0], dtype=seeds.dtype, device=seeds.device)
+        seeds = seeds[torch.sort(nms_3d(seeds, rank, nms_distance / 2)).values]
+        if seeds.shape[0]:
+            seed_scores = _score(scorer, seeds, func)
+            queries += seeds.shape[0]
+            good = seed_scores >= seed_threshold
+            seeds, seed_scores = seeds[good], seed_scores[good]
+            centres = torch.cat([centres, seeds[nms_3d(seeds, seed_scores, nms_distance)]])
     scores = centres.new_zeros(centres.shape[0])
     if centres.shape[0] == 0:
         return SearchResult(centres.reshape(0, 3), scores, queries)
@@ -263,8 +266,8 @@ def ray_pair_seeds(
     origins differ (two candidates of one view never see one person), the midpoint of their
     closest approach, kept where the two closest points are less than ``max_gap`` (mm) apart,
     in front of both cameras and inside the capture box (``space_center``, ``space_size``:
-    centre and full extent). Parallel rays give nothing. Pairs in row-major order of
-    ``(i, j), i < j``.
+    centre and full extent). Parallel rays give nothing. Ordered by that gap, the nearest
+    meeting first.
     """
     func = "ray_pair_seeds"
     origins = _check_points(origins, "ray origins", func)
@@ -294,7 +297,8 @@ def ray_pair_seeds(
         ~parallel & (t > 0) & (u > 0) & ((p - q).norm(dim=-1) < max_gap)
         & ((mid - center).abs() <= half).all(dim=-1)
     )  # fmt: skip
-    return mid[keep]
+    gap = (p - q).norm(dim=-1)[keep]
+    return mid[keep][torch.sort(gap, stable=True).indices]
 
 
 def ray_points(

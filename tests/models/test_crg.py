@@ -23,10 +23,8 @@ from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 SMALL = dict(descriptor_radii_px=(24.0,), descriptor_directions=4)  # K = 5 offsets: 80 dims
-# + 2 body offsets (112 dims), the views' mean descriptor embedded into every node, and the
-# offset head.
-BODY = dict(SMALL, body_offsets_mm=[[0.0, 0.0, 500.0], [0.0, 0.0, -400.0]], view_mean_embed=8,
-            offset_weight=1.0)  # fmt: skip
+# + 2 body offsets (112 dims) and the views' mean descriptor embedded into every node.
+BODY = dict(SMALL, body_offsets_mm=[[0.0, 0.0, 500.0], [0.0, 0.0, -400.0]], view_mean_embed=8)
 
 
 def _module(kind: str, **kw):
@@ -91,7 +89,7 @@ def test_dense_path_equals_sparse_path(frames, body):
     model = CRGModule(**(BODY if body else SMALL))
     net = CRGNet(112 if body else 80, hidden_channels=24, visual_embed=16, coord_embed=4,
                  score_embed=4, edge_hidden=[20], head_hidden=12,
-                 view_mean_embed=6 if body else 0, offset_head=body)  # fmt: skip
+                 view_mean_embed=6 if body else 0)  # fmt: skip
     batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets,
                         body_offsets=model.body_offsets)  # fmt: skip
     assert (~batch.mask).any() and batch.mask.any()  # both kinds of nodes are exercised
@@ -108,16 +106,6 @@ def test_dense_path_equals_sparse_path(frames, body):
     again = net(batch.x, batch.xyz, batch.score, batch.mask, full.edge_index, batch.batch,
                 batch.num_graphs)  # fmt: skip
     torch.testing.assert_close(again[finite], dense[finite], rtol=1e-5, atol=1e-5)
-    if body:  # the offset head agrees too, and is 0 for a query no view sees
-        args = (batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
-                batch.num_graphs)  # fmt: skip
-        _, sparse_offsets = net(*args, with_offsets=True)
-        _, dense_offsets = net.forward_dense(*_dense(batch), with_offsets=True)
-        torch.testing.assert_close(sparse_offsets, dense_offsets, rtol=1e-5, atol=1e-5)
-        assert dense_offsets[~finite].eq(0).all() and dense_offsets[finite].abs().sum() > 0
-    else:
-        with pytest.raises(ValueError, match="offset_head=True"):
-            net.forward_dense(*_dense(batch), with_offsets=True)
 
 
 @pytest.mark.parametrize("kind", ["crg", "crg_body", "mlp"])
@@ -244,6 +232,24 @@ def test_search_with_the_network_as_scorer(frames):
     out = official.refine(frame, truth, ray_origin=origin, ray_direction=direction,
                           score_threshold=0.0)  # fmt: skip
     assert out.queries > (truth.shape[0] + 1) * 512
+    # Seeds from the rays of every 2D centre candidate: with no proposal at all, people are
+    # still searched for; one query a seed, then 198 a kept seed.
+    from mvgnn.geometry import pixel_rays
+    from mvgnn.models.search import nms_3d, ray_pair_seeds
+
+    seeded = CRGModule(search={"pair_seed_gap": 200.0, "pair_seed_rays": "all",
+                               "pair_seed_threshold": 0.0}, **SMALL)  # fmt: skip
+    seeded.load_state_dict(model.state_dict())
+    ev = frame.evidence
+    rays = pixel_rays(ev.centres[:, None, :2].double(), frame.cameras[ev.centre_view])
+    seeds = ray_pair_seeds(rays.origin[:, 0], rays.direction[:, 0], frame.space_center,
+                           frame.space_size, 200.0)  # fmt: skip
+    rank = -torch.arange(seeds.shape[0], dtype=seeds.dtype)
+    count = nms_3d(seeds, rank, 150.0).numel()  # thinned to one within nms_distance / 2
+    nobody = seeded.refine(frame, torch.zeros(0, 3), score_threshold=0.0)
+    assert count > 0 and nobody.queries > count and (nobody.queries - count) % 198 == 0
+    assert nobody.centres.shape[0] > 0
+    assert model.refine(frame, torch.zeros(0, 3), score_threshold=0.0).queries == 0
     with pytest.raises(ValueError, match=r"unknown model\.search keys"):
         CRGModule(search={"radius": 3.0})
     with pytest.raises(ValueError, match=r"model\.search\.mode"):
@@ -272,60 +278,6 @@ def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     again.eval()
     torch.testing.assert_close(again(batch), model(batch))
     torch.testing.assert_close(again.body_offsets, model.body_offsets)
-
-
-def test_offset_head_trains_toward_the_centre_and_moves_what_the_search_found(frames):
-    torch.manual_seed(0)
-    model = CRGModule(**dict(BODY, queries_per_frame=96, positive_sigma=200.0))
-    batch = model.training_batch(frames)
-    # The offset target points from each query to its nearest person, in 100 mm units.
-    centres = mid_hip(frames[0].poses, frames[0].pose_joints).double()
-    first = batch.frame == 0
-    points = batch.xyz.view(batch.num_graphs, -1, 3)[first, 0].double()
-    points = points / 2 * frames[0].space_size + frames[0].space_center
-    nearest = torch.cdist(points, centres).argmin(dim=1)
-    expected = (centres[nearest] - points) / 100.0
-    torch.testing.assert_close(batch.offset_target[first].double(), expected, atol=1e-3, rtol=0)
-    near = expected.norm(dim=1) * 100.0 <= 400.0
-    assert torch.equal(batch.offset_near[first], near) and near.any() and (~near).any()
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
-    errors = []
-    for _ in range(150):
-        out = model.losses(batch)
-        errors.append(out["offset_error_mm"].item())
-        optimizer.zero_grad()
-        out["loss"].backward()
-        optimizer.step()
-    assert errors[-1] < 0.25 * errors[0], (errors[0], errors[-1])
-    # The search's centres move by the head's displacement (here made a constant 100 mm in
-    # x), one more query each; a displacement beyond offset_radius is cut to it.
-    model.eval()
-    plain = CRGModule(**SMALL).eval()
-    frame = frames[0]
-    with torch.no_grad():
-        model.net.offset.weight.zero_()
-        model.net.offset.bias.copy_(torch.tensor([1.0, 0.0, 0.0]))
-    found = model.refine(frame, centres + 40.0, score_threshold=0.0)
-    unmoved = found.centres.shape[0]
-    with torch.no_grad():
-        model.net.offset.bias.zero_()
-    still = model.refine(frame, centres + 40.0, score_threshold=0.0)
-    assert found.queries == still.queries and unmoved == still.centres.shape[0] > 0
-    moved = found.centres.double() - still.centres.double()
-    seen = moved.abs().sum(dim=1) > 0
-    torch.testing.assert_close(
-        moved[seen], torch.tensor([[100.0, 0.0, 0.0]]).expand_as(moved[seen]).double()
-    )
-    with torch.no_grad():
-        model.net.offset.bias.copy_(torch.tensor([30.0, 0.0, 0.0]))
-    far = model.refine(frame, centres + 40.0, score_threshold=0.0)
-    step = (far.centres.double() - still.centres.double()).norm(dim=1)
-    assert step.max() == pytest.approx(400.0)
-    assert (
-        plain.refine(frame, centres + 40.0, score_threshold=0.0).queries == still.queries - unmoved
-    )
-    with pytest.raises(ValueError, match="offset_weight >= 0"):
-        CRGModule(offset_weight=-1.0)
 
 
 def test_body_offsets_read_the_evidence_where_they_point(frames):

@@ -175,6 +175,14 @@ def test_ray_pair_seeds_are_where_rays_of_two_cameras_meet():
     # Three cameras: three pairs, each meeting exactly at the person.
     assert seeds.shape == (3, 3)
     torch.testing.assert_close(seeds, person.expand(3, 3))
+    # Ordered by gap: a pair that meets exactly comes before one that misses by 100 mm.
+    off = torch.tensor([[3000.0, 2000.0, 900.0]], dtype=torch.float64)
+    o2, d2 = _rays_through(off[0], cams[:2])
+    d2[1] = (off[0] + torch.tensor([0.0, 0.0, 100.0], dtype=torch.float64)) - o2[1]
+    d2[1] = d2[1] / d2[1].norm()
+    both = ray_pair_seeds(torch.cat([o2, origins[:2]]), torch.cat([d2, directions[:2]]),
+                          max_gap=200.0, **SPACE)  # fmt: skip
+    assert both.shape == (2, 3) and (both[0] - person).norm() < 1e-6
     # Two candidates of one camera (same origin) never pair, however close their rays.
     same = torch.cat([origins[:1], origins[:1]])
     other = torch.tensor([[1000.0, -400.0, 900.0]], dtype=torch.float64) - origins[0]
@@ -205,17 +213,26 @@ def test_seeded_search_finds_a_person_the_matcher_missed_for_one_query_a_seed():
     seeds = torch.cat([seeds, torch.tensor([[-3000.0, 3000.0, 900.0], [50.0, 0.0, 900.0]])])
     scorer = PeakScorer(peaks)
     result = coarse_to_fine_search(scorer, peaks[:1] + 40.0, score_threshold=0.5, seeds=seeds)
-    # One call for the 5 seeds; the 3 on person 1 collapse to one proposal by NMS, the one
-    # 50 mm from person 0's proposal adds nothing: 2 proposals x 198 queries.
-    assert scorer.calls == [5, 2 * 19, 2 * 179]
-    assert result.queries == 5 + 2 * 198
+    # The seed 50 mm from person 0's proposal lies in its ball and the 3 on person 1 thin to
+    # one before scoring: one call scores 2 seeds; the one where nobody is scores ~0, so
+    # 2 proposals x 198 queries follow.
+    assert scorer.calls == [2, 2 * 19, 2 * 179]
+    assert result.queries == 2 + 2 * 198
     assert result.centres.shape == (2, 3)
     assert (torch.cdist(peaks, result.centres).min(dim=1).values < 50.0).all()
     # Without seeds person 1 is missed; seeds below the threshold add nothing.
     assert coarse_to_fine_search(PeakScorer(peaks), peaks[:1] + 40.0).centres.shape == (1, 3)
     high = coarse_to_fine_search(PeakScorer(peaks), peaks[:1] + 40.0, seeds=seeds,
                                  seed_threshold=1.01)  # fmt: skip
-    assert high.centres.shape == (1, 3) and high.queries == 5 + 198
+    assert high.centres.shape == (1, 3) and high.queries == 2 + 198
+    # Thinning keeps the first of seeds closer than nms_distance / 2, whatever their scores.
+    near_pair = torch.tensor([[1500.0, 800.0, 1100.0], [1500.0, 800.0, 1000.0]])
+    first = PeakScorer(peaks)
+    coarse_to_fine_search(first, torch.zeros(0, 3), seeds=near_pair, nms_distance=300.0)
+    assert first.calls[0] == 1
+    apart = PeakScorer(peaks)
+    coarse_to_fine_search(apart, torch.zeros(0, 3), seeds=near_pair, nms_distance=100.0)
+    assert apart.calls[0] == 2
     # Seeds alone (no proposal at all) are searched too.
     alone = coarse_to_fine_search(PeakScorer(peaks), torch.zeros(0, 3), seeds=seeds)
     assert alone.centres.shape == (2, 3)
