@@ -29,6 +29,9 @@ volumetric_detector: shipped     # a VolumetricPersonDetector checkpoint; shippe
 volumetric_max_voxels: 3000000   # larger grids are not run (reported as skipped)
 volumetric_repeats: 3    # timed runs of the detector (seconds a frame here; after one warm-up)
 accuracy_scenes: 100     # synthetic test scenes (1-5 people) for both detectors' centre accuracy (0: skip)
+real_accuracy: true      # also on the 301 real Shelf test frames ($MVGNN_DATA; skipped, with the
+                         # reason, where the data is absent; false: skip)
+real_frames: null        # the first N of those frames (null: all 301)
 matmul_size: 2048        # the square fp32 torch.mm that measures the machine's rate
 flops: true              # count each stage's FLOPs (torch.utils.flop_counter)
 torch_threads: 1

@@ -279,6 +279,8 @@ def bench(cfg: DictConfig) -> dict:
         report["space_scaling"] = _space_scaling(cfg, rig, detector, stages, device)
     if int(cfg.get("accuracy_scenes") or 0) > 0:
         report["centre_accuracy"] = _accuracy(cfg, rig, pipeline, detector)
+    if cfg.get("real_accuracy"):
+        report["centre_accuracy_shelf"] = _real_accuracy(cfg, pipeline, detector)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -360,12 +362,32 @@ def _accuracy(cfg, rig, pipeline, detector) -> dict:
     """Centre AP (%) and MPJPE (mm) of the chain's localisation (e.g. MMG + CRG) and of the
     volumetric detector on ``accuracy_scenes`` synthetic test scenes of the rig (1-5 people,
     the test seed 2); the detector only if it is a trained checkpoint."""
+    frames = validation_scenes_of(rig, int(cfg.accuracy_scenes), seed=2)
+    return _centre_accuracy(cfg, frames, pipeline, detector)
+
+
+def _real_accuracy(cfg, pipeline, detector) -> dict:
+    """The same on the 301 real Shelf test frames (OpenPose detections, ground truth; the
+    first ``real_frames`` of them if set), when ``real_accuracy`` is set and the data is
+    there; ``{"skipped": reason}`` otherwise."""
+    from mvgnn.data.datamodules import ShelfDataModule
+
+    count = cfg.get("real_frames")
+    try:
+        data = ShelfDataModule(frames=None if count is None else list(range(int(count))))
+        data.setup("test")
+    except FileNotFoundError as err:
+        log.warning("real_accuracy: skipped, %s", err)
+        return {"skipped": str(err)}
+    return _centre_accuracy(cfg, list(data.test_dataloader().dataset), pipeline, detector)
+
+
+def _centre_accuracy(cfg, frames, pipeline, detector) -> dict:
     import torch
 
     from mvgnn.evaluation import ground_truth_centres
     from mvgnn.metrics import centre_ap
 
-    frames = validation_scenes_of(rig, int(cfg.accuracy_scenes), seed=2)
     found = {"chain": ([], [])}
     if detector is not None and cfg.volumetric_detector != "untrained":
         found["volumetric"] = ([], [])
@@ -461,10 +483,17 @@ def to_markdown(report: dict) -> str:
         if row["ms"] is not None:
             lines.append(f"| {row['stage']} | {row['paper_ms']:.1f} | {row['ms']:.1f} | "
                          f"{row['ratio']:.2f} |")  # fmt: skip
-    if report.get("centre_accuracy"):
-        lines += ["", "| centres | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
+    for key, where in (("centre_accuracy", "synthetic test scenes"),
+                       ("centre_accuracy_shelf", "real Shelf test frames")):  # fmt: skip
+        table = report.get(key)
+        if not table:
+            continue
+        if "skipped" in table:
+            lines += ["", f"Centres on the {where}: skipped ({table['skipped']})."]
+            continue
+        lines += ["", f"| centres, {where} | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
                   "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
-        for name, row in report["centre_accuracy"].items():
+        for name, row in table.items():
             lines.append(_row(name, [f"{row[k]:.1f}" for k in ("AP@100", "AP@150", "mAP",
                                                                 "mAR", "MPJPE")]
                               + [str(row["frames"])]))  # fmt: skip

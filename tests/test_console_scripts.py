@@ -12,6 +12,7 @@ import yaml
 from hydra.core.global_hydra import GlobalHydra
 
 from mvgnn.data.predictions import read_predictions
+from mvgnn.paths import data_root
 
 TINY_DATA = ["data.train_size=4", "data.val_size=2", "data.test_size=2", "data.batch_size=2"]
 
@@ -142,7 +143,7 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
 
     _run(monkeypatch, main, "people=[1,2]", "scenes=1", "repeats=1", "warmup=1",
          "volumetric_detector=null", "space_sizes=[8000,16000]", "matmul_size=256",
-         "accuracy_scenes=2", f"hydra.run.dir={tmp_path}")  # fmt: skip
+         "accuracy_scenes=2", "real_frames=2", f"hydra.run.dir={tmp_path}")  # fmt: skip
     report = json.loads((tmp_path / "bench.json").read_text())
     assert {"machine", "threads", "stages", "total_graph_ms", "crg_queries",
             "volumetric_ms"} <= set(report)  # fmt: skip
@@ -162,6 +163,12 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
     assert set(report["space_scaling"]) == {"8000", "16000"}
     assert set(report["centre_accuracy"]) == {"chain"}  # no trained detector given
     assert 0 <= report["centre_accuracy"]["chain"]["mAP"] <= 100
+    # The real Shelf frames where the data is there, else the reason they were skipped.
+    shelf = report["centre_accuracy_shelf"]
+    if (data_root() / "shelf" / "4d_association").exists():
+        assert set(shelf) == {"chain"} and shelf["chain"]["frames"] == 2
+    else:
+        assert "not found" in shelf["skipped"]
     assert (tmp_path / "bench.md").read_text().startswith("Machine:")
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -172,10 +179,12 @@ def test_mvgnn_bench_times_the_volumetric_detector_in_the_same_run(monkeypatch, 
 
     _run(monkeypatch, main, "people=[1]", "scenes=1", "repeats=1", "warmup=0",
          "volumetric_repeats=1", "space_sizes=[8000]", "flops=false", "matmul_size=256",
-         "accuracy_scenes=3", f"hydra.run.dir={tmp_path}")  # fmt: skip
+         "accuracy_scenes=3", "real_frames=2", f"hydra.run.dir={tmp_path}")  # fmt: skip
     report = json.loads((tmp_path / "bench.json").read_text())
     # The shipped (trained) detector by default: its accuracy beside the chain's.
     assert set(report["centre_accuracy"]) == {"chain", "volumetric"}
+    if (data_root() / "shelf" / "4d_association").exists():
+        assert set(report["centre_accuracy_shelf"]) == {"chain", "volumetric"}
     assert report["centre_accuracy"]["volumetric"]["frames"] == 3
     assert report["volumetric_ms"]["1"] > 0 and report["volumetric_voxels"] == 80 * 80 * 20
     scaled = report["space_scaling"]["8000"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -14,6 +16,8 @@ from mvgnn.models.mmg import MMGModule
 from mvgnn.models.prg import PRGModule
 from mvgnn.pipeline import PosePipeline
 from mvgnn.skeletons import mid_hip
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
 
 SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=16,
              visual_embed=16, head_hidden=16)  # fmt: skip
@@ -168,3 +172,22 @@ def test_a_module_on_another_device_gets_a_moved_copy_of_the_graph(frames):
     moved = mmg.on_module_device(graph)
     assert moved.pixel.device.type == "meta" and graph.pixel.device.type == "cpu"
     assert mmg.on_module_device(graph.pixel).device.type == "meta"
+
+
+@pytest.mark.parametrize(
+    "name", sorted(p.stem for p in (CONF / "pipeline").glob("*.yaml")), ids=str
+)
+def test_every_pipeline_config_composes_and_builds(frames, name):
+    from hydra import compose, initialize_config_dir
+
+    from mvgnn.pipeline import build_pipeline, pipeline_settings
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("eval", overrides=[f"pipeline={name}", "threshold=0.5"])
+    pipeline = build_pipeline(pipeline_settings(cfg))
+    centres, scores, _ = pipeline.centres(frames[0])
+    assert centres.shape[1] == 3 and scores.shape == centres.shape[:1]
+    if cfg.refiner_checkpoint:  # the pipeline's search overrides reach the refiner
+        for key, value in cfg.search.items():
+            if value is not None:
+                assert pipeline.refiner.search_settings[key] == value

@@ -4,8 +4,9 @@
 # were their pelvis (a vertical column of 5 points) and on a 150 mm circle around it (8),
 # and every node also gets the mean of its query's descriptors over the views that see it
 # (the fused evidence a volumetric detector reads). 18 reads a view, as many as the paper's
-# 17, so it costs what the paper's CRG costs; trained with 4x the queries and a narrower
-# target (experiments/results/bench.md has the probes).
+# 17, so it costs what the paper's CRG costs. Trained with 4x the queries, positives nearer
+# the centres and a narrower target (experiments/results/bench.md has the probes that chose
+# this, on synthetic validation scenes).
 defaults:
   - crg
   - _self_
@@ -29,4 +30,6 @@ body_offsets_mm:
 view_mean_embed: 16
 queries_per_frame: 1024
 positive_sigma: 250.0
-target_sigma: 150.0
+target_sigma: 120.0
+search:
+  score_threshold: 0.3         # its narrower target's confidences run lower than the paper's

@@ -52,6 +52,7 @@ def rig_path(name: str) -> Path:
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     "mmg": "mmg.ckpt",
     "crg": "crg.ckpt",
+    "crg_fused": "crg_fused.ckpt",  # model=crg_fused, the realtime chain's CRG
     "prg": "prg.ckpt",  # PRG on the triangulation estimator's poses
     "mlp_baseline": "mlp_baseline.ckpt",
     "volumetric": "volumetric.ckpt",
