@@ -30,9 +30,10 @@ def test_shipped_checkpoints_load_as_their_modules():
     from mvgnn.models.volumetric_detector import VolumetricPersonDetector
 
     classes = {
-        "mmg": MMGModule, "crg": CRGModule, "crg_fused": CRGModule, "prg": PRGModule, "mlp_baseline": MLPBaselineModule,
-        "volumetric": VolumetricPoseModule, "prg_heatmap_fusion": PRGModule,
-        "prg_volumetric": PRGModule, "volumetric_detector": VolumetricPersonDetector,
+        "mmg": MMGModule, "crg": CRGModule, "crg_fused": CRGModule, "prg": PRGModule,
+        "mlp_baseline": MLPBaselineModule, "volumetric": VolumetricPoseModule,
+        "prg_heatmap_fusion": PRGModule, "prg_volumetric": PRGModule,
+        "volumetric_detector": VolumetricPersonDetector,
     }  # fmt: skip
     assert set(SHIPPED_CHECKPOINTS) == set(classes)
     total = 0

@@ -199,8 +199,8 @@ class CRGNet(nn.Module):
         F]`` of ``x`` over the views that see the node's query) -> the first node features
         ``[..., H0]``."""
         parts = [self.visual(x), self.coords(xyz), self.score(score)]
-        if self.view_mean is not None:
-            parts.append(self.view_mean(mean))
+        if self.view_mean is not None:  # a [B, 1, F] mean is embedded once per query
+            parts.append(self.view_mean(mean).expand(*parts[0].shape[:-1], -1))
         return torch.cat(parts, dim=-1)
 
     def forward(
@@ -249,7 +249,7 @@ class CRGNet(nn.Module):
         if self.view_mean is not None:
             seen_x = torch.where(mask[..., None], x, torch.zeros_like(x))
             count = mask.sum(dim=1, keepdim=True).clamp_min(1)[..., None]
-            mean = (seen_x.sum(dim=1, keepdim=True) / count).expand_as(x)
+            mean = seen_x.sum(dim=1, keepdim=True) / count  # [B, 1, F]
         h = self.embed(x, xyz, score, mean)
         for conv, skip in zip(self.convs, self.skips, strict=True):
             h = skip(h) + conv.forward_dense(h, mask=mask)
@@ -328,9 +328,14 @@ def query_batch(
         raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
     source = frame_features(frame) if source is None else source
     pixels = graphs.pixel.view(num_queries, num_views, 2).transpose(0, 1)  # [V, Q, 2]
-    desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
     if body_offsets is not None and body_offsets.shape[0]:
-        desc = torch.cat([desc, _body_descriptor(frame, points, body_offsets, source)], dim=-1)
+        # One read of the source for the ring and the body points together.
+        ring = pixels[:, :, None, :] + offsets.to(pixels)[None, None]  # [V, Q, K, 2]
+        both = torch.cat([ring, _body_pixels(frame, points, body_offsets)], dim=2)
+        desc = source.sample(both.reshape(num_views, -1, 2)).to(pixels.dtype)
+        desc = desc.reshape(num_views, num_queries, -1)  # [V, Q, (K + M) C], offset-major
+    else:
+        desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
     x = desc.transpose(0, 1).reshape(num_queries * num_views, -1)
     graphs.x = x.float()
     # Offset-major with the origin first: the first C columns are the pixel itself.
@@ -340,20 +345,15 @@ def query_batch(
     return graphs
 
 
-def _body_descriptor(
-    frame: Frame, points: Tensor, body_offsets: Tensor, source: FeatureSource
-) -> Tensor:
-    """The evidence at the projections of ``points [Q, 1, 3] + body_offsets [M, 3]`` (mm):
-    ``[V, Q, M C]``, offset-major, 0 where the moved point is behind a camera (its
-    projection would mirror through the centre of the image)."""
+def _body_pixels(frame: Frame, points: Tensor, body_offsets: Tensor) -> Tensor:
+    """The pixels ``[V, Q, M, 2]`` of ``points [Q, 3] + body_offsets [M, 3]`` (mm); a moved
+    point behind a camera goes far outside its image, where every feature source reads 0
+    (its projection would mirror through the centre of the image)."""
     num_queries, num_offsets = points.shape[0], body_offsets.shape[0]
     moved = (points[:, None, :] + body_offsets.to(points)[None]).reshape(-1, 3)
     pixels, depth = project(moved, frame.cameras, return_depth=True)  # [V, Q M, 2], [V, Q M]
-    in_front = depth > 0
-    pixels = torch.where(in_front[..., None], pixels, torch.full_like(pixels, -1e6))
-    values = source.sample(pixels).to(points.dtype)  # [V, Q M, C]
-    values = values * in_front[..., None]
-    return values.reshape(values.shape[0], num_queries, num_offsets * values.shape[-1])
+    pixels = torch.where((depth > 0)[..., None], pixels, torch.full_like(pixels, -1e6))
+    return pixels.view(pixels.shape[0], num_queries, num_offsets, 2)
 
 
 def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
