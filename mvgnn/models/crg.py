@@ -90,7 +90,8 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     ``eps``, ``ray_step`` > 0, ``eps <= tau0`` (else the search stops before its first
     refinement), ``r0``, ``cube_half_width``, ``nms_distance`` >= 0; ``0 < radius_factor <=
     1``, ``0 < step_factor < 1`` (the lattice must shrink), ``cube_points`` a whole number
-    >= 1 and ``score_threshold`` in [0, 1] (a confidence).
+    >= 1, ``score_threshold`` and ``pair_seed_threshold`` in [0, 1] (confidences),
+    ``pair_seed_gap`` >= 0 mm (0: no seeds) and ``pair_seed_rays`` one of :data:`SEED_RAYS`.
     """
     s = settings
     if s["mode"] not in SEARCH_MODES:
@@ -176,7 +177,8 @@ class CRGNet(nn.Module):
         self.view_mean = None
         if view_mean_embed > 0:
             self.view_mean = nn.Sequential(nn.Linear(visual_channels, view_mean_embed), nn.ReLU())
-        width = visual_embed + coord_embed + score_embed + max(view_mean_embed, 0)
+        width = visual_embed + coord_embed + score_embed
+        width += view_mean_embed if self.view_mean is not None else 0
         self.convs = nn.ModuleList()
         self.skips = nn.ModuleList()
         for _ in range(num_layers):

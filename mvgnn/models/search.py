@@ -253,6 +253,18 @@ def coarse_to_fine_search(
     return _finish(centres, scores, queries, nms_distance, score_threshold)
 
 
+def _check_rays(origins: Tensor, directions: Tensor, func: str) -> tuple[Tensor, Tensor]:
+    """``[R, 3]`` ray origins and directions, checked and in one dtype."""
+    origins = _check_points(origins, "ray origins", func)
+    directions = _check_points(directions, "ray directions", func).to(origins)
+    if origins.shape != directions.shape:
+        raise ValueError(
+            f"{func}: ray origins {tuple(origins.shape)} and directions "
+            f"{tuple(directions.shape)} differ in shape"
+        )
+    return origins, directions
+
+
 def ray_pair_seeds(
     origins: Tensor,
     directions: Tensor,
@@ -270,13 +282,7 @@ def ray_pair_seeds(
     meeting first.
     """
     func = "ray_pair_seeds"
-    origins = _check_points(origins, "ray origins", func)
-    directions = _check_points(directions, "ray directions", func).to(origins)
-    if origins.shape != directions.shape:
-        raise ValueError(
-            f"{func}: ray origins {tuple(origins.shape)} and directions "
-            f"{tuple(directions.shape)} differ in shape"
-        )
+    origins, directions = _check_rays(origins, directions, func)
     i, j = torch.triu_indices(origins.shape[0], origins.shape[0], 1, device=origins.device)
     other_camera = (origins[i] - origins[j]).norm(dim=-1) > 1e-6
     i, j = i[other_camera], j[other_camera]
@@ -322,13 +328,7 @@ def ray_points(
         leaves it, the first half a step in; a ray that misses the box gives none.
     """
     func = "ray_points"
-    origins = _check_points(origins, "ray origins", func)
-    directions = _check_points(directions, "ray directions", func).to(origins)
-    if origins.shape != directions.shape:
-        raise ValueError(
-            f"{func}: ray origins {tuple(origins.shape)} and directions "
-            f"{tuple(directions.shape)} differ in shape"
-        )
+    origins, directions = _check_rays(origins, directions, func)
     if step <= 0:
         raise ValueError(f"{func}: step must be > 0 mm, got {step}")
     center = torch.as_tensor(space_center, dtype=origins.dtype, device=origins.device)
