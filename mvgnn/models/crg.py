@@ -80,7 +80,7 @@ SEARCH_DEFAULTS: dict = {
 SEARCH_MODES = ("paper", "official")
 #: Whose rays pair into seeds: the 2D centre candidates the matcher left unmatched, or all.
 SEED_RAYS = ("unmatched", "all")
-_WORDS = ("mode", "pair_seed_rays")
+_NON_NUMERIC_KEYS = ("mode", "pair_seed_rays")
 
 
 def check_search_settings(settings: Mapping, where: str = "model.search") -> None:
@@ -100,7 +100,7 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
         raise ValueError(
             f"{where}.pair_seed_rays: {s['pair_seed_rays']!r} is not one of {SEED_RAYS}"
         )
-    for key in (k for k in SEARCH_DEFAULTS if k not in _WORDS):
+    for key in (k for k in SEARCH_DEFAULTS if k not in _NON_NUMERIC_KEYS):
         value = s[key]
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value):
             raise ValueError(f"{where}.{key}: {value!r} is not a number")

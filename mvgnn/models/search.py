@@ -11,9 +11,10 @@ are a Python loop.
   each proposal becomes the centre of the next, smaller ball (``r <- gamma r``,
   ``tau <- gamma' tau``) until the step reaches ``eps``; then 3D NMS and a score threshold.
 * Seeds from pairs of rays (:func:`ray_pair_seeds`, an option of the paper's search here,
-  not in the paper): where the rays of two unmatched 2D centre candidates of different views
-  pass close to each other, the midpoint is scored; the good ones become proposals too, so
-  a person the matcher missed can still be found, at one query per seed.
+  not in the paper): where the rays of two 2D centre candidates of different views (those
+  the matcher left unmatched, or all of them) pass close to each other, the midpoint is
+  scored; the good ones become proposals too, so a person the matcher missed can still be
+  found, at one query per seed.
 * :func:`cube_search`, the official code's variant: one level, a cubic ``8^3`` lattice of
   +-200 mm around each coarse centre, plus coarse proposals found along the rays of the 2D
   centre candidates that matched no other view.
@@ -296,15 +297,14 @@ def ray_pair_seeds(
     t, u = (b * dj - di) / det, (dj - b * di) / det
     p = origins[i] + t[:, None] * directions[i]
     q = origins[j] + u[:, None] * directions[j]
-    mid = (p + q) / 2
+    mid, gap = (p + q) / 2, (p - q).norm(dim=-1)
     center = torch.as_tensor(space_center, dtype=origins.dtype, device=origins.device)
     half = torch.as_tensor(space_size, dtype=origins.dtype, device=origins.device) / 2
     keep = (
-        ~parallel & (t > 0) & (u > 0) & ((p - q).norm(dim=-1) < max_gap)
+        ~parallel & (t > 0) & (u > 0) & (gap < max_gap)
         & ((mid - center).abs() <= half).all(dim=-1)
     )  # fmt: skip
-    gap = (p - q).norm(dim=-1)[keep]
-    return mid[keep][torch.sort(gap, stable=True).indices]
+    return mid[keep][torch.sort(gap[keep], stable=True).indices]
 
 
 def ray_points(
