@@ -38,6 +38,7 @@ from mvgnn.geometry import (
 __all__ = [
     "MultiViewGraph",
     "camera_fields",
+    "in_image",
     "matching_graph",
     "per_view",
     "pose_graphs",
@@ -234,6 +235,14 @@ def _set_slices(
     return batch
 
 
+def in_image(pixel: Tensor, depth: Tensor, image_size: Tensor) -> Tensor:
+    """``[V, N]`` bool: in front of camera ``v`` (``depth [V, N] > 0``) and inside its image
+    (``pixel [V, N, 2]`` within the outer edges of the border pixels of ``image_size [V, 2]``,
+    (width, height) px): the views of a query graph that see its point."""
+    size = image_size.to(pixel.dtype)[:, None, :]
+    return (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)
+
+
 def query_graphs(
     points: Tensor,
     cameras: Camera,
@@ -275,8 +284,7 @@ def query_graphs(
         raise ValueError(f"query_graphs: points has shape {tuple(points.shape)}, expected [Q, 3]")
     num_queries = int(points.shape[0])
     pixel, depth = project(points, cameras, return_depth=True)  # [V, Q, 2], [V, Q]
-    size = cameras.image_size.to(pixel.dtype)[:, None, :]
-    inside = (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)  # [V, Q]
+    inside = in_image(pixel, depth, cameras.image_size)  # [V, Q]
 
     center = torch.as_tensor(space_center, dtype=points.dtype)
     extent = torch.as_tensor(space_size, dtype=points.dtype)

@@ -307,18 +307,24 @@ class AnalyticHeatmaps:
     The exponent ``log s - |u - p|^2 / (2 sigma^2)`` is bilinear in the lifted query
     ``(u_x, u_y, |u|^2, 1)`` and the lifted candidate ``(p_x / sigma^2, p_y / sigma^2,
     -1 / (2 sigma^2), log s - |p|^2 / (2 sigma^2))``, so all exponents of a view come from one
-    batched matrix product ``[16 Kmax, 4] x [4, N]``, in float64 (the terms are ~1e3 and
-    cancel), then the max over each channel's candidates and one ``exp`` (cut below
-    ``exp(-30)``, :data:`EXPONENT_CUTOFF`).
+    batched matrix product ``[16 Kmax, 4] x [4, N]``, then the max over each channel's
+    candidates and one ``exp`` (cut below ``exp(-30)``, :data:`EXPONENT_CUTOFF`).
     Cost ``O(V N 16 Kmax)``, independent of the image size; differentiable with respect to
     the query pixels.
+
+    The product runs in ``dtype``. Its terms are ``|u|^2 / (2 sigma^2)`` large and cancel, so
+    pixels are taken relative to the centre of their image: inside a 1920 x 1080 image,
+    float32 keeps a feature to 1.4e-3 of its value at sigma = 8.5 px and to 4e-4 (median
+    3e-5) at the models' 17 px (``tests/data/test_heatmaps.py``), and runs the product
+    3.6-7x faster than float64 on this CPU (a float64 ``bmm`` with an inner dimension of 4
+    takes no fast path).
 
     Args:
         evidence: canonical15 evidence of ``V`` views.
         image_size: ``[V, 2]`` or ``[2]``: (width, height) px; a query outside the image
             (beyond the outer edges of its border pixels) reads 0.
         sigma: the per-candidate width rule (:class:`SigmaRule`).
-        dtype: of the table and the features.
+        dtype: of the table, the exponents and the features.
     """
 
     def __init__(
@@ -344,7 +350,13 @@ class AnalyticHeatmaps:
         ).double()
         self.table = table.view(num_views, NUM_CHANNELS, kmax, 4).to(dtype)
         self.counts = counts.view(num_views, NUM_CHANNELS)
-        self._lifted = self._lift(table).view(num_views, slots // num_views * kmax, 4)
+        # Pixels relative to the centre of their image keep the lifted terms small.
+        self._origin = (0.5 * (_image_sizes(image_size, num_views, "AnalyticHeatmaps") - 1))[
+            :, None, :
+        ]  # [V, 1, 2] float64
+        centred = table.view(num_views, -1, 4).clone()
+        centred[..., :2] -= self._origin
+        self._lifted = self._lift(centred).to(dtype)  # [V, 16 Kmax, 4]
 
     @staticmethod
     def _lift(table: Tensor) -> Tensor:
@@ -364,14 +376,18 @@ class AnalyticHeatmaps:
         return self.table.shape[2]
 
     def to(self, *args, **kwargs) -> AnalyticHeatmaps:
-        """A copy on another device / dtype (``torch.Tensor.to`` arguments); the lifted
-        table stays float64."""
+        """A copy on another device / dtype (``torch.Tensor.to`` arguments); a copy in
+        float64 lifts the table again (the float32 lift would keep its rounding)."""
         out = object.__new__(AnalyticHeatmaps)
         out.num_views = self.num_views
         out.table = self.table.to(*args, **kwargs)
-        out.image_size = self.image_size.to(device=out.table.device, dtype=out.table.dtype)
-        out.counts = self.counts.to(device=out.table.device)
-        out._lifted = self._lifted.to(device=out.table.device)
+        device, dtype = out.table.device, out.table.dtype
+        out.image_size = self.image_size.to(device=device, dtype=dtype)
+        out.counts = self.counts.to(device=device)
+        out._origin = self._origin.to(device=device)
+        centred = self.table.double().view(self.num_views, -1, 4).clone()
+        centred[..., :2] -= self._origin.to(centred.device)
+        out._lifted = self._lift(centred).to(device=device, dtype=dtype)
         return out
 
     def sample(self, pixels: Tensor) -> Tensor:
@@ -381,11 +397,11 @@ class AnalyticHeatmaps:
                 f"AnalyticHeatmaps.sample: pixels has shape {tuple(pixels.shape)}, expected "
                 f"[{self.num_views}, N, 2]"
             )
-        lifted = self._lifted
+        lifted, origin = self._lifted, self._origin
         if lifted.device != pixels.device:
-            lifted = lifted.to(pixels.device)
+            lifted, origin = lifted.to(pixels.device), origin.to(pixels.device)
         dtype = torch.promote_types(pixels.dtype, self.table.dtype)
-        q = pixels.to(torch.float64)
+        q = (pixels - origin.to(pixels.dtype)).to(lifted.dtype)
         lifted_q = torch.cat([q, (q * q).sum(-1, keepdim=True), torch.ones_like(q[..., :1])], -1)
         lifted_q = lifted_q.transpose(1, 2)  # [V, 4, N]
         v, kmax, n = self.num_views, self.max_candidates, pixels.shape[1]
@@ -395,9 +411,12 @@ class AnalyticHeatmaps:
             exponent = torch.bmm(lifted, lifted_q[:, :, start : start + chunk])
             # exp is increasing: the max over a channel's candidates is exp of the largest
             # exponent, so one exp per channel instead of one per candidate.
-            best = exponent.view(v, NUM_CHANNELS, kmax, -1).amax(dim=2)
-            parts.append(_cut_exp(best.to(dtype)))  # [V, 16, n]
-        out = torch.cat(parts, dim=2) if parts else pixels.new_zeros(v, NUM_CHANNELS, 0)
-        size = self.image_size.to(device=pixels.device, dtype=dtype)
+            parts.append(exponent.view(v, NUM_CHANNELS, kmax, -1).amax(dim=2))  # [V, 16, n]
+        if not parts:
+            return pixels.new_zeros(v, 0, NUM_CHANNELS, dtype=dtype)
+        best = torch.cat(parts, dim=2) if len(parts) > 1 else parts[0]
+        size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
         inside = ((pixels >= -0.5) & (pixels <= size[:, None, :] - 0.5)).all(dim=-1)
-        return (out.transpose(1, 2) * inside[..., None].to(dtype)).contiguous()
+        # Outside its image a query's exponents drop below the cut: one exp reads 0 there.
+        best = best.masked_fill(~inside[:, None, :], _NEVER)
+        return _cut_exp(best).to(dtype).transpose(1, 2).contiguous()

@@ -33,12 +33,12 @@ from torch_geometric.utils import scatter
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
-from mvgnn.data.graphs import MultiViewGraph, query_graphs
+from mvgnn.data.graphs import MultiViewGraph, in_image, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
 from mvgnn.geometry import pixel_rays, project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
-from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
+from mvgnn.models.descriptors import frame_features, ring_offsets
 from mvgnn.models.search import (
     SearchResult,
     coarse_to_fine_search,
@@ -56,6 +56,7 @@ __all__ = [
     "centre_target",
     "check_search_settings",
     "query_batch",
+    "query_tensors",
     "sample_training_queries",
 ]
 
@@ -314,48 +315,65 @@ def query_batch(
     [K, 2]`` px, the origin first) and ``score [Q V, 1]``: its centre channel at the pixel.
     Both are float32; ``views_per_query = V`` is set. ``source``: the frame's evidence
     features when the caller already has them (a search scores several levels of one frame);
-    ``edges=False``: no ``edge_index`` (the dense path, which every CRG forward takes, needs
-    none). ``body_offsets [M, 3]`` (mm, world): the evidence is also read at the projections
-    of ``point + offset`` (e.g. where a standing person's knees, shoulders and head would be
-    if the point were their pelvis), appended to ``x`` as ``M`` more blocks of ``C``
-    channels (``x [Q V, 16 (K + M)]``); such a point behind a camera reads 0.
+    ``edges=False``: no ``edge_index``. ``body_offsets [M, 3]`` (mm, world): the evidence is
+    also read at the projections of ``point + offset`` (e.g. where a standing person's knees,
+    shoulders and head would be if the point were their pelvis), appended to ``x`` as ``M``
+    more blocks of ``C`` channels (``x [Q V, 16 (K + M)]``); such a point behind a camera
+    reads 0. :func:`query_tensors` computes the inputs (the search uses it alone).
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     graphs = query_graphs(
         points, frame.cameras, space_center=frame.space_center, space_size=frame.space_size,
         edges=edges,
     )  # fmt: skip
-    num_views, num_queries = frame.num_views, points.shape[0]
-    if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
-        raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
-    source = frame_features(frame) if source is None else source
-    pixels = graphs.pixel.view(num_queries, num_views, 2).transpose(0, 1)  # [V, Q, 2]
-    if body_offsets is not None and body_offsets.shape[0]:
-        # One read of the source for the ring and the body points together.
-        ring = pixels[:, :, None, :] + offsets.to(pixels)[None, None]  # [V, Q, K, 2]
-        both = torch.cat([ring, _body_pixels(frame, points, body_offsets)], dim=2)
-        desc = source.sample(both.reshape(num_views, -1, 2)).to(pixels.dtype)
-        desc = desc.reshape(num_views, num_queries, -1)  # [V, Q, (K + M) C], offset-major
-    else:
-        desc = sample_descriptor(source, pixels, offsets.to(pixels))  # [V, Q, K C]
-    x = desc.transpose(0, 1).reshape(num_queries * num_views, -1)
-    graphs.x = x.float()
-    # Offset-major with the origin first: the first C columns are the pixel itself.
-    graphs.score = x[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1].float()
+    x, _, score, _ = query_tensors(frame, points, offsets, source, body_offsets)
+    graphs.x = x.reshape(graphs.num_nodes, x.shape[-1])
+    graphs.score = score.reshape(graphs.num_nodes, 1)
     graphs.xyz = graphs.xyz.float()
-    graphs.views_per_query = num_views
+    graphs.views_per_query = frame.num_views
     return graphs
 
 
-def _body_pixels(frame: Frame, points: Tensor, body_offsets: Tensor) -> Tensor:
-    """The pixels ``[V, Q, M, 2]`` of ``points [Q, 3] + body_offsets [M, 3]`` (mm); a moved
-    point behind a camera goes far outside its image, where every feature source reads 0
-    (its projection would mirror through the centre of the image)."""
-    num_queries, num_offsets = points.shape[0], body_offsets.shape[0]
-    moved = (points[:, None, :] + body_offsets.to(points)[None]).reshape(-1, 3)
-    pixels, depth = project(moved, frame.cameras, return_depth=True)  # [V, Q M, 2], [V, Q M]
-    pixels = torch.where((depth > 0)[..., None], pixels, torch.full_like(pixels, -1e6))
-    return pixels.view(pixels.shape[0], num_queries, num_offsets, 2)
+def query_tensors(
+    frame: Frame,
+    points: Tensor,
+    offsets: Tensor,
+    source: FeatureSource | None = None,
+    body_offsets: Tensor | None = None,
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """The CRG node inputs of ``points [Q, 3]`` (mm) as the dense tensors of
+    ``forward_dense``: ``x [Q, V, F]``, ``xyz [Q, V, 3]``, ``score [Q, V, 1]`` (float32) and
+    ``mask [Q, V]``; :func:`query_batch`'s fields (its arguments) viewed ``[Q, V, ...]``.
+
+    The search's path: no PyG batch and no edges, and the queries and their body points are
+    projected in one call (the graphs' bookkeeping and a second projection were a fifth of
+    CRG's time at 4 people). The features are float32, within ~4e-4 of their value
+    (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`).
+    """
+    if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
+        raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
+    points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
+    num_queries, num_views = points.shape[0], frame.num_views
+    body = torch.zeros(0, 3) if body_offsets is None else body_offsets
+    moved = torch.cat([points[:, None, :], points[:, None, :] + body.to(points)[None]], dim=1)
+    pixels, depth = project(moved.reshape(-1, 3), frame.cameras, return_depth=True)
+    pixels = pixels.view(num_views, num_queries, 1 + body.shape[0], 2).float()
+    depth = depth.view(num_views, num_queries, 1 + body.shape[0])
+    mask = in_image(pixels[:, :, 0], depth[:, :, 0], frame.cameras.image_size).T  # [Q, V]
+    # Offset-major with the origin first: the ring around the pixel, then the body points.
+    # A moved point behind a camera goes far outside its image, where every feature source
+    # reads 0 (its projection would mirror through the centre of the image).
+    ring = pixels[:, :, :1] + offsets.to(pixels)[None, None]  # [V, Q, K, 2]
+    moved_pixels = torch.where((depth[:, :, 1:] > 0)[..., None], pixels[:, :, 1:], -1e6)
+    both = torch.cat([ring, moved_pixels], dim=2)  # [V, Q, K + M, 2]
+    source = frame_features(frame) if source is None else source
+    desc = source.sample(both.reshape(num_views, -1, 2)).float()  # [V, Q (K + M), C]
+    x = desc.view(num_views, num_queries, both.shape[2] * desc.shape[-1])
+    x = x.transpose(0, 1).contiguous()  # [Q, V, F]
+    center = torch.as_tensor(frame.space_center, dtype=points.dtype)
+    extent = torch.as_tensor(frame.space_size, dtype=points.dtype)
+    xyz = ((points - center) / extent * 2).float()[:, None, :].expand(-1, num_views, -1)
+    return x, xyz, x[..., CENTRE_CHANNEL : CENTRE_CHANNEL + 1], mask
 
 
 def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
@@ -522,11 +540,8 @@ class CentreScorerModule(FrameGraphModule):
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
-                batch = query_batch(
-                    frame, points[start : start + chunk], offsets, source, edges=False,
-                    body_offsets=body,
-                )  # fmt: skip
-                logits = self(self.on_module_device(batch))
+                inputs = query_tensors(frame, points[start : start + chunk], offsets, source, body)
+                logits = self.net.forward_dense(*(self.on_module_device(t) for t in inputs))
                 out.append(torch.sigmoid(logits).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 

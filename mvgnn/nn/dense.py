@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["aggregate_neighbours", "neighbour_index"]
+__all__ = ["aggregate_neighbours", "neighbour_index", "reduce_over_neighbours"]
 
 DENSE_AGGRS = ("max", "min", "sum", "add", "mean")
 
@@ -59,3 +59,45 @@ def aggregate_neighbours(messages: Tensor, valid: Tensor | None, aggr: str) -> T
         return reduce(messages, dim=2)
     reduced = reduce(messages.masked_fill(~keep, fill), dim=2)
     return torch.where(keep.any(dim=2), reduced, torch.zeros_like(reduced))
+
+
+def reduce_over_neighbours(
+    values: Tensor, mask: Tensor | None, aggr: str, self_loops: bool = False
+) -> tuple[Tensor, Tensor | None]:
+    """The max (or min) of ``values [B, V, H]`` over each node's sources in its complete
+    graph: every other node (``self_loops=False``) or every node, only the valid ones
+    (``mask [B, V]`` bool, optional).
+
+    Returns ``(reduced [B, V, H], has [B, V] bool or None)``: ``has`` is False for a node
+    without a valid source (its row is ``-inf`` for max, ``inf`` for min); ``None`` where
+    every node has one. Cost ``O(B V H)``, against ``O(B V K H)`` for gathering the
+    neighbours: the other nodes' max is the larger of the max over the nodes before and the
+    max over the nodes after (running maxima over the ``V`` columns: ``torch.cummax`` and a
+    max with indices are 5-10x slower here on the CPU, at ``V = 5``).
+    """
+    if aggr not in ("max", "min"):
+        raise ValueError(f"reduce_over_neighbours: aggr must be 'max' or 'min', got {aggr!r}")
+    fill = float("-inf") if aggr == "max" else float("inf")
+    nodes = values.size(1)
+    if mask is not None:
+        values = values.masked_fill(~mask.unsqueeze(-1), fill)
+    if nodes == 0 or (nodes == 1 and not self_loops):
+        none = values.new_zeros(values.shape[:2], dtype=torch.bool)
+        return torch.full_like(values, fill), none
+    if self_loops:
+        reduced = (values.amax if aggr == "max" else values.amin)(dim=1, keepdim=True)
+        has = None if mask is None else mask.any(dim=1, keepdim=True).expand_as(mask)
+        return reduced.expand_as(values), has
+    pick = torch.maximum if aggr == "max" else torch.minimum
+    cols = values.unbind(dim=1)
+    before = [cols[0]]  # before[i]: over the nodes 0..i
+    for col in cols[1:-1]:
+        before.append(pick(before[-1], col))
+    after = [cols[-1]]  # after[k]: over the nodes V-1-k..V-1
+    for col in cols[-2:0:-1]:
+        after.append(pick(after[-1], col))
+    after.reverse()  # after[i]: over the nodes i+1..V-1
+    inner = [pick(before[i - 1], after[i]) for i in range(1, nodes - 1)]
+    reduced = torch.stack([after[0], *inner, before[-1]], dim=1)
+    has = None if mask is None else (mask.sum(dim=1, keepdim=True) - mask.long()) > 0
+    return reduced, has

@@ -12,8 +12,8 @@ from torch_geometric.nn.inits import reset
 from torch_geometric.typing import Adj, OptTensor, PairTensor, Size
 from torch_geometric.utils import is_sparse
 
-from mvgnn.nn.dense import aggregate_neighbours, neighbour_index
-from mvgnn.nn.factorized import FirstLinear, split_first_linear
+from mvgnn.nn.dense import aggregate_neighbours, neighbour_index, reduce_over_neighbours
+from mvgnn.nn.factorized import FirstLinear, is_monotone_after_first_linear, split_first_linear
 
 __all__ = ["EdgeConvE"]
 
@@ -266,7 +266,11 @@ class EdgeConvE(MessagePassing):
 
         A masked node sends no messages but still receives them (its row is computed; drop
         it downstream if it means nothing); a node with no valid neighbour gets zeros.
-        The first layer is factorised as in :meth:`forward`. Note that normalisation layers
+        The first layer is factorised as in :meth:`forward`; with max / min aggregation, no
+        edge features and an ``nn`` of one linear layer and non-decreasing activations (e.g.
+        ``Linear, ReLU``), the source terms are reduced before the activations
+        (``tail(a_i + max_j b_j)``, the same values for ``O(B V H)`` work instead of
+        ``O(B V^2 H)``). Note that normalisation layers
         that use statistics across rows (BatchNorm in training, PyG's graph-mode
         ``LayerNorm``) also see the messages of masked sources here, which the sparse graph
         lacks.
@@ -287,14 +291,22 @@ class EdgeConvE(MessagePassing):
             indexed ``[b, source, target]``, zero where there is no edge.
         """
         nodes, edge_attr, mask = self._checked_dense(x, edge_attr, mask)
+        reduced = self._reduces_before_tail(edge_attr)
+        if reduced and self.edge_nn is None:
+            return self._dense_reduced(x, mask, self_loops)
         nbr = neighbour_index(nodes, self_loops, device=x.device)  # [V, K]
         tgt = torch.arange(nodes, device=x.device).unsqueeze(1).expand_as(nbr)
         # Per (target i, k-th source): edge features of nbr[i, k] -> i, and source validity.
         e_nb = None if edge_attr is None else edge_attr[:, nbr, tgt]  # [B, V, K, D]
         valid = None if mask is None else mask[:, nbr]  # [B, V, K]
 
-        messages = _dense_apply(self.nn, x, e_nb, nbr, with_x_i=True, factorized=self.factorized)
-        out = aggregate_neighbours(messages, valid, str(self.aggr))
+        if reduced:
+            out = self._dense_reduced(x, mask, self_loops)
+        else:
+            messages = _dense_apply(
+                self.nn, x, e_nb, nbr, with_x_i=True, factorized=self.factorized
+            )
+            out = aggregate_neighbours(messages, valid, str(self.aggr))
         if self.edge_nn is None:
             return out
 
@@ -304,6 +316,33 @@ class EdgeConvE(MessagePassing):
         edge_out = edges.new_zeros(x.size(0), nodes, nodes, edges.size(-1))
         edge_out[:, nbr, tgt] = edges
         return out, edge_out
+
+    def _reduces_before_tail(self, edge_attr: OptTensor) -> bool:
+        """Whether the dense path may reduce the source terms before ``nn``'s activations:
+        max / min aggregation, no edge features, and an ``nn`` of one linear layer and
+        non-decreasing activations (:func:`~mvgnn.nn.factorized.is_monotone_after_first_linear`)."""
+        return (
+            self.factorized
+            and edge_attr is None
+            and str(self.aggr) in ("max", "min")
+            and is_monotone_after_first_linear(self.nn)
+        )
+
+    def _dense_reduced(self, x: Tensor, mask: OptTensor, self_loops: bool) -> Tensor:
+        r"""The node outputs ``[B, V, F_out]`` as ``tail(a_i + max_{j valid} b_j)`` with the
+        factorised terms ``a = (W_1 - W_2) x + b``, ``b = W_2 x``: exactly the max of the
+        messages (float addition and the tail are monotone), for ``O(B V H)`` work instead of
+        ``O(B V^2 H)``; zeros for a node without a valid source."""
+        first = split_first_linear(self.nn)
+        assert first is not None
+        w_i, w_j, _ = _split_weight(first, [x.size(-1), x.size(-1)], None, "nn")
+        h_src = F.linear(x, w_j)  # [B, V, H]
+        h_dst = _target_term(x, w_i, w_j, first.bias, x, h_src)
+        best, has = reduce_over_neighbours(h_src, mask, str(self.aggr), self_loops)
+        out = first.tail(h_dst + best)
+        if has is None:
+            return out
+        return torch.where(has.unsqueeze(-1), out, torch.zeros_like(out))
 
     def __repr__(self) -> str:
         edge = "" if self.edge_nn is None else f", edge_nn={self.edge_nn}"

@@ -23,10 +23,14 @@ from torch.nn.parameter import UninitializedParameter
 from torch_geometric.nn import MLP
 from torch_geometric.nn import Linear as PygLinear
 
-__all__ = ["FirstLinear", "split_first_linear"]
+__all__ = ["FirstLinear", "is_monotone_after_first_linear", "split_first_linear"]
 
 # Exact types only: a subclass may override ``forward`` and then the factorisation is wrong.
 _LINEAR_TYPES = (torch.nn.Linear, PygLinear)
+# Elementwise and non-decreasing activations (LeakyReLU only with a slope >= 0).
+_MONOTONE_TYPES = (
+    torch.nn.Identity, torch.nn.ReLU, torch.nn.ReLU6, torch.nn.Sigmoid, torch.nn.Tanh,
+)  # fmt: skip
 
 
 class FirstLinear(NamedTuple):
@@ -103,3 +107,29 @@ def _mlp_after_first_linear(mlp: MLP, h: Tensor) -> Tensor:
             h = mlp.lins[-1](h)
         h = F.dropout(h, p=mlp.dropout[-1], training=mlp.training)
     return h
+
+
+def is_monotone_after_first_linear(network: torch.nn.Module | Callable) -> bool:
+    """Whether ``network`` is one linear layer followed only by elementwise non-decreasing
+    activations (``Identity``, ``ReLU``, ``ReLU6``, ``LeakyReLU`` with a slope >= 0,
+    ``Sigmoid``, ``Tanh``): a ``Linear``, or a ``torch.nn.Sequential`` of one and such
+    modules.
+
+    For such a ``tail``, ``max_j tail(a + b_j) = tail(a + max_j b_j)`` (and the same for
+    min): float addition rounds monotonically, so the identity holds in floating point too.
+    A max-aggregating EdgeConv then reduces the ``[N, H]`` source terms before the tail
+    instead of evaluating it on every ``[E, H]`` edge.
+    """
+    if type(network) in _LINEAR_TYPES:
+        return split_first_linear(network) is not None
+    if type(network) is not torch.nn.Sequential or len(network) == 0:
+        return False
+    if type(network[0]) not in _LINEAR_TYPES or split_first_linear(network[0]) is None:
+        return False
+    return all(_is_monotone(module) for module in list(network)[1:])
+
+
+def _is_monotone(module: torch.nn.Module) -> bool:
+    if type(module) is torch.nn.LeakyReLU:
+        return module.negative_slope >= 0
+    return type(module) in _MONOTONE_TYPES

@@ -116,9 +116,37 @@ def test_analytic_heatmaps_chunking_and_device_copy(monkeypatch):
     evidence = random_evidence(4)
     pixels = interior_points(2, 257, SIZE, seed=5).float()
     whole = AnalyticHeatmaps(evidence, SIZE).sample(pixels)
-    monkeypatch.setattr(heatmaps_module, "_CHUNK_ELEMENTS", 2 * 16 * 3 * 10)  # 10 per chunk
+    monkeypatch.setattr(heatmaps_module, "_SAMPLE_CHUNK_ELEMENTS", 2 * 16 * 3 * 10)  # 10 a chunk
     chunked = AnalyticHeatmaps(evidence, SIZE).to(torch.float64).sample(pixels.double())
     torch.testing.assert_close(chunked.float(), whole)
+    # The float64 copy lifts its table again: the float64 function of the float32 table
+    # (its positions and widths rounded to float32), not the float32 lift cast up.
+    want = brute_force(evidence, pixels.double())
+    torch.testing.assert_close(chunked, want, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize(("sigma_px", "rtol"), [(8.5, 2e-3), (16.97, 5e-4)])
+def test_float32_exponents_keep_the_features(sigma_px, rtol):
+    # The product of the lifted terms runs in the table's dtype: relative to the centre of a
+    # 1920 x 1080 image, float32 keeps each feature to 1.4e-3 of its value at sigma 8.5 px
+    # and 4e-4 at the models' 17 px (measured; uncentred terms would be ~4x larger).
+    size = (1920, 1080)
+    evidence = random_evidence(6, size=size, per_channel=4)
+    rule = SigmaRule(adaptive=False, sigma_px=sigma_px)
+    pixels = interior_points(2, 2000, size, seed=7, margin=-0.4)
+    # And queries near each view's candidates, where the features are large.
+    g = torch.Generator().manual_seed(8)
+    near = []
+    for v in range(2):
+        own = evidence.keypoints[evidence.keypoint_view == v, :2].double()
+        pick = own[torch.randint(own.shape[0], (2000,), generator=g)]
+        near.append(pick + 2 * sigma_px * torch.randn(2000, 2, generator=g, dtype=torch.float64))
+    near = torch.stack(near).clamp(min=0).minimum(torch.tensor(size, dtype=torch.float64) - 1)
+    pixels = torch.cat([pixels, near], dim=1)
+    got = AnalyticHeatmaps(evidence, size, sigma=rule).sample(pixels.float()).double()
+    want = brute_force(evidence, pixels.float().double(), rule)
+    assert want.max() > 0.9  # some queries sit on candidates
+    assert ((got - want).abs() <= rtol * want + 1e-6).all(), (got - want).abs().max()
 
 
 def test_sigma_rule_is_voxelposes_scale_adaptive_width():

@@ -16,6 +16,7 @@ from mvgnn.models.crg import (
     CRGNet,
     centre_target,
     query_batch,
+    query_tensors,
     sample_training_queries,
 )
 from mvgnn.models.mlp_baseline import MLPBaselineModule, MLPBaselineNet, num_parameters
@@ -81,6 +82,28 @@ def test_query_batch_fields_and_network_shapes(frames):
     seen = batch.mask.view(40, v).any(1)
     assert not seen[-4:].any() and seen[:-4].any()
     assert torch.isneginf(logits[~seen]).all() and torch.isfinite(logits[seen]).all()
+
+
+@pytest.mark.parametrize("body", [False, True])
+def test_query_tensors_equal_the_batch_fields(frames, body):
+    # The search's inputs (one projection of the queries and their body points, no PyG
+    # batch) are the training batch's fields, viewed [Q, V, ...]; its mask and coordinates
+    # are query_graphs' own.
+    model = CRGModule(**(BODY if body else SMALL))
+    frame = frames[1]
+    points = _mixed_points(frame, 40)
+    batch = query_batch(frame, points, model.offsets, body_offsets=model.body_offsets)
+    tensors = query_tensors(frame, points, model.offsets, body_offsets=model.body_offsets)
+    for got, want in zip(tensors, _dense(batch), strict=True):
+        assert got.dtype == want.dtype
+        torch.testing.assert_close(got, want, rtol=0, atol=0)
+    assert (~tensors[3]).any() and tensors[3].any()
+    torch.testing.assert_close(model.net.forward_dense(*tensors), model(batch), rtol=0, atol=0)
+    empty = query_tensors(frame, points[:0], model.offsets, body_offsets=model.body_offsets)
+    assert [tuple(t.shape) for t in empty] == [
+        (0, frame.num_views, tensors[0].shape[-1]), (0, frame.num_views, 3),
+        (0, frame.num_views, 1), (0, frame.num_views),
+    ]  # fmt: skip
 
 
 @pytest.mark.parametrize("body", [False, True])
@@ -296,8 +319,12 @@ def test_body_offsets_read_the_evidence_where_they_point(frames):
     source = frame_features(frame)
     for m, offset in enumerate(model.body_offsets):
         pixels = project(points + offset, frame.cameras)  # [V, Q, 2]
-        expected = source.sample(pixels).transpose(0, 1).reshape(24 * v, c).float()
-        torch.testing.assert_close(batch.x[:, (5 + m) * c : (6 + m) * c], expected)
+        expected = source.sample(pixels.float()).transpose(0, 1).reshape(24 * v, c)
+        # One projection of every body point rounds differently (~1e-13 px) from one per
+        # offset; float32 exponents turn a pixel's last bit into up to ~1e-4 of a feature.
+        torch.testing.assert_close(
+            batch.x[:, (5 + m) * c : (6 + m) * c], expected, rtol=1e-3, atol=1e-5
+        )
     assert batch.x[:, 5 * c :].abs().sum() > 0  # the people's evidence is found there
     # A query just in front of camera 0 whose offset point lies behind it reads 0 in view 0.
     cam = frame.cameras

@@ -14,7 +14,8 @@ from torch_geometric.testing import assert_module
 from torch_geometric.utils import dense_to_sparse, scatter, to_torch_coo_tensor
 
 from mvgnn.nn import EdgeConvE, split_first_linear
-from mvgnn.nn.dense import neighbour_index
+from mvgnn.nn.dense import aggregate_neighbours, neighbour_index, reduce_over_neighbours
+from mvgnn.nn.factorized import is_monotone_after_first_linear
 
 TOL = {"atol": 1e-5, "rtol": 1e-5}
 
@@ -454,6 +455,116 @@ def test_dense_gradients_agree_with_sparse():
     assert torch.autograd.gradcheck(dense, (x.requires_grad_(), edge_attr.requires_grad_()))
 
 
+# The dense path that reduces before the activations ##########################################
+
+_MONOTONE_TAILS = {
+    "linear": [],
+    "relu": [ReLU()],
+    "leaky": [torch.nn.LeakyReLU(0.2)],
+    "sigmoid": [torch.nn.Sigmoid()],
+    "tanh_relu6": [torch.nn.Tanh(), torch.nn.ReLU6()],
+}
+
+
+@pytest.mark.parametrize("tail", list(_MONOTONE_TAILS))
+@pytest.mark.parametrize("self_loops", [False, True])
+@pytest.mark.parametrize("with_mask", [False, True])
+@pytest.mark.parametrize("aggr", ["max", "min"])
+@pytest.mark.parametrize("width", [6, 32])  # fewer/more features than nodes: both routes
+def test_dense_reduced_equals_sparse(tail, self_loops, with_mask, aggr, width):
+    batch, nodes = 4, 5
+    x = torch.randn(batch, nodes, width)
+    mask = None
+    if with_mask:
+        mask = torch.rand(batch, nodes) > 0.3
+        mask[0] = torch.tensor([True, False, False, False, False])  # nodes 1-4: one neighbour
+        mask[1] = False  # nobody sends: all zeros
+        mask[2] = True
+    conv = EdgeConvE(Seq(Lin(2 * width, 7), *_MONOTONE_TAILS[tail]), aggr=aggr)
+    assert conv._reduces_before_tail(None)
+    out = conv.forward_dense(x, mask=mask, self_loops=self_loops)
+
+    flat_x, edge_index, _, _ = _sparse_equivalent(x, None, mask, self_loops)
+    assert_close(out.reshape(batch * nodes, -1), conv(flat_x, edge_index), **TOL)
+    conv.factorized = False  # the per-edge messages, then the reduction
+    assert not conv._reduces_before_tail(None)
+    assert_close(out, conv.forward_dense(x, mask=mask, self_loops=self_loops), **TOL)
+    if with_mask:
+        assert torch.equal(out[1], torch.zeros_like(out[1]))
+
+
+def test_dense_reduced_with_edge_nn_and_single_nodes():
+    x = torch.randn(3, 4, 6)
+    mask = torch.tensor([[True, True, False, True]] * 3)
+    conv = EdgeConvE(Seq(Lin(12, 5), ReLU()), edge_nn=Seq(Lin(6, 2)))
+    out, edge_out = conv.forward_dense(x, mask=mask)
+    flat_x, edge_index, _, pairs = _sparse_equivalent(x, None, mask, self_loops=False)
+    expected, expected_edges = conv(flat_x, edge_index)
+    assert_close(out.reshape(12, -1), expected, **TOL)
+    assert_close(edge_out[pairs], expected_edges, **TOL)
+    single = EdgeConvE(Seq(Lin(8, 3), ReLU()))
+    assert torch.equal(single.forward_dense(torch.randn(2, 1, 4)), torch.zeros(2, 1, 3))
+
+
+def test_dense_reduced_gradients():
+    x = torch.randn(2, 4, 3, dtype=torch.double)
+    mask = torch.tensor([[True, True, False, True], [False, True, False, False]])
+    conv = EdgeConvE(Seq(Lin(6, 5), torch.nn.Tanh())).double()
+    assert conv._reduces_before_tail(None)
+
+    def dense(x):
+        return conv.forward_dense(x, mask=mask)
+
+    assert torch.autograd.gradcheck(dense, (x.requires_grad_(),))
+    # The same gradients as the per-edge messages (no ties in random data).
+    x.grad = None
+    dense(x).square().sum().backward()
+    reduced = x.grad.clone()
+    conv.factorized = False
+    x.grad = None
+    dense(x).square().sum().backward()
+    assert_close(reduced, x.grad)
+
+
+def test_which_networks_reduce_before_the_tail():
+    reduce = [Lin(4, 2), Seq(Lin(4, 2)), Seq(Lin(4, 2), ReLU()), Seq(PygLinear(4, 2), ReLU()),
+              Seq(Lin(4, 2), torch.nn.LeakyReLU(0.0), torch.nn.Identity())]  # fmt: skip
+    for network in reduce:
+        assert is_monotone_after_first_linear(network), network
+    keep = [
+        Seq(Lin(4, 3), ReLU(), Lin(3, 2)),  # a second layer: max does not commute with it
+        Seq(Lin(4, 2), torch.nn.LeakyReLU(-0.5)),  # decreasing on one side
+        Seq(Lin(4, 2), torch.nn.GELU()),  # not monotone
+        Seq(Lin(4, 2), torch.nn.Dropout(0.5)),
+        MLP([4, 2]),  # PyG's MLP: its forward may normalise
+        Seq(PygLinear(-1, 2), ReLU()),  # lazy, not initialised
+        Seq(),
+    ]
+    for network in keep:
+        assert not is_monotone_after_first_linear(network), network
+    assert not EdgeConvE(Seq(Lin(8, 2), ReLU()), aggr="mean")._reduces_before_tail(None)
+    assert not EdgeConvE(Seq(Lin(9, 2), ReLU()))._reduces_before_tail(torch.zeros(1, 1))
+
+
+@pytest.mark.parametrize("nodes", [1, 2, 3, 5, 8])
+def test_reduce_over_neighbours_equals_gathered_messages(nodes):
+    values = torch.randn(6, nodes, 3)
+    values[1, -1] = values[1, 0]  # ties
+    mask = torch.rand(6, nodes) > 0.4
+    mask[0] = False
+    mask[1] = True
+    for self_loops in (False, True):
+        nbr = neighbour_index(nodes, self_loops)
+        for aggr in ("max", "min"):
+            reduced, has = reduce_over_neighbours(values, mask, aggr, self_loops)
+            want = aggregate_neighbours(values[:, nbr], mask[:, nbr], aggr)
+            assert torch.equal(has, mask[:, nbr].any(dim=2))
+            assert torch.equal(reduced[has], want[has])
+            assert torch.isinf(reduced[~has]).all()
+    with pytest.raises(ValueError, match="'max' or 'min'"):
+        reduce_over_neighbours(values, None, "mean")
+
+
 def test_readme_point_cloud_example():
     # The README snippet: EdgeConvE on a kNN graph of a point cloud, edges built in plain torch.
     pos = torch.rand(100, 3)
@@ -495,6 +606,10 @@ def test_compile_dense_no_graph_breaks():
     torch._dynamo.reset()
     compiled = torch.compile(conv.forward_dense, dynamic=True, fullgraph=True)
     assert_close(compiled(x, edge_attr, mask), conv.forward_dense(x, edge_attr, mask), **TOL)
+    reduced = EdgeConvE.mlp(8, 6, act_last=True)  # CRG's layers: reduced before the ReLU
+    assert reduced._reduces_before_tail(None)
+    compiled = torch.compile(reduced.forward_dense, dynamic=True, fullgraph=True)
+    assert_close(compiled(x, mask=mask), reduced.forward_dense(x, mask=mask), **TOL)
 
 
 # The benchmark script #########################################################################
