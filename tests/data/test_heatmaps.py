@@ -119,6 +119,10 @@ def test_analytic_heatmaps_chunking_and_device_copy(monkeypatch):
     monkeypatch.setattr(heatmaps_module, "_SAMPLE_CHUNK_ELEMENTS", 2 * 16 * 3 * 10)  # 10 a chunk
     chunked = AnalyticHeatmaps(evidence, SIZE).to(torch.float64).sample(pixels.double())
     torch.testing.assert_close(chunked.float(), whole)
+    # With autograd the chunks' maxima are concatenated, without it written into one buffer.
+    tracked = AnalyticHeatmaps(evidence, SIZE).sample(pixels.clone().requires_grad_(True))
+    assert tracked.requires_grad
+    assert torch.equal(tracked.detach(), AnalyticHeatmaps(evidence, SIZE).sample(pixels))
     # The float64 copy lifts its table again: the float64 function of the float32 table
     # (its positions and widths rounded to float32), not the float32 lift cast up.
     want = brute_force(evidence, pixels.double())
