@@ -20,6 +20,9 @@ search:                 # CRG search settings to override (null: the checkpoint'
   pair_seed_gap: null
   pair_seed_threshold: null
   pair_seed_rays: null
+  mean_radius: null
+  mean_step: null
+  mean_power: null
 estimator:              # initial poses of the people found (null: localisation only)
   name: triangulation   # triangulation | heatmap_fusion | volumetric (+ checkpoint) | ground_truth
 prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)

@@ -35,6 +35,10 @@ search:
                                # this close (not in the paper; 0: off)
   pair_seed_threshold: 0.3     # a seed becomes a proposal at this confidence
   pair_seed_rays: unmatched    # unmatched: the candidates the matcher left alone | all
+  mean_radius: 0.0             # mm; > 0: each centre found moves to the confidence-weighted
+                               # mean of a ball of this radius around it (not in the paper)
+  mean_step: 100.0             # mm, that ball's lattice step
+  mean_power: 3.0              # weights confidence ** power
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -1,9 +1,13 @@
 # @package _global_
 # The paper's chain for real time on a CPU: the shipped MMG, the shipped CRG that also reads
-# the evidence in world space (model=crg_fused: the same cost as the paper's CRG, more
-# accurate), the triangulation estimator and the shipped PRG, with the cheaper CRG search of
-# experiments/results/crg_search_sweep.md (the lattice step shrinks by 0.5 per level instead
-# of the paper's 0.25: 3 levels 200 -> 100 -> 50 mm, 2.5x fewer queries, the same accuracy).
+# the evidence in world space (model=crg_fused), the triangulation estimator and the shipped
+# PRG. CRG's search: one coarse level (the 19 lattice points at 200 mm steps within 300 mm
+# of each proposal), then each centre found moves to the confidence^3-weighted mean of a
+# 250 mm ball around it (81 points at 100 mm; mvgnn.models.search.weighted_mean_refinement,
+# not in the paper). It replaces the finer levels of the paper's search at about their cost
+# and adds 5 centre mAP on synthetic validation scenes (experiments/results/bench.md).
+# search.eps=50 search.mean_radius=0 restores the paper's levels (with the 0.5 shrink of
+# experiments/results/crg_search_sweep.md: 200 -> 100 -> 50 mm).
 matcher: learned
 mmg_checkpoint: shipped
 threshold: auto
@@ -11,5 +15,9 @@ refiner: crg
 refiner_checkpoint: shipped:crg_fused
 search:
   step_factor: 0.5
+  eps: 200.0
+  mean_radius: 250.0
+  mean_step: 100.0
+  mean_power: 3.0
 estimator: {name: triangulation}
 prg_checkpoint: shipped

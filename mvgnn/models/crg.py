@@ -44,6 +44,7 @@ from mvgnn.models.search import (
     coarse_to_fine_search,
     cube_search,
     ray_pair_seeds,
+    weighted_mean_refinement,
 )
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
@@ -77,6 +78,9 @@ SEARCH_DEFAULTS: dict = {
     "pair_seed_gap": 0.0,
     "pair_seed_threshold": 0.3,
     "pair_seed_rays": "unmatched",
+    "mean_radius": 0.0,
+    "mean_step": 100.0,
+    "mean_power": 3.0,
 }
 SEARCH_MODES = ("paper", "official")
 #: Whose rays pair into seeds: the 2D centre candidates the matcher left unmatched, or all.
@@ -92,7 +96,9 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     refinement), ``r0``, ``cube_half_width``, ``nms_distance`` >= 0; ``0 < radius_factor <=
     1``, ``0 < step_factor < 1`` (the lattice must shrink), ``cube_points`` a whole number
     >= 1, ``score_threshold`` and ``pair_seed_threshold`` in [0, 1] (confidences),
-    ``pair_seed_gap`` >= 0 mm (0: no seeds) and ``pair_seed_rays`` one of :data:`SEED_RAYS`.
+    ``pair_seed_gap`` >= 0 mm (0: no seeds), ``pair_seed_rays`` one of :data:`SEED_RAYS`,
+    ``mean_radius`` >= 0 mm (0: no :func:`~mvgnn.models.search.weighted_mean_refinement`),
+    ``mean_step`` > 0 mm and ``mean_power`` > 0.
     """
     s = settings
     if s["mode"] not in SEARCH_MODES:
@@ -119,6 +125,9 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
         ("score_threshold", 0 <= s["score_threshold"] <= 1, "in [0, 1] (a confidence)"),
         ("pair_seed_gap", s["pair_seed_gap"] >= 0, ">= 0 mm (0: no seeds)"),
         ("pair_seed_threshold", 0 <= s["pair_seed_threshold"] <= 1, "in [0, 1] (a confidence)"),
+        ("mean_radius", s["mean_radius"] >= 0, ">= 0 mm (0: no weighted mean)"),
+        ("mean_step", s["mean_step"] > 0, "> 0 mm"),
+        ("mean_power", s["mean_power"] > 0, "> 0"),
     ]  # fmt: skip
     for key, ok, expected in rules:
         if not ok:
@@ -583,18 +592,25 @@ class CentreScorerModule(FrameGraphModule):
                     ray_origin.to(proposals), ray_direction.to(proposals), frame.space_center,
                     frame.space_size, s["pair_seed_gap"],
                 )  # fmt: skip
-            return coarse_to_fine_search(
+            found = coarse_to_fine_search(
                 score, proposals, r0=s["r0"], tau0=s["tau0"], radius_factor=s["radius_factor"],
                 step_factor=s["step_factor"], eps=s["eps"], nms_distance=s["nms_distance"],
                 score_threshold=threshold, seeds=seeds,
                 seed_threshold=s["pair_seed_threshold"],
             )  # fmt: skip
-        return cube_search(
-            score, proposals, half_width=s["cube_half_width"], points_per_axis=s["cube_points"],
-            ray_origins=ray_origin, ray_directions=ray_direction,
-            space_center=frame.space_center, space_size=frame.space_size,
-            ray_step=s["ray_step"], nms_distance=s["nms_distance"], score_threshold=threshold,
-        )  # fmt: skip
+        else:
+            found = cube_search(
+                score, proposals, half_width=s["cube_half_width"],
+                points_per_axis=s["cube_points"], ray_origins=ray_origin,
+                ray_directions=ray_direction, space_center=frame.space_center,
+                space_size=frame.space_size, ray_step=s["ray_step"],
+                nms_distance=s["nms_distance"], score_threshold=threshold,
+            )  # fmt: skip
+        if s["mean_radius"] > 0:
+            found = weighted_mean_refinement(
+                score, found, s["mean_radius"], s["mean_step"], s["mean_power"]
+            )
+        return found
 
     def on_validation_batch_end(self, outputs, batch, batch_idx: int, dataloader_idx: int = 0):
         """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres

@@ -15,6 +15,10 @@ are a Python loop.
   the matcher left unmatched, or all of them) pass close to each other, the midpoint is
   scored; the good ones become proposals too, so a person the matcher missed can still be
   found, at one query per seed.
+* :func:`weighted_mean_refinement` (an option here, not in the paper): after either search,
+  each found centre moves to the confidence-weighted mean of a ball of queries around it,
+  a local soft-argmax like VoxelPose's, which averages out the noise of a single best
+  query.
 * :func:`cube_search`, the official code's variant: one level, a cubic ``8^3`` lattice of
   +-200 mm around each coarse centre, plus coarse proposals found along the rays of the 2D
   centre candidates that matched no other view.
@@ -44,6 +48,7 @@ __all__ = [
     "ray_pair_seeds",
     "ray_points",
     "search_levels",
+    "weighted_mean_refinement",
 ]
 
 #: ``points [Q, 3] (mm) -> confidences [Q]``.
@@ -398,3 +403,38 @@ def cube_search(
     centres, scores = _refine(scorer, centres, offsets, func)
     queries += centres.shape[0] * offsets.shape[0]
     return _finish(centres, scores, queries, nms_distance, score_threshold)
+
+
+def weighted_mean_refinement(
+    scorer: Scorer,
+    result: SearchResult,
+    radius: float = 250.0,
+    step: float = 100.0,
+    power: float = 3.0,
+) -> SearchResult:
+    """Each centre of ``result`` moved to the mean of the :func:`ball_lattice` ``(radius,
+    step)`` (mm) around it, weighted by ``confidence ** power``: all centres' balls in one
+    scorer call.
+
+    A search keeps its best single query, whose confidence is the network's at one point;
+    the weighted mean of the ball reads the confidence's whole local bump (a soft-argmax:
+    ``power`` between the plain mean, 1, and the argmax, infinity). A centre whose ball
+    scores 0 everywhere stays; the scores stay the search's. On 100 synthetic validation
+    scenes the centre error of `pipeline=realtime`'s CRG drops enough for +5 centre mAP
+    (``experiments/results/bench.md``).
+    """
+    func = "weighted_mean_refinement"
+    if not (radius > 0 and step > 0 and power > 0):
+        raise ValueError(f"{func}: need radius, step > 0 mm and power > 0, got {radius}, {step}, "
+                         f"{power}")  # fmt: skip
+    centres = _check_points(result.centres, "centres", func)
+    if centres.shape[0] == 0:
+        return result
+    ball = ball_lattice(radius, step, dtype=centres.dtype, device=centres.device)
+    points = centres[:, None, :] + ball[None]  # [M, L, 3]
+    weights = _score(scorer, points.reshape(-1, 3), func).reshape(points.shape[:2])
+    weights = weights.to(points.dtype).clamp(min=0) ** power
+    total = weights.sum(dim=1, keepdim=True)
+    mean = (weights[..., None] * points).sum(dim=1) / total.clamp_min(torch.finfo(total.dtype).tiny)
+    moved = torch.where(total > 0, mean, centres)
+    return SearchResult(moved, result.scores, result.queries + points.shape[0] * points.shape[1])

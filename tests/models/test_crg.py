@@ -273,6 +273,15 @@ def test_search_with_the_network_as_scorer(frames):
     assert count > 0 and nobody.queries > count and (nobody.queries - count) % 198 == 0
     assert nobody.centres.shape[0] > 0
     assert model.refine(frame, torch.zeros(0, 3), score_threshold=0.0).queries == 0
+    # The weighted mean of a ball around each centre found: one more call, 81 queries each.
+    meaned = CRGModule(search={"mean_radius": 250.0, "mean_step": 100.0}, **SMALL)
+    meaned.load_state_dict(model.state_dict())
+    moved = meaned.refine(frame, truth + 50.0, score_threshold=0.0)
+    assert moved.queries == result.queries + 81 * result.centres.shape[0]
+    torch.testing.assert_close(moved.scores, result.scores)
+    assert (moved.centres - result.centres).norm(dim=1).max() > 1.0
+    with pytest.raises(ValueError, match=r"model\.search\.mean_power: -1"):
+        CRGModule(search={"mean_power": -1.0})
     with pytest.raises(ValueError, match=r"unknown model\.search keys"):
         CRGModule(search={"radius": 3.0})
     with pytest.raises(ValueError, match=r"model\.search\.mode"):

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from mvgnn.models.search import (
+    SearchResult,
     ball_lattice,
     coarse_to_fine_search,
     cube_lattice,
@@ -17,6 +18,7 @@ from mvgnn.models.search import (
     ray_pair_seeds,
     ray_points,
     search_levels,
+    weighted_mean_refinement,
 )
 
 
@@ -236,3 +238,46 @@ def test_seeded_search_finds_a_person_the_matcher_missed_for_one_query_a_seed():
     # Seeds alone (no proposal at all) are searched too.
     alone = coarse_to_fine_search(PeakScorer(peaks), torch.zeros(0, 3), seeds=seeds)
     assert alone.centres.shape == (2, 3)
+
+
+def test_weighted_mean_refinement_is_the_weighted_mean_of_the_ball():
+    peaks = torch.tensor([[0.0, 0.0, 900.0], [2500.0, 0.0, 900.0]], dtype=torch.float64)
+    scorer = PeakScorer(peaks)
+    off = peaks + torch.tensor([[80.0, -60.0, 40.0], [-50.0, 30.0, 70.0]], dtype=torch.float64)
+    found = SearchResult(off, torch.tensor([0.9, 0.8], dtype=torch.float64), 100)
+    out = weighted_mean_refinement(scorer, found, 250.0, 100.0, 3.0)
+    assert scorer.calls == [2 * 81]  # both balls in one call
+    assert out.queries == 100 + 2 * 81 and torch.equal(out.scores, found.scores)
+    ball = ball_lattice(250.0, 100.0, dtype=torch.float64)
+    for i in range(2):  # the definition, one centre at a time
+        points = off[i] + ball
+        w = scorer(points) ** 3
+        torch.testing.assert_close(out.centres[i], (w[:, None] * points).sum(0) / w.sum())
+    # On a symmetric bump the mean moves each centre towards its peak.
+    before = (off - peaks).norm(dim=1)
+    assert ((out.centres - peaks).norm(dim=1) < 0.8 * before).all()
+
+
+def test_weighted_mean_refinement_averages_out_a_spike():
+    # A broad bump at the origin and a narrow, higher spike 120 mm off it: the best single
+    # query is the spike; one weighted mean of the ball around it moves it a third of the
+    # way to the bump (a ball centred off a bump averages part of it).
+    def scorer(points):
+        bump = torch.exp(-points.square().sum(1) / (2 * 200.0**2))
+        spike = 1.2 * torch.exp(-(points - torch.tensor([120.0, 0.0, 0.0])).square().sum(1) / 50.0)
+        return torch.maximum(bump, spike)
+
+    found = SearchResult(torch.tensor([[120.0, 0.0, 0.0]]), torch.tensor([1.2]), 0)
+    out = weighted_mean_refinement(scorer, found, 250.0, 100.0, 1.0)
+    assert out.centres[0].norm() < 90.0 and out.centres[0, 1:].abs().max() < 1e-3
+
+
+def test_weighted_mean_refinement_edge_cases():
+    nothing = SearchResult(torch.zeros(0, 3), torch.zeros(0), 7)
+    assert weighted_mean_refinement(PeakScorer([[0.0, 0.0, 0.0]]), nothing) is nothing
+    zero = SearchResult(torch.tensor([[1.0, 2.0, 3.0]]), torch.tensor([0.6]), 0)
+    out = weighted_mean_refinement(lambda p: torch.zeros(p.shape[0]), zero)
+    assert torch.equal(out.centres, zero.centres)  # a ball that scores 0 everywhere: stays
+    for bad in ({"radius": 0.0}, {"step": -1.0}, {"power": 0.0}):
+        with pytest.raises(ValueError, match="weighted_mean_refinement"):
+            weighted_mean_refinement(PeakScorer([[0.0, 0.0, 0.0]]), zero, **bad)
