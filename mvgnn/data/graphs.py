@@ -31,6 +31,7 @@ from mvgnn.geometry import (
     Camera,
     epipolar_distance_from_matrix,
     essential_matrix,
+    in_image,
     project,
     undistort_points,
 )
@@ -38,7 +39,6 @@ from mvgnn.geometry import (
 __all__ = [
     "MultiViewGraph",
     "camera_fields",
-    "in_image",
     "matching_graph",
     "per_view",
     "pose_graphs",
@@ -235,14 +235,6 @@ def _set_slices(
     return batch
 
 
-def in_image(pixel: Tensor, depth: Tensor, image_size: Tensor) -> Tensor:
-    """``[V, N]`` bool: in front of camera ``v`` (``depth [V, N] > 0``) and inside its image
-    (``pixel [V, N, 2]`` within the outer edges of the border pixels of ``image_size [V, 2]``,
-    (width, height) px): the views of a query graph that see its point."""
-    size = image_size.to(pixel.dtype)[:, None, :]
-    return (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)
-
-
 def query_graphs(
     points: Tensor,
     cameras: Camera,
@@ -385,8 +377,7 @@ def pose_graphs(
     edge_attr = torch.nn.functional.one_hot(edge_type, 2).to(poses.dtype).repeat(num_people, 1)
 
     pixel, depth = project(poses.reshape(1, -1, 3), cameras, return_depth=True)  # [V, P J, *]
-    size = cameras.image_size.to(pixel.dtype)[:, None, :]
-    inside = (depth > 0) & (pixel >= -0.5).all(-1) & (pixel <= size - 0.5).all(-1)
+    inside = in_image(pixel, depth, cameras.image_size)
 
     # [V, P, J] -> node order p * V J + v * J + j
     def person_major(t: Tensor) -> Tensor:

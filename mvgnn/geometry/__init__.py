@@ -13,6 +13,7 @@ from mvgnn.geometry.epipolar import (
 from mvgnn.geometry.projection import (
     Rays,
     distort_normalized,
+    in_image,
     pixel_rays,
     project,
     undistort_points,
@@ -40,6 +41,7 @@ __all__ = [
     "epipolar_distance",
     "epipolar_distance_from_matrix",
     "epipolar_lines",
+    "in_image",
     "essential_matrix",
     "fundamental_matrix",
     "look_at_rotation",

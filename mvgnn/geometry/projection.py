@@ -28,6 +28,7 @@ from mvgnn.geometry.camera import Camera
 __all__ = [
     "Rays",
     "distort_normalized",
+    "in_image",
     "pixel_rays",
     "project",
     "undistort_points",
@@ -147,6 +148,14 @@ def project(
         normalized = distort_normalized(normalized, camera.dist)
     pixels = _to_pixels(normalized, camera.K)
     return (pixels, depth) if return_depth else pixels
+
+
+def in_image(pixels: Tensor, depth: Tensor, image_size: Tensor) -> Tensor:
+    """``[V, N]`` bool: in front of camera ``v`` (``depth [V, N] > 0``, mm) and inside its
+    image (``pixels [V, N, 2]`` within the outer edges of the border pixels of
+    ``image_size [V, 2]``, (width, height) px): where camera ``v`` sees the point."""
+    size = image_size.to(pixels.dtype)[:, None, :]
+    return (depth > 0) & (pixels >= -0.5).all(-1) & (pixels <= size - 0.5).all(-1)
 
 
 def undistort_points(

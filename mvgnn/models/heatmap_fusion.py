@@ -52,7 +52,7 @@ from torch import Tensor
 
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import EXPONENT_CUTOFF
-from mvgnn.geometry import Camera, project
+from mvgnn.geometry import Camera, in_image, project
 from mvgnn.models.descriptors import MODEL_SIGMA
 from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.skeletons import get_skeleton
@@ -307,8 +307,7 @@ class HeatmapFusionPoseEstimator:
         """
         view = tables["pair_view"]
         pixels, depth = project(points[tables["pair_query"]], cams[view], return_depth=True)
-        size = cams.image_size[view].to(pixels.dtype)[:, None, :]
-        sees = (depth > 0) & ((pixels >= -0.5) & (pixels <= size - 0.5)).all(-1)  # [A, N]
+        sees = in_image(pixels, depth, cams.image_size[view])  # [A, N]
         entry, entry_pair = tables["entry"], tables["entry_pair"]
         at = pixels[entry_pair]  # [E, N, 2]
         dx = at[..., 0] - entry[:, 0, None]

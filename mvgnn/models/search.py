@@ -411,17 +411,20 @@ def weighted_mean_refinement(
     radius: float = 250.0,
     step: float = 100.0,
     power: float = 3.0,
+    *,
+    nms_distance: float = 300.0,
+    score_threshold: float = 0.0,
 ) -> SearchResult:
     """Each centre of ``result`` moved to the mean of the :func:`ball_lattice` ``(radius,
-    step)`` (mm) around it, weighted by ``confidence ** power``: all centres' balls in one
-    scorer call.
+    step)`` (mm) around it, weighted by ``confidence ** power`` (all centres' balls in one
+    scorer call); then :func:`nms_3d` (``nms_distance``) and ``score >= score_threshold``.
 
     A search keeps its best single query, whose confidence is the network's at one point;
     the weighted mean of the ball reads the confidence's whole local bump (a soft-argmax:
-    ``power`` between the plain mean, 1, and the argmax, infinity). A centre whose ball
-    scores 0 everywhere stays; the scores stay the search's. On 100 synthetic validation
-    scenes the centre error of `pipeline=realtime`'s CRG drops enough for +5 centre mAP
-    (``experiments/results/bench.md``).
+    ``power`` between the plain mean, 1, and the argmax, infinity). A centre's score becomes
+    the best of its search score and its ball's, so a centre the search found below the
+    threshold can pass it here (CRG hands over its centres down to half its threshold). A
+    centre whose ball scores 0 everywhere stays where it is.
     """
     func = "weighted_mean_refinement"
     if not (radius > 0 and step > 0 and power > 0):
@@ -432,9 +435,11 @@ def weighted_mean_refinement(
         return result
     ball = ball_lattice(radius, step, dtype=centres.dtype, device=centres.device)
     points = centres[:, None, :] + ball[None]  # [M, L, 3]
-    weights = _score(scorer, points.reshape(-1, 3), func).reshape(points.shape[:2])
-    weights = weights.to(points.dtype).clamp(min=0) ** power
+    confidence = _score(scorer, points.reshape(-1, 3), func).reshape(points.shape[:2])
+    weights = confidence.to(points.dtype).clamp(min=0) ** power
     total = weights.sum(dim=1, keepdim=True)
     mean = (weights[..., None] * points).sum(dim=1) / total.clamp_min(torch.finfo(total.dtype).tiny)
     moved = torch.where(total > 0, mean, centres)
-    return SearchResult(moved, result.scores, result.queries + points.shape[0] * points.shape[1])
+    scores = torch.maximum(result.scores, confidence.max(dim=1).values.to(result.scores))
+    queries = result.queries + points.shape[0] * points.shape[1]
+    return _finish(moved, scores, queries, nms_distance, score_threshold)

@@ -33,7 +33,7 @@ from torch import Tensor
 
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL
-from mvgnn.geometry import project
+from mvgnn.geometry import in_image, project
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features
 from mvgnn.models.initial_pose import InitialPoses
@@ -58,8 +58,7 @@ def fused_evidence(
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     pixels, depth = project(points, frame.cameras, return_depth=True)  # [V, N, 2], [V, N]
-    size = frame.cameras.image_size.to(pixels.dtype)[:, None, :]
-    seen = (depth > 0) & ((pixels >= -0.5) & (pixels <= size - 0.5)).all(dim=-1)
+    seen = in_image(pixels, depth, frame.cameras.image_size)
     # A point on a camera's plane has no finite pixel; it is unseen and must read 0, not NaN.
     pixels = torch.where(seen[..., None], pixels, torch.zeros_like(pixels))
     values = frame_features(frame).sample(pixels)  # [V, N, 16]

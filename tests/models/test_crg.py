@@ -278,8 +278,12 @@ def test_search_with_the_network_as_scorer(frames):
     meaned.load_state_dict(model.state_dict())
     moved = meaned.refine(frame, truth + 50.0, score_threshold=0.0)
     assert moved.queries == result.queries + 81 * result.centres.shape[0]
-    torch.testing.assert_close(moved.scores, result.scores)
-    assert (moved.centres - result.centres).norm(dim=1).max() > 1.0
+    assert moved.scores.min() >= result.scores.min() - 1e-6  # the ball's best or the search's
+    assert (moved.centres[:, None] - result.centres[None]).norm(dim=2).min(1).values.max() > 1.0
+    # It receives the search's centres down to half the threshold and applies the threshold.
+    strict = CRGModule(search={"mean_radius": 250.0, "score_threshold": 0.99}, **SMALL)
+    strict.load_state_dict(model.state_dict())
+    assert (strict.refine(frame, truth + 50.0).scores >= 0.99).all()
     with pytest.raises(ValueError, match=r"model\.search\.mean_power: -1"):
         CRGModule(search={"mean_power": -1.0})
     with pytest.raises(ValueError, match=r"unknown model\.search keys"):

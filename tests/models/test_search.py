@@ -244,18 +244,27 @@ def test_weighted_mean_refinement_is_the_weighted_mean_of_the_ball():
     peaks = torch.tensor([[0.0, 0.0, 900.0], [2500.0, 0.0, 900.0]], dtype=torch.float64)
     scorer = PeakScorer(peaks)
     off = peaks + torch.tensor([[80.0, -60.0, 40.0], [-50.0, 30.0, 70.0]], dtype=torch.float64)
-    found = SearchResult(off, torch.tensor([0.9, 0.8], dtype=torch.float64), 100)
+    found = SearchResult(off, torch.tensor([0.5, 0.99], dtype=torch.float64), 100)
     out = weighted_mean_refinement(scorer, found, 250.0, 100.0, 3.0)
     assert scorer.calls == [2 * 81]  # both balls in one call
-    assert out.queries == 100 + 2 * 81 and torch.equal(out.scores, found.scores)
+    assert out.queries == 100 + 2 * 81
     ball = ball_lattice(250.0, 100.0, dtype=torch.float64)
-    for i in range(2):  # the definition, one centre at a time
+    order = [1, 0]  # best first: centre 0's ball lifts it to its best point, below 0.99
+    for rank, i in enumerate(order):  # the definition, one centre at a time
         points = off[i] + ball
         w = scorer(points) ** 3
-        torch.testing.assert_close(out.centres[i], (w[:, None] * points).sum(0) / w.sum())
+        torch.testing.assert_close(out.centres[rank], (w[:, None] * points).sum(0) / w.sum())
+        want = max(float(found.scores[i]), float(scorer(points).max()))
+        assert out.scores[rank].item() == pytest.approx(want)
     # On a symmetric bump the mean moves each centre towards its peak.
-    before = (off - peaks).norm(dim=1)
-    assert ((out.centres - peaks).norm(dim=1) < 0.8 * before).all()
+    before = (off - peaks[order]).norm(dim=1)
+    assert ((out.centres - peaks[order]).norm(dim=1) < 0.8 * before[order]).all()
+    # NMS and the threshold come after: a duplicate goes, a low centre is lifted or dropped.
+    twice = SearchResult(torch.cat([off[:1], off[:1] + 100.0]), torch.tensor([0.1, 0.2]), 0)
+    one = weighted_mean_refinement(scorer, twice, nms_distance=300.0, score_threshold=0.9)
+    assert one.centres.shape == (1, 3) and one.scores[0] > 0.9
+    far = SearchResult(torch.tensor([[9000.0, 0.0, 900.0]]), torch.tensor([0.2]), 0)
+    assert weighted_mean_refinement(scorer, far, score_threshold=0.3).centres.shape == (0, 3)
 
 
 def test_weighted_mean_refinement_averages_out_a_spike():
