@@ -575,7 +575,10 @@ class CentreScorerModule(FrameGraphModule):
         candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
         official variant, and the paper's with ``pair_seed_gap > 0`` (where two of them
         nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`; ``pair_seed_rays: all``:
-        the rays of every 2D centre candidate of the frame instead)."""
+        the rays of every 2D centre candidate of the frame instead). With ``mean_radius >
+        0`` the centres found down to half the threshold then move to the weighted mean of a
+        ball around them (:func:`~mvgnn.models.search.weighted_mean_refinement`), which applies
+        the threshold."""
         s = self.search_settings
         threshold = s["score_threshold"] if score_threshold is None else score_threshold
         final_threshold = threshold
