@@ -354,14 +354,15 @@ class AnalyticHeatmaps:
         self._origin = (0.5 * (_image_sizes(image_size, num_views, "AnalyticHeatmaps") - 1))[
             :, None, :
         ]  # [V, 1, 2] float64
-        centred = table.view(num_views, -1, 4).clone()
-        centred[..., :2] -= self._origin
-        self._lifted = self._lift(centred).to(dtype)  # [V, 16 Kmax, 4]
+        self._lifted = self._lift(table.view(num_views, -1, 4), self._origin).to(dtype)
 
     @staticmethod
-    def _lift(table: Tensor) -> Tensor:
-        """``[..., 4]`` (x, y, s, 1 / 2 sigma^2) float64 -> the lifted candidates ``[..., 4]``."""
-        x, y, s, inv = table.unbind(-1)
+    def _lift(table: Tensor, origin: Tensor) -> Tensor:
+        """``[V, L, 4]`` (x, y, s, 1 / 2 sigma^2) -> the lifted candidates ``[V, L, 4]`` in
+        float64, their pixels taken relative to ``origin [V, 1, 2]``."""
+        table = table.double()
+        x, y = (table[..., :2] - origin.to(table.device)).unbind(-1)
+        s, inv = table[..., 2], table[..., 3]
         last = torch.log(s.clamp(min=1e-300)) - inv * (x * x + y * y)
         last = torch.where(s > 0, last, torch.full_like(last, _NEVER))
         return torch.stack([2 * inv * x, 2 * inv * y, -inv, last], dim=-1)
@@ -385,9 +386,8 @@ class AnalyticHeatmaps:
         out.image_size = self.image_size.to(device=device, dtype=dtype)
         out.counts = self.counts.to(device=device)
         out._origin = self._origin.to(device=device)
-        centred = self.table.double().view(self.num_views, -1, 4).clone()
-        centred[..., :2] -= self._origin.to(centred.device)
-        out._lifted = self._lift(centred).to(device=device, dtype=dtype)
+        table = self.table.view(self.num_views, -1, 4)
+        out._lifted = self._lift(table, self._origin).to(device=device, dtype=dtype)
         return out
 
     def sample(self, pixels: Tensor) -> Tensor:
