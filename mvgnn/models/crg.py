@@ -365,7 +365,7 @@ def query_tensors(
     (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`).
     """
     if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
-        raise ValueError("query_batch: offsets must start with the origin (ring_offsets does)")
+        raise ValueError("query_tensors: offsets must start with the origin (ring_offsets does)")
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     num_queries, num_views = points.shape[0], frame.num_views
     body = torch.zeros(0, 3) if body_offsets is None else body_offsets

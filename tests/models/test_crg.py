@@ -99,6 +99,8 @@ def test_query_tensors_equal_the_batch_fields(frames, body):
         torch.testing.assert_close(got, want, rtol=0, atol=0)
     assert (~tensors[3]).any() and tensors[3].any()
     torch.testing.assert_close(model.net.forward_dense(*tensors), model(batch), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="offsets must start with the origin"):
+        query_tensors(frame, points, model.offsets[1:])
     empty = query_tensors(frame, points[:0], model.offsets, body_offsets=model.body_offsets)
     assert [tuple(t.shape) for t in empty] == [
         (0, frame.num_views, tensors[0].shape[-1]), (0, frame.num_views, 3),
