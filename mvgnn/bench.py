@@ -2,8 +2,9 @@
 
 For each number of people (synthetic scenes through the configured rig, ``scenes`` layouts
 each), every stage of the configured chain is run on its own under ``torch.inference_mode``
-and timed: the evidence features (the analytic heatmaps of the frame), MMG (matching graph +
-edge scores), clustering + triangulation, the CRG search, the initial poses, PRG, and the
+and timed: the evidence features (the analytic heatmaps of the frame, built once and read by
+MMG, CRG, PRG and the volumetric detector, as in the pipeline), MMG (matching graph + edge
+scores), clustering + triangulation, the CRG search, the initial poses, PRG, and the
 whole chain end to end (``total``). Stages are interleaved round-robin (each repeat runs every
 stage of every scene once) so that the machine's drift hits them alike; figures are medians.
 The VoxelPose-style volumetric person detector runs on the same frames in the same loop.
@@ -104,8 +105,11 @@ class _Stages:
 
         p, state = self.pipeline, {}
 
+        def evidence():  # built once a frame and read by MMG, CRG and PRG, as in the pipeline
+            state["source"] = frame_features(frame)
+
         def mmg():
-            state["graph"] = graph = p.matcher.build_graph(frame)
+            state["graph"] = graph = p.matcher.build_graph(frame, source=state["source"])
             state["pairs"] = p.matcher.pair_scores(graph)
 
         def cluster_triangulate():
@@ -121,7 +125,7 @@ class _Stages:
 
         def crg():
             if p.refiner is not None:
-                refined = p.refiner.refine(frame, state["proposals"])
+                refined = p.refiner.refine(frame, state["proposals"], source=state["source"])
                 state["centres"] = refined.centres.to(frame.cameras.dtype).reshape(-1, 3)
                 state["queries"] = int(refined.queries)
 
@@ -130,10 +134,13 @@ class _Stages:
 
         def prg():
             if p.prg is not None:
-                p.prg.refine(frame, state["centres"], state["initial"], drop_unsure=False)
+                p.prg.refine(
+                    frame, state["centres"], state["initial"], drop_unsure=False,
+                    source=state["source"],
+                )  # fmt: skip
 
         steps = {
-            "evidence": lambda: frame_features(frame),
+            "evidence": evidence,
             "mmg": mmg,
             "cluster_triangulate": cluster_triangulate,
             "crg": crg,
@@ -229,12 +236,17 @@ def bench(cfg: DictConfig) -> dict:
                     timed = repeat - int(cfg.warmup)
                     if detector is not None and timed < int(cfg.volumetric_repeats):
                         # Seconds a frame here: fewer repeats (its spread is small).
-                        ms = _timed(lambda f=frame: detector.detect(f), device)
+                        # The frame's evidence as the chain's stages read it (built above).
+                        ms = _timed(
+                            lambda f=frame, s=state["source"]: detector.detect(f, source=s), device
+                        )
                         if timed >= 0:
                             samples["volumetric", n].append(ms)
                         if repeat == 0 and cfg.flops:
                             flops["volumetric", n].append(
-                                _flops(lambda f=frame: detector.detect(f))
+                                _flops(
+                                    lambda f=frame, s=state["source"]: detector.detect(f, source=s)
+                                )
                             )
                     if repeat == 0:
                         queries[n].append(state.get("queries", 0))

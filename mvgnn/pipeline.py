@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
+from mvgnn.models.descriptors import frame_features
 from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.models.prg import fill_missing_joints, joint_height_template
 
@@ -48,8 +50,8 @@ class FramePoses:
         joint_confidence: ``[P, J]`` in [0, 1] (PRG's, else the initial estimator's).
         missing: ``[P, J]`` bool, the joints the initial estimator did not find.
         joints: the skeleton name of the poses.
-        milliseconds: time per stage on this frame (``localise``, ``refine_centres``,
-            ``initial_poses``, ``prg``).
+        milliseconds: time per stage on this frame (``evidence``, ``localise``,
+            ``refine_centres``, ``initial_poses``, ``prg``).
     """
 
     poses: Tensor
@@ -64,6 +66,9 @@ class FramePoses:
 
 class PosePipeline:
     """Matcher (+ centre refiner) -> initial-pose estimator (+ PRG), on one frame at a time.
+
+    The frame's evidence features (:func:`~mvgnn.models.descriptors.frame_features`) are
+    built once and read by MMG, CRG and PRG alike.
 
     Args:
         matcher: an :class:`~mvgnn.models.mmg.MMGModule` (any matcher mode).
@@ -122,9 +127,12 @@ class PosePipeline:
 
         return build_pipeline(settings | {"threshold": "auto"}, validation_frames=scenes)
 
-    def centres(self, frame: Frame) -> tuple[Tensor, Tensor, dict[str, float]]:
+    def centres(
+        self, frame: Frame, *, source: FeatureSource | None = None
+    ) -> tuple[Tensor, Tensor, dict[str, float]]:
         """The person centres ``[P, 3]`` (mm) and scores ``[P]`` of ``frame``, and the
-        milliseconds of each localisation stage.
+        milliseconds of each localisation stage; ``source``: the frame's evidence features
+        where the caller has them (default: built here, timed as ``evidence``).
 
         Raises:
             ValueError: when ``frame`` has fewer than two views: a centre is triangulated
@@ -138,23 +146,35 @@ class PosePipeline:
                 f"two views (cameras); the frame has {frame.num_views}"
             )
         ms = {}
-        start = time.perf_counter()
         with torch.inference_mode():
-            proposals = self.matcher.localize(frame)
+            if source is None:
+                start = time.perf_counter()
+                source = frame_features(frame)
+                ms["evidence"] = 1e3 * (time.perf_counter() - start)
+            start = time.perf_counter()
+            proposals = self.matcher.localize(frame, source=source)
             ms["localise"] = 1e3 * (time.perf_counter() - start)
             centres, scores = proposals.centres, proposals.scores
             if self.refiner is not None:
                 start = time.perf_counter()
-                refined = self.refiner.refine(frame, proposals)
+                refined = self.refiner.refine(frame, proposals, source=source)
                 centres, scores = refined.centres, refined.scores
                 ms["refine_centres"] = 1e3 * (time.perf_counter() - start)
         dtype = frame.cameras.dtype
         return centres.to(dtype).reshape(-1, 3), scores.to(dtype).reshape(-1), ms
 
     @torch.inference_mode()
-    def poses_at(self, frame: Frame, centres: Tensor, scores: Tensor | None = None) -> FramePoses:
+    def poses_at(
+        self,
+        frame: Frame,
+        centres: Tensor,
+        scores: Tensor | None = None,
+        *,
+        source: FeatureSource | None = None,
+    ) -> FramePoses:
         """The pose stage alone: poses of the people at ``centres [P, 3]`` (mm), e.g. the
-        ground-truth roots for an oracle-localisation row.
+        ground-truth roots for an oracle-localisation row (``source`` as in
+        :meth:`centres`, read by PRG).
 
         A frame of one view works too: where the estimator finds nothing of a person (one
         view triangulates nothing), all of the person's joints are flagged in ``missing``
@@ -178,7 +198,7 @@ class PosePipeline:
         else:
             # PRG fills the missing joints itself (the same rule) and starts from them.
             start = time.perf_counter()
-            refined = self.prg.refine(frame, centres, initial, drop_unsure=False)
+            refined = self.prg.refine(frame, centres, initial, drop_unsure=False, source=source)
             ms["prg"] = 1e3 * (time.perf_counter() - start)
             keep = self.prg.confident(refined.person_confidence)
             missing = ~torch.isfinite(initial.poses).all(-1)[keep]
@@ -209,9 +229,14 @@ class PosePipeline:
     def __call__(self, frame: Frame) -> FramePoses:
         """The people of ``frame``: centres, then poses (a frame of fewer than two views
         raises ValueError, see :meth:`centres`)."""
-        centres, scores, ms = self.centres(frame)
-        out = self.poses_at(frame, centres, scores)
-        out.milliseconds = ms | out.milliseconds
+        ms = {}
+        start = time.perf_counter()
+        with torch.inference_mode():
+            source = frame_features(frame)
+        ms["evidence"] = 1e3 * (time.perf_counter() - start)
+        centres, scores, localise_ms = self.centres(frame, source=source)
+        out = self.poses_at(frame, centres, scores, source=source)
+        out.milliseconds = ms | localise_ms | out.milliseconds
         return out
 
 

@@ -109,11 +109,43 @@ def test_the_shipped_chain_runs_on_a_frame_of_another_view_count(frames):
     assert pipeline.matcher.hparams.matcher == "learned"
     out = pipeline(frames[0].subset_views([0, 1, 3]))
     assert out.poses.shape[1:] == (15, 3) and out.poses.isfinite().all()
-    assert set(out.milliseconds) == {"localise", "refine_centres", "initial_poses", "prg"}
+    assert set(out.milliseconds) == {
+        "evidence",
+        "localise",
+        "refine_centres",
+        "initial_poses",
+        "prg",
+    }
     bare = PosePipeline.shipped("epipolar", prg=False)
     assert bare.refiner is None and bare.prg is None
     with pytest.raises(ValueError, match="is not mmg or epipolar"):
         PosePipeline.shipped("magic")
+
+
+def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeypatch):
+    import mvgnn.models.descriptors as descriptors
+    import mvgnn.pipeline as pipeline_module
+
+    pipeline = PosePipeline.shipped()
+    frame = frames[1]
+    alone = pipeline.matcher.localize(frame)  # each stage builds its own features
+    refined = pipeline.refiner.refine(frame, alone)
+    initial = pipeline.estimator(frame, refined.centres)
+    prg = pipeline.prg.refine(frame, refined.centres, initial, drop_unsure=False)
+    built = []
+
+    def counted(f):
+        built.append(f)
+        return descriptors.frame_features(f)
+
+    for module in ("mvgnn.models.mmg", "mvgnn.models.crg", "mvgnn.models.prg"):
+        monkeypatch.setattr(f"{module}.frame_features", counted)
+    monkeypatch.setattr(pipeline_module, "frame_features", counted)
+    out = pipeline(frame)
+    assert built == [frame]
+    torch.testing.assert_close(out.centres, refined.centres.to(out.centres))
+    keep = pipeline.prg.confident(prg.person_confidence)
+    torch.testing.assert_close(out.poses, prg.poses[keep].to(out.poses))
 
 
 def test_the_three_line_api_on_a_users_files(tmp_path):

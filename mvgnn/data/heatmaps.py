@@ -34,6 +34,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from mvgnn.data.features import FeatureMaps
@@ -47,6 +48,7 @@ __all__ = [
     "AnalyticHeatmaps",
     "SigmaRule",
     "candidate_sigmas",
+    "cut_exp",
     "render_heatmaps",
 ]
 
@@ -78,12 +80,27 @@ EXPONENT_CUTOFF = 30.0
 # The lifted exponent of a padding slot or a zero-score candidate: far below the cut, finite
 # so that gradients stay finite (0 * inf would be NaN).
 _NEVER = -1e30
+# Where a query outside its image is moved (px from the image centre): its exponents are
+# below -1e4 for any sigma under 5,000 px.
+_FAR_PX = 1e6
 
 
-def _cut_exp(exponent: Tensor) -> Tensor:
-    """``exp(exponent)``, 0 where ``exponent < -EXPONENT_CUTOFF``."""
-    keep = exponent >= -EXPONENT_CUTOFF
-    return torch.where(keep, exponent.clamp(min=-EXPONENT_CUTOFF).exp(), 0.0)
+# What a cut exponential reads 0 below: exp(-EXPONENT_CUTOFF), with a margin over the rounding
+# of a float32 exp (exponents within 1e-3 above the cut read 0 too: values under 9.4e-14).
+_CUT_VALUE = math.exp(-EXPONENT_CUTOFF) * (1.0 + 1e-3)
+
+
+def cut_exp(exponent: Tensor, *, inplace: bool = False) -> Tensor:
+    """``exp(exponent)``, 0 where ``exponent < -EXPONENT_CUTOFF`` (and within 1e-3 above it).
+
+    Clamped to the cut, exponentiated, then thresholded at its value: ``exp`` never sees the
+    exponents far below the cut (its underflow path, ~50x slower) nor ``-inf`` (slow too),
+    and no boolean mask is built (a ``torch.where`` over one cost 4x the ``exp`` of a CRG
+    frame's heatmap sample here). Differentiable; ``inplace`` overwrites ``exponent``.
+    """
+    if inplace:
+        return F.threshold_(exponent.clamp_(min=-EXPONENT_CUTOFF).exp_(), _CUT_VALUE, 0.0)
+    return F.threshold(exponent.clamp(min=-EXPONENT_CUTOFF).exp(), _CUT_VALUE, 0.0)
 
 
 @dataclass(frozen=True)
@@ -287,8 +304,8 @@ def render_heatmaps(
         inv = 1.0 / (2.0 * sig[part].to(torch.float64) ** 2)
         # exp(-(dx^2 + dy^2) / 2 s^2) = exp(-dx^2 / 2 s^2) exp(-dy^2 / 2 s^2): one row and
         # one column of exponentials per candidate, their outer product for the window.
-        gx = _cut_exp(-((cols[view[part]] - xy[part, :1]) ** 2) * inv[:, None])
-        gy = _cut_exp(-((rows[view[part]] - xy[part, 1:]) ** 2) * inv[:, None])
+        gx = cut_exp(-((cols[view[part]] - xy[part, :1]) ** 2) * inv[:, None])
+        gy = cut_exp(-((rows[view[part]] - xy[part, 1:]) ** 2) * inv[:, None])
         gy = gy * score[part, None]
         blobs = (gy[:, :, None] * gx[:, None, :]).to(dtype).view(-1, h * w)  # [k, h w]
         maps.scatter_reduce_(0, target[part, None].expand(-1, h * w), blobs, "amax")
@@ -401,10 +418,14 @@ class AnalyticHeatmaps:
         if lifted.device != pixels.device:
             lifted, origin = lifted.to(pixels.device), origin.to(pixels.device)
         dtype = torch.promote_types(pixels.dtype, self.table.dtype)
-        q = (pixels - origin.to(pixels.dtype)).to(lifted.dtype)
-        lifted_q = torch.cat([q, (q * q).sum(-1, keepdim=True), torch.ones_like(q[..., :1])], -1)
-        lifted_q = lifted_q.transpose(1, 2)  # [V, 4, N]
-        v, kmax, n = self.num_views, self.max_candidates, pixels.shape[1]
+        size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
+        inside = ((pixels >= -0.5) & (pixels <= size[:, None, :] - 0.5)).all(-1, keepdim=True)
+        # A query outside its image moves far away, where every exponent is far below the
+        # cut and reads 0 (NaN pixels too): no mask over the [V, 16, N] maxima.
+        q = torch.where(inside, (pixels - origin.to(pixels.dtype)).to(lifted.dtype), _FAR_PX)
+        qx, qy = q.unbind(-1)
+        lifted_q = torch.stack([qx, qy, torch.addcmul(qx * qx, qy, qy), torch.ones_like(qx)], 1)
+        v, kmax, n = self.num_views, self.max_candidates, pixels.shape[1]  # lifted_q [V, 4, N]
         chunk = max(1, _SAMPLE_CHUNK_ELEMENTS // (v * NUM_CHANNELS * kmax))
         # Without autograd the channel maxima go straight into one buffer: a list of small
         # parts between the freed chunks fragments glibc's heap (+600 MB over the 128,000
@@ -423,8 +444,4 @@ class AnalyticHeatmaps:
                 torch.amax(exponent, dim=2, out=best[:, :, start : start + chunk])
         if best is None:
             best = torch.cat(parts, dim=2) if parts else lifted_q.new_zeros(v, NUM_CHANNELS, 0)
-        size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
-        inside = ((pixels >= -0.5) & (pixels <= size[:, None, :] - 0.5)).all(dim=-1)
-        # Outside its image a query's exponents drop below the cut: one exp reads 0 there.
-        best.masked_fill_(~inside[:, None, :], _NEVER)  # a fresh buffer: in place
-        return _cut_exp(best).to(dtype).transpose(1, 2).contiguous()
+        return cut_exp(best, inplace=not grad).to(dtype).transpose(1, 2).contiguous()

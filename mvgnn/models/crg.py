@@ -27,6 +27,7 @@ import numbers
 from collections.abc import Callable, Mapping, Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
@@ -220,6 +221,26 @@ class CRGNet(nn.Module):
             parts.append(self.view_mean(mean).expand(*parts[0].shape[:-1], -1))
         return torch.cat(parts, dim=-1)
 
+    def _embed_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
+        """:meth:`embed` of ``[B, V, ...]`` inputs with the view mean, by linearity: the view
+        mean's first layer of the mean is the mean of that layer's products, so ``x`` goes
+        through one product with the visual and view-mean weights stacked and the mean is
+        taken over those ``[B, V, 16]`` products rather than the ``[B, V, F]`` inputs (a
+        fifth of CRG's network time at 486 queries, measured). Equal to :meth:`embed` up to
+        float rounding; a query no view sees gets the embedding of a zero mean, as there."""
+        visual, view_mean = self.visual[0], self.view_mean[0]
+        weight = torch.cat([visual.weight, view_mean.weight])
+        bias = torch.cat([visual.bias, torch.zeros_like(view_mean.bias)])
+        own, projected = F.linear(x, weight, bias).split(
+            [visual.out_features, view_mean.out_features], dim=-1
+        )
+        count = mask.sum(dim=1, keepdim=True).clamp_min(1)[..., None]
+        projected = torch.where(mask[..., None], projected, torch.zeros_like(projected))
+        mean = projected.sum(dim=1, keepdim=True) / count + view_mean.bias  # [B, 1, H]
+        parts = [self.visual[1:](own), self.coords(xyz), self.score(score)]
+        parts.append(self.view_mean[1:](mean).expand(*own.shape[:-1], -1))
+        return torch.cat(parts, dim=-1)
+
     def forward(
         self,
         x: Tensor,
@@ -260,18 +281,18 @@ class CRGNet(nn.Module):
 
         ``x [B, V, F]``, ``xyz [B, V, 3]``, ``score [B, V, 1]``, ``mask [B, V]`` -> logits
         ``[B]`` (``-inf`` where ``mask`` is all False). Equals :meth:`forward` on the
-        complete view graphs.
+        complete view graphs. The inputs of masked views may be anything finite.
         """
-        mean = None
-        if self.view_mean is not None:
-            seen_x = torch.where(mask[..., None], x, torch.zeros_like(x))
-            count = mask.sum(dim=1, keepdim=True).clamp_min(1)[..., None]
-            mean = seen_x.sum(dim=1, keepdim=True) / count  # [B, 1, F]
-        h = self.embed(x, xyz, score, mean)
+        if self.view_mean is None:
+            h = self.embed(x, xyz, score)
+        else:
+            h = self._embed_dense(x, xyz, score, mask)
         for conv, skip in zip(self.convs, self.skips, strict=True):
             h = skip(h) + conv.forward_dense(h, mask=mask)
         seen = mask.any(dim=1)
-        pooled = h.masked_fill(~mask[..., None], -math.inf).amax(dim=1)
+        # -inf added at the unseen views (exact for finite rows, ~10x faster than masked_fill).
+        unseen = torch.zeros_like(mask, dtype=h.dtype).masked_fill_(~mask, -math.inf)
+        pooled = (h + unseen[..., None]).amax(dim=1)
         pooled = torch.where(seen[:, None], pooled, torch.zeros_like(pooled))
         return _masked_logits(self.head(pooled).squeeze(-1), seen)
 
@@ -543,11 +564,14 @@ class CentreScorerModule(FrameGraphModule):
         return loss
 
     # --- inference ---------------------------------------------------------------------------
-    def scorer(self, frame: Frame, chunk: int = 8192) -> Callable[[Tensor], Tensor]:
+    def scorer(
+        self, frame: Frame, chunk: int = 8192, *, source: FeatureSource | None = None
+    ) -> Callable[[Tensor], Tensor]:
         """The confidence function of ``frame``: ``points [Q, 3] (mm) -> [Q]`` in [0, 1]
-        (0 for a point no view sees), ``chunk`` queries per network call."""
+        (0 for a point no view sees), ``chunk`` queries per network call, reading ``source``
+        (default: the frame's :func:`~mvgnn.models.descriptors.frame_features`)."""
 
-        source = frame_features(frame)  # once for every level of the search
+        source = frame_features(frame) if source is None else source  # once for all levels
         offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
 
         @torch.inference_mode()
@@ -569,6 +593,7 @@ class CentreScorerModule(FrameGraphModule):
         ray_origin: Tensor | None = None,
         ray_direction: Tensor | None = None,
         score_threshold: float | None = None,
+        source: FeatureSource | None = None,
     ) -> SearchResult:
         """Refined person centres of ``frame`` from coarse centres ``proposals [P, 3]`` (mm),
         by the configured search (``model.search``); the rays (``[R, 3]``, the unmatched 2D
@@ -578,7 +603,8 @@ class CentreScorerModule(FrameGraphModule):
         the rays of every 2D centre candidate of the frame instead). With ``mean_radius >
         0`` the centres found down to half the threshold then move to the weighted mean of a
         ball around them (:func:`~mvgnn.models.search.weighted_mean_refinement`), which applies
-        the threshold."""
+        the threshold. ``source``: the frame's evidence features where the caller has them
+        (see :meth:`scorer`)."""
         s = self.search_settings
         threshold = s["score_threshold"] if score_threshold is None else score_threshold
         final_threshold = threshold
@@ -589,7 +615,7 @@ class CentreScorerModule(FrameGraphModule):
             ray_direction = proposals.ray_direction if ray_direction is None else ray_direction
             proposals = proposals.centres
         proposals = torch.as_tensor(proposals, dtype=frame.cameras.dtype).reshape(-1, 3)
-        score = self.scorer(frame)
+        score = self.scorer(frame, source=source)
         if s["mode"] == "paper":
             seeds = None
             if s["pair_seed_gap"] > 0 and s["pair_seed_rays"] == "all":

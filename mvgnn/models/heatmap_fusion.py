@@ -51,7 +51,7 @@ import torch
 from torch import Tensor
 
 from mvgnn.data.frame import Frame
-from mvgnn.data.heatmaps import EXPONENT_CUTOFF
+from mvgnn.data.heatmaps import cut_exp
 from mvgnn.geometry import Camera, in_image, project
 from mvgnn.models.descriptors import MODEL_SIGMA
 from mvgnn.models.initial_pose import InitialPoses
@@ -91,13 +91,6 @@ def tree_stages(joints: str) -> tuple[tuple[tuple[int, ...], tuple[int, ...]], .
             stages.append((tuple(children), tuple(parent[b] for b in children)))
         frontier = children
     return tuple(stages)
-
-
-def _cut_exp(exponent: Tensor) -> Tensor:
-    """``exp(exponent)``, 0 below ``-EXPONENT_CUTOFF``: the bulk of the (point, candidate)
-    pairs lie far out, where ``exp`` takes its slow underflow path on CPUs."""
-    keep = exponent >= -EXPONENT_CUTOFF
-    return torch.where(keep, exponent.clamp(min=-EXPONENT_CUTOFF).exp(), 0.0)
 
 
 class HeatmapFusionPoseEstimator:
@@ -314,7 +307,7 @@ class HeatmapFusionPoseEstimator:
         dy = at[..., 1] - entry[:, 1, None]
         scaled = (dx * dx + dy * dy) / (sigma[entry_pair, None] ** 2)  # [E, N]
         scaled = torch.where(sees[entry_pair], scaled, math.inf)
-        value = entry[:, 2, None] * _cut_exp(-0.5 * scaled)
+        value = entry[:, 2, None] * cut_exp(-0.5 * scaled)
         index = entry_pair[:, None].expand_as(value)
         values = pixels.new_zeros(depth.shape).scatter_reduce_(0, index, value, "amax")
         return values, scaled

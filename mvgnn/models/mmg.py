@@ -24,6 +24,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.data import Batch
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, matching_graph, per_view
 from mvgnn.geometry import project
@@ -202,8 +203,11 @@ class MMGModule(FrameGraphModule):
             [torch.ones(int(seen[v].sum()), dtype=pixels.dtype) for v in range(pixels.shape[0])],
         )
 
-    def build_graph(self, frame: Frame, *, training: bool = False) -> MultiViewGraph:
-        """The matching graph of a frame, with node features (``x [N, 16 K + 1]``).
+    def build_graph(
+        self, frame: Frame, *, training: bool = False, source: FeatureSource | None = None
+    ) -> MultiViewGraph:
+        """The matching graph of a frame, with node features (``x [N, 16 K + 1]``) read from
+        ``source`` (default: the frame's :func:`~mvgnn.models.descriptors.frame_features`).
 
         Training graphs take their centres from ``centre_source``; otherwise the frame's
         detected centre candidates (labelled where the frame knows their person).
@@ -220,7 +224,7 @@ class MMGModule(FrameGraphModule):
             m=self.hparams.m,
             symmetric=self.hparams.symmetric_distance,
         )
-        source = frame_features(frame)
+        source = frame_features(frame) if source is None else source
         counts = torch.tensor([int(c.shape[0]) for c in centres])
         desc = per_view(
             graph.pixel, graph.view_index, counts, frame.num_views,
@@ -278,19 +282,27 @@ class MMGModule(FrameGraphModule):
         return symmetric_pair_scores(graph.edge_index, scores)
 
     @torch.inference_mode()
-    def associate(self, frame: Frame) -> Association:
+    def associate(self, frame: Frame, *, source: FeatureSource | None = None) -> Association:
         """The matching graph of a frame's detected centres, its scored candidate pairs and
-        the clustering into people (at most one candidate per view in a person)."""
-        graph = self.build_graph(frame)
+        the clustering into people (at most one candidate per view in a person); ``source``
+        as in :meth:`build_graph`."""
+        graph = self.build_graph(frame, source=source)
         pairs, scores = self.pair_scores(graph)
         labels = cluster_candidates(pairs, scores, graph.view_index, self.hparams.threshold)
         return Association(graph, pairs, scores, labels)
 
     @torch.inference_mode()
-    def localize(self, frame: Frame, association: Association | None = None) -> CentreProposals:
+    def localize(
+        self,
+        frame: Frame,
+        association: Association | None = None,
+        *,
+        source: FeatureSource | None = None,
+    ) -> CentreProposals:
         """Coarse 3D person centres of one frame from its detected centre candidates (from
-        ``association`` when the caller already has it)."""
-        a = self.associate(frame) if association is None else association
+        ``association`` when the caller already has it; ``source`` as in
+        :meth:`build_graph`)."""
+        a = self.associate(frame, source=source) if association is None else association
         return triangulate_clusters(
             a.graph.pixel, a.graph.view_index, a.labels, frame.cameras,
             pair_scores=(a.pairs, a.scores), weights=a.graph.score,

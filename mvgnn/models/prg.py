@@ -42,6 +42,7 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, pose_graphs
 from mvgnn.data.heatmaps import NUM_CHANNELS
@@ -239,10 +240,13 @@ def pose_batch(
     missing: Tensor,
     offsets: Tensor,
     limbs: Sequence[tuple[int, int]],
+    source: FeatureSource | None = None,
 ) -> Batch:
     """The pose graphs of ``poses [P, J, 3]`` (mm, missing joints already filled) in
     ``frame``, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs` batch plus
-    ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px),
+    ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px,
+    read from ``source``, by default the frame's
+    :func:`~mvgnn.models.descriptors.frame_features`),
     ``prior [N, 2]`` (the initial ``confidence [P, J]`` and ``missing [P, J]``), ``camera
     [N, 7]`` (:func:`camera_node_features`) and ``initial [P J, 3]`` (mm, in the cameras'
     dtype); the network inputs are float32."""
@@ -254,9 +258,8 @@ def pose_batch(
     num_views = frame.num_views
     # Node order p * V J + v * J + j; the descriptor wants [V, points, 2].
     pixels = graphs.pixel.view(num_people, num_views, num_joints, 2).transpose(0, 1)
-    desc = sample_descriptor(
-        frame_features(frame), pixels.reshape(num_views, -1, 2), offsets.to(pixels)
-    )  # [V, P J, K C]
+    source = frame_features(frame) if source is None else source
+    desc = sample_descriptor(source, pixels.reshape(num_views, -1, 2), offsets.to(pixels))
     desc = desc.view(num_views, num_people, num_joints, -1).transpose(0, 1)
     graphs.x = desc.reshape(num_people * num_views * num_joints, -1).float()
 
@@ -402,13 +405,20 @@ class PRGModule(FrameGraphModule):
         self._estimator = value
 
     # --- batches -----------------------------------------------------------------------------
-    def _graphs(self, frame: Frame, initial: InitialPoses, centres: Tensor) -> Batch:
+    def _graphs(
+        self,
+        frame: Frame,
+        initial: InitialPoses,
+        centres: Tensor,
+        source: FeatureSource | None = None,
+    ) -> Batch:
         dtype = frame.cameras.dtype
         poses, missing = fill_missing_joints(
             initial.poses.to(dtype), centres.to(dtype), self.template.cpu(), frame.evidence.joints
         )
         confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
-        return pose_batch(frame, poses, confidence, missing, self.offsets.cpu(), self.limbs)
+        offsets = self.offsets.cpu()
+        return pose_batch(frame, poses, confidence, missing, offsets, self.limbs, source)
 
     def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
         """The pose graphs of ``frames``' people (initial poses at jittered ground-truth
@@ -519,10 +529,13 @@ class PRGModule(FrameGraphModule):
         initial: InitialPoses | None = None,
         *,
         drop_unsure: bool = True,
+        source: FeatureSource | None = None,
     ) -> RefinedPoses:
         """Refined poses of the people at ``centres [P, 3]`` (mm) in ``frame``, from
         ``initial`` (``None``: the configured estimator's). With ``person_threshold`` set and
-        ``drop_unsure``, people below it are dropped."""
+        ``drop_unsure``, people below it are dropped. ``source``: the frame's evidence
+        features where the caller has them (default: :func:`~mvgnn.models.descriptors.
+        frame_features` of the frame)."""
         dtype = frame.cameras.dtype
         centres = torch.as_tensor(centres, dtype=dtype).reshape(-1, 3)
         num_joints = len(get_skeleton(frame.evidence.joints).joints)
@@ -536,7 +549,7 @@ class PRGModule(FrameGraphModule):
                 f"PRGModule.refine: {initial.poses.shape[0]} initial poses for "
                 f"{centres.shape[0]} centres"
             )
-        graphs = _concat_pose_graphs([self._graphs(frame, initial, centres)])
+        graphs = _concat_pose_graphs([self._graphs(frame, initial, centres, source)])
         offsets, logits = self(self.on_module_device(graphs))
         start = graphs.initial.view(-1, num_joints, 3)
         poses = start + offsets.to(dtype).cpu().view(-1, num_joints, 3)

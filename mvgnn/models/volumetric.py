@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 import torch
 from torch import Tensor
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL
 from mvgnn.geometry import in_image, project
@@ -47,7 +48,11 @@ NUM_JOINTS = CENTRE_CHANNEL
 
 
 def fused_evidence(
-    frame: Frame, points: Tensor, *, with_centre: bool = False
+    frame: Frame,
+    points: Tensor,
+    *,
+    with_centre: bool = False,
+    source: FeatureSource | None = None,
 ) -> tuple[Tensor, Tensor]:
     """The 15 joint heatmap channels at ``points [N, 3]`` (mm), averaged over the views that
     see each point, ``[N, 15]`` in [0, 1] (0 for a point no view sees; ``with_centre``: the
@@ -55,13 +60,16 @@ def fused_evidence(
 
     A view sees a point when the point lies in front of its camera and projects inside its
     image (within the outer edges of the border pixels, as the heatmaps define it).
+    ``source``: the frame's :func:`~mvgnn.models.descriptors.frame_features` where the
+    caller has them (default: built here).
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     pixels, depth = project(points, frame.cameras, return_depth=True)  # [V, N, 2], [V, N]
     seen = in_image(pixels, depth, frame.cameras.image_size)
     # A point on a camera's plane has no finite pixel; it is unseen and must read 0, not NaN.
     pixels = torch.where(seen[..., None], pixels, torch.zeros_like(pixels))
-    values = frame_features(frame).sample(pixels)  # [V, N, 16]
+    source = frame_features(frame) if source is None else source
+    values = source.sample(pixels)  # [V, N, 16]
     if not with_centre:
         values = values[..., :NUM_JOINTS]
     values = torch.where(seen[..., None], values, torch.zeros_like(values))

@@ -67,6 +67,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
 from mvgnn.models.base import FrameGraphModule
@@ -324,13 +325,16 @@ class VolumetricPersonDetector(FrameGraphModule):
         start = torch.minimum(start.clamp(min=0), bins - size)
         return start.tolist(), size.tolist()
 
-    def volume(self, frame: Frame, crop: Crop | None = None) -> Tensor:
+    def volume(
+        self, frame: Frame, crop: Crop | None = None, *, source: FeatureSource | None = None
+    ) -> Tensor:
         """The fused input volume ``[C, Bx, By, Bz]`` (float32, indexed ``[x, y, z]``) of
         ``frame``: per voxel the mean over the views that see it of the joint channels 0..14
         then the centre channel (``"all"``), or of the centre channel alone (``"centre"``).
-        With ``crop = (start, size)``: only the crop's voxels, ``[C, cx, cy, cz]``."""
+        With ``crop = (start, size)``: only the crop's voxels, ``[C, cx, cy, cz]``.
+        ``source``: as in :func:`~mvgnn.models.volumetric.fused_evidence`."""
         points = self.voxel_centres(frame, crop)
-        fused, _ = fused_evidence(frame, points, with_centre=True)  # [N, 16]
+        fused, _ = fused_evidence(frame, points, with_centre=True, source=source)  # [N, 16]
         if self.hparams.input_channels == "centre":
             fused = fused[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1]
         shape = self.bins_for(frame) if crop is None else list(crop[1])
@@ -422,15 +426,16 @@ class VolumetricPersonDetector(FrameGraphModule):
 
     # --- inference ---------------------------------------------------------------------------
     @torch.inference_mode()
-    def detect(self, frame: Frame) -> tuple[Tensor, Tensor]:
+    def detect(self, frame: Frame, *, source: FeatureSource | None = None) -> tuple[Tensor, Tensor]:
         """Person centres ``[P, 3]`` (mm, the frame's camera dtype) and their scores ``[P]``
         (the raw output at the peak voxel), highest first: build the volume, run the network,
         non-maximum suppression, top ``max_people``, ``threshold``, sub-voxel refinement
-        (module docstring). Runs in eval mode (and restores the previous mode)."""
+        (module docstring). Runs in eval mode (and restores the previous mode). ``source``:
+        the frame's evidence features where the caller has them (as :meth:`volume`)."""
         was_training = self.training
         self.eval()
         try:
-            output = self(self.volume(frame)[None].to(self.device))[0]
+            output = self(self.volume(frame, source=source)[None].to(self.device))[0]
         finally:
             self.train(was_training)
         centres, scores = self._peaks(output.cpu(), frame.space_center, frame.space_size)

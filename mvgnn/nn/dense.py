@@ -66,7 +66,8 @@ def reduce_over_neighbours(
 ) -> tuple[Tensor, Tensor | None]:
     """The max (or min) of ``values [B, V, H]`` over each node's sources in its complete
     graph: every other node (``self_loops=False``) or every node, only the valid ones
-    (``mask [B, V]`` bool, optional).
+    (``mask [B, V]`` bool, optional; the values of masked nodes must be finite: the fill is
+    added to them).
 
     Returns ``(reduced [B, V, H], has [B, V] bool or None)``: ``has`` is False for a node
     without a valid source (its row is ``-inf`` for max, ``inf`` for min); ``None`` where
@@ -80,7 +81,11 @@ def reduce_over_neighbours(
     fill = float("-inf") if aggr == "max" else float("inf")
     nodes = values.size(1)
     if mask is not None:
-        values = values.masked_fill(~mask.unsqueeze(-1), fill)
+        # Adding 0 or the fill per node: exact for finite values and ~10x faster than a
+        # masked_fill over [B, V, H] (whose broadcast boolean path is slow on this CPU).
+        values = (
+            values + torch.zeros_like(mask, dtype=values.dtype).masked_fill_(~mask, fill)[..., None]
+        )
     if nodes == 0 or (nodes == 1 and not self_loops):
         none = values.new_zeros(values.shape[:2], dtype=torch.bool)
         return torch.full_like(values, fill), none

@@ -265,7 +265,8 @@ class EdgeConvE(MessagePassing):
         its edge attributes are ``edge_attr[pairs]``.
 
         A masked node sends no messages but still receives them (its row is computed; drop
-        it downstream if it means nothing); a node with no valid neighbour gets zeros.
+        it downstream if it means nothing); a node with no valid neighbour gets zeros. The
+        features of masked nodes may be anything finite.
         The first layer is factorised as in :meth:`forward`; with max / min aggregation, no
         edge features and an ``nn`` of one linear layer and non-decreasing activations (e.g.
         ``Linear, ReLU``), the source terms are reduced before the activations
@@ -340,8 +341,8 @@ class EdgeConvE(MessagePassing):
         h_dst = _target_term(x, w_i, w_j, first.bias, x, h_src)
         best, has = reduce_over_neighbours(h_src, mask, str(self.aggr), self_loops)
         out = first.tail(h_dst + best)
-        if has is None:
-            return out
+        if has is None or (str(self.aggr) == "max" and _tail_zeroes_minus_inf(self.nn)):
+            return out  # a node without a valid source has best = -inf and reads 0 already
         return torch.where(has.unsqueeze(-1), out, torch.zeros_like(out))
 
     def __repr__(self) -> str:
@@ -449,6 +450,23 @@ def _target_term(
     if x_i is x_j and x_i.shape[:-1].numel() < x_i.size(-1):
         return F.linear(x_i, w_i, bias) - h_source
     return F.linear(x_i, w_i - w_j, bias)
+
+
+# Activations that map -inf to 0, and those that keep 0 at 0.
+_ZERO_AT_MINUS_INF = (torch.nn.ReLU, torch.nn.ReLU6, torch.nn.Sigmoid)
+_ZERO_AT_ZERO = (torch.nn.ReLU, torch.nn.ReLU6, torch.nn.Identity, torch.nn.Tanh,
+                 torch.nn.LeakyReLU)  # fmt: skip
+
+
+def _tail_zeroes_minus_inf(network: Callable) -> bool:
+    """Whether the activations after ``network``'s first linear layer map ``-inf`` to exactly
+    0 (a ``Sequential`` whose second module is a ReLU, ReLU6 or Sigmoid, followed only by
+    activations that keep 0): then a max over no valid source (``-inf``) reads 0 without a
+    ``torch.where``, which is ~10x slower than the arithmetic around it on this CPU."""
+    if type(network) is not torch.nn.Sequential or len(network) < 2:
+        return False
+    rest = list(network)[1:]
+    return type(rest[0]) in _ZERO_AT_MINUS_INF and all(type(m) in _ZERO_AT_ZERO for m in rest[1:])
 
 
 def _tail(network: Callable) -> Callable[[Tensor], Tensor]:

@@ -19,6 +19,7 @@ from mvgnn.data.heatmaps import (
     AnalyticHeatmaps,
     SigmaRule,
     candidate_sigmas,
+    cut_exp,
     render_heatmaps,
 )
 
@@ -110,6 +111,31 @@ def test_analytic_heatmaps_zero_outside_the_image_and_differentiable():
     source.sample(pixels).sum().backward()
     assert pixels.grad is not None and torch.isfinite(pixels.grad).all()
     assert pixels.grad.abs().sum() > 0
+
+
+def test_analytic_heatmaps_read_zero_at_nan_and_far_pixels():
+    # Queries outside the image move far away inside the sample; NaN pixels do too.
+    evidence = random_evidence(2)
+    source = AnalyticHeatmaps(evidence, SIZE)
+    pixels = torch.tensor([[[math.nan, 10.0], [1e9, 1e9], [-1e9, 5.0], [20.0, 20.0]]] * 2)
+    got = source.sample(pixels)
+    assert torch.equal(got[:, :3], torch.zeros_like(got[:, :3]))
+    torch.testing.assert_close(got[:, 3:], source.sample(pixels[:, 3:]))
+
+
+def test_cut_exp_is_exp_above_the_cut_and_zero_below():
+    exponent = torch.tensor([0.0, -1.0, -29.0, -EXPONENT_CUTOFF + 2e-3, -EXPONENT_CUTOFF - 1e-3,
+                             -100.0, -1e30, -math.inf], dtype=torch.float64)  # fmt: skip
+    want = torch.where(exponent > -EXPONENT_CUTOFF, exponent.exp(), 0.0)
+    assert torch.equal(cut_exp(exponent), want)
+    for dtype in (torch.float32, torch.float64):  # the clamped bulk reads exactly 0
+        clamped = torch.full((1000,), -EXPONENT_CUTOFF, dtype=dtype)
+        assert torch.equal(cut_exp(clamped), torch.zeros_like(clamped))
+    inplace = exponent.clone()
+    assert cut_exp(inplace, inplace=True) is inplace and torch.equal(inplace, want)
+    tracked = exponent[:3].clone().requires_grad_(True)
+    cut_exp(tracked).sum().backward()
+    torch.testing.assert_close(tracked.grad, exponent[:3].exp())
 
 
 def test_analytic_heatmaps_chunking_and_device_copy(monkeypatch):

@@ -463,6 +463,9 @@ _MONOTONE_TAILS = {
     "leaky": [torch.nn.LeakyReLU(0.2)],
     "sigmoid": [torch.nn.Sigmoid()],
     "tanh_relu6": [torch.nn.Tanh(), torch.nn.ReLU6()],
+    # -inf reads 0 without the final where (relu, sigmoid, relu6 then tanh); not here:
+    "sigmoid_sigmoid": [torch.nn.Sigmoid(), torch.nn.Sigmoid()],
+    "relu6_tanh": [torch.nn.ReLU6(), torch.nn.Tanh()],
 }
 
 
