@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["FeatureMaps", "FeatureSource"]
+__all__ = ["FeatureMaps", "FeatureSource", "sample_channels_first"]
 
 
 @runtime_checkable
@@ -60,7 +60,11 @@ class FeatureMaps:
         return self.maps.shape[1]
 
     def sample(self, pixels: Tensor) -> Tensor:
-        """Bilinear features at ``pixels [V, N, 2]`` (px) -> ``[V, N, C]``."""
+        """Bilinear features at ``pixels [V, N, 2]`` (px) -> ``[V, N, C]`` (a view)."""
+        return self.sample_channels_first(pixels).transpose(1, 2)
+
+    def sample_channels_first(self, pixels: Tensor) -> Tensor:
+        """:meth:`sample` as ``[V, C, N]``, the layout ``grid_sample`` gives."""
         if pixels.dim() != 3 or pixels.shape[0] != self.maps.shape[0] or pixels.shape[-1] != 2:
             raise ValueError(
                 f"FeatureMaps.sample: pixels has shape {tuple(pixels.shape)}, expected "
@@ -76,4 +80,15 @@ class FeatureMaps:
             padding_mode="zeros",
             align_corners=False,
         )  # [V, C, N, 1]
-        return out[..., 0].transpose(1, 2)
+        return out[..., 0]
+
+
+def sample_channels_first(source: FeatureSource, pixels: Tensor) -> Tensor:
+    """``source``'s features at ``pixels [V, N, 2]`` as ``[V, C, N]``: the source's own
+    ``sample_channels_first`` where it has one (both sources here compute that layout, so a
+    caller that wants another one permutes once instead of twice), else its ``sample``
+    transposed (a view)."""
+    channels_first = getattr(source, "sample_channels_first", None)
+    if channels_first is not None:
+        return channels_first(pixels)
+    return source.sample(pixels).transpose(1, 2)

@@ -409,6 +409,10 @@ class AnalyticHeatmaps:
 
     def sample(self, pixels: Tensor) -> Tensor:
         """``H`` at ``pixels [V, N, 2]`` (px) -> ``[V, N, 16]``; 0 outside the image."""
+        return self.sample_channels_first(pixels).transpose(1, 2).contiguous()
+
+    def sample_channels_first(self, pixels: Tensor) -> Tensor:
+        """:meth:`sample` as ``[V, 16, N]``, the layout the product and the max give."""
         if pixels.dim() != 3 or pixels.shape[0] != self.num_views or pixels.shape[-1] != 2:
             raise ValueError(
                 f"AnalyticHeatmaps.sample: pixels has shape {tuple(pixels.shape)}, expected "
@@ -444,4 +448,4 @@ class AnalyticHeatmaps:
                 torch.amax(exponent, dim=2, out=best[:, :, start : start + chunk])
         if best is None:
             best = torch.cat(parts, dim=2) if parts else lifted_q.new_zeros(v, NUM_CHANNELS, 0)
-        return cut_exp(best, inplace=not grad).to(dtype).transpose(1, 2).contiguous()
+        return cut_exp(best, inplace=not grad).to(dtype)

@@ -182,6 +182,7 @@ class Camera:
 
     @property
     def has_distortion(self) -> bool:
+        """Whether any distortion coefficient of any camera of the batch is non-zero."""
         return bool((self.dist != 0).any())
 
     def to(self, *args, **kwargs) -> Camera:

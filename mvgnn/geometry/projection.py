@@ -144,7 +144,9 @@ def project(
     camera = camera.to(x_cam.dtype)
     depth = x_cam[..., 2]
     normalized = x_cam[..., :2] / depth.unsqueeze(-1)
-    if distort:
+    # Zero coefficients distort nothing: skipping them gives the same finite pixels and
+    # saves a dozen passes over the points (a third of CRG's projection time on Shelf).
+    if distort and camera.has_distortion:
         normalized = distort_normalized(normalized, camera.dist)
     pixels = _to_pixels(normalized, camera.K)
     return (pixels, depth) if return_depth else pixels
@@ -188,6 +190,8 @@ def undistort_points(
     _check_last_dim(torch.as_tensor(pixels), 2, "pixels", "undistort_points")
     pixels, camera = _common(pixels, camera, "pixels", "undistort_points")
     distorted = _from_pixels(pixels, camera.K)
+    if not camera.has_distortion:  # every step would return K^-1 u exactly
+        iterations = 0
     k1, k2, p1, p2, k3 = (camera.dist[..., i, None] for i in range(5))
     x0, y0 = distorted[..., 0], distorted[..., 1]
     x, y = x0, y0

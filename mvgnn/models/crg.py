@@ -32,7 +32,7 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
-from mvgnn.data.features import FeatureSource
+from mvgnn.data.features import FeatureSource, sample_channels_first
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
@@ -402,9 +402,11 @@ def query_tensors(
     moved_pixels = torch.where((depth[:, :, 1:] > 0)[..., None], pixels[:, :, 1:], -1e6)
     both = torch.cat([ring, moved_pixels], dim=2)  # [V, Q, K + M, 2]
     source = frame_features(frame) if source is None else source
-    desc = source.sample(both.reshape(num_views, -1, 2)).float()  # [V, Q (K + M), C]
-    x = desc.view(num_views, num_queries, both.shape[2] * desc.shape[-1])
-    x = x.transpose(0, 1).contiguous()  # [Q, V, F]
+    desc = sample_channels_first(source, both.reshape(num_views, -1, 2))  # [V, C, Q (K + M)]
+    # One copy into the network's layout [Q, V, K + M, C].
+    channels, reads = desc.shape[1], both.shape[2]
+    desc = desc.view(num_views, channels, num_queries, reads).permute(2, 0, 3, 1)
+    x = desc.float().contiguous().view(num_queries, num_views, reads * channels)  # [Q, V, F]
     center = torch.as_tensor(frame.space_center, dtype=points.dtype)
     extent = torch.as_tensor(frame.space_size, dtype=points.dtype)
     xyz = ((points - center) / extent * 2).float()[:, None, :].expand(-1, num_views, -1)

@@ -117,6 +117,33 @@ def test_undistort_inverts_distortion(make_cameras, make_points):
     torch.testing.assert_close(redistorted, expected, rtol=0, atol=1e-9)
 
 
+def test_a_rig_without_distortion_skips_the_steps_exactly(make_cameras, make_points, monkeypatch):
+    import mvgnn.geometry.projection as projection
+
+    cams = make_cameras(3, seed=7, distortion=False)
+    assert not cams.has_distortion
+    points = make_points(200)
+    pixels = project(points, cams)
+    for v in range(3):  # still OpenCV's projection
+        np.testing.assert_allclose(pixels[v].numpy(), _cv2_project(points, cams[v], True),
+                                   rtol=0, atol=1e-9)  # fmt: skip
+    normalized = undistort_points(pixels, cams)
+    # The skipped work gives the same values: the full formulas with zero coefficients.
+    monkeypatch.setattr(Camera, "has_distortion", property(lambda self: True))
+    assert torch.equal(project(points, cams), pixels)
+    assert torch.equal(undistort_points(pixels, cams), normalized)
+    assert projection.DEFAULT_UNDISTORT_ITERATIONS > 0
+    # One distorted camera in the batch: all are distorted by their own coefficients.
+    monkeypatch.undo()
+    mixed = make_cameras(3, seed=7, distortion=True)
+    mixed.dist[1:] = 0
+    assert mixed.has_distortion
+    projected = project(points, mixed)
+    for v in range(3):
+        reference = _cv2_project(points, mixed[v], True)
+        np.testing.assert_allclose(projected[v].numpy(), reference, rtol=0, atol=1e-9)
+
+
 def test_round_trip_ray_hits_the_point(make_cameras, make_points):
     cams = make_cameras(4, seed=6)
     points = make_points(100)

@@ -108,6 +108,30 @@ def test_query_tensors_equal_the_batch_fields(frames, body):
     ]  # fmt: skip
 
 
+def test_query_tensors_read_any_feature_source(frames):
+    from mvgnn.data.heatmaps import render_heatmaps
+    from mvgnn.models.descriptors import MODEL_SIGMA
+
+    model = CRGModule(**BODY)
+    frame = frames[1]
+    points = _mixed_points(frame, 30)
+    maps = render_heatmaps(frame.evidence, frame.cameras.image_size, stride=2, sigma=MODEL_SIGMA)
+
+    class SampleOnly:  # the FeatureSource protocol alone: no channel-first layout
+        num_channels = maps.num_channels
+
+        def sample(self, pixels):
+            return maps.sample(pixels)
+
+    rendered = query_tensors(frame, points, model.offsets, maps, model.body_offsets)
+    plain = query_tensors(frame, points, model.offsets, SampleOnly(), model.body_offsets)
+    for got, want in zip(plain, rendered, strict=True):
+        assert torch.equal(got, want)
+    analytic = query_tensors(frame, points, model.offsets, None, model.body_offsets)
+    assert torch.equal(rendered[3], analytic[3])
+    assert 0 < (rendered[0] - analytic[0]).abs().max() < 0.05  # the bilinear error at 2 px
+
+
 @pytest.mark.parametrize("body", [False, True])
 def test_dense_path_equals_sparse_path(frames, body):
     torch.manual_seed(0)
