@@ -20,6 +20,7 @@ search:                 # CRG search settings to override (null: the checkpoint'
   pair_seed_gap: null
   pair_seed_threshold: null
   pair_seed_rays: null
+  pair_seed_refine: null
   mean_radius: null
   mean_step: null
   mean_power: null

@@ -30,8 +30,8 @@ def test_shipped_checkpoints_load_as_their_modules():
     from mvgnn.models.volumetric_detector import VolumetricPersonDetector
 
     classes = {
-        "mmg": MMGModule, "crg": CRGModule, "crg_fused": CRGModule, "prg": PRGModule,
-        "mlp_baseline": MLPBaselineModule, "volumetric": VolumetricPoseModule,
+        "mmg": MMGModule, "mmg_long": MMGModule, "crg": CRGModule, "crg_fused": CRGModule,
+        "prg": PRGModule, "mlp_baseline": MLPBaselineModule, "volumetric": VolumetricPoseModule,
         "prg_heatmap_fusion": PRGModule, "prg_volumetric": PRGModule,
         "volumetric_detector": VolumetricPersonDetector,
     }  # fmt: skip
@@ -43,8 +43,9 @@ def test_shipped_checkpoints_load_as_their_modules():
         module = cls.load_from_checkpoint(path)  # weights_only: plain hyperparameters
         assert isinstance(module, cls)
         assert "optimizer_states" not in torch.load(path, weights_only=True)
-    assert total < 6_000_000  # a few MB inside the package
-    assert MMGModule.load_from_checkpoint(checkpoint_path("mmg")).hparams.matcher == "learned"
+    assert total < 6_500_000  # a few MB inside the package
+    for name in ("mmg", "mmg_long"):
+        assert MMGModule.load_from_checkpoint(checkpoint_path(name)).hparams.matcher == "learned"
     prg = PRGModule.load_from_checkpoint(checkpoint_path("prg_volumetric"))
     # The PRG of the volumetric estimator points at the shipped volumetric module, not a path
     # of the training machine.

@@ -35,6 +35,8 @@ search:
                                # this close (not in the paper; 0: off)
   pair_seed_threshold: 0.3     # a seed becomes a proposal at this confidence
   pair_seed_rays: unmatched    # unmatched: the candidates the matcher left alone | all
+  pair_seed_refine: true       # false: the seeds kept skip the search levels (scored with the
+                               # first level's queries, one scorer call fewer)
   mean_radius: 0.0             # mm; > 0: each centre found moves to the confidence-weighted
                                # mean of a ball of this radius around it (not in the paper)
   mean_step: 100.0             # mm, that ball's lattice step

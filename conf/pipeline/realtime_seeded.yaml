@@ -1,9 +1,12 @@
 # @package _global_
 # pipeline=realtime, and CRG also seeded where the rays of two 2D centre candidates of any
 # two views pass within 150 mm (mvgnn.models.search.ray_pair_seeds): it finds the people MMG
-# did not match, for about 1.8x the CRG queries at 4 people (experiments/results/bench.md).
-# Seed gap and threshold chosen on synthetic validation scenes (seed 1), never on the test
-# frames.
+# did not match, for about 1.7x the CRG queries at 4 people (experiments/results/bench.md).
+# The seeds are scored with the coarse level's queries, in the same call, and those kept skip
+# that level (pair_seed_refine: false): the weighted mean moves them. That is 1.14x faster
+# than giving them the coarse level (one scorer call and 19 queries a seed fewer) for 0.25
+# centre mAP less (46.6 -> 46.4). Seed gap, threshold and refinement chosen on synthetic
+# validation scenes (seed 1), never on the test frames.
 defaults:
   - realtime
   - _self_
@@ -12,3 +15,4 @@ search:
   pair_seed_gap: 150.0
   pair_seed_threshold: 0.5
   pair_seed_rays: all
+  pair_seed_refine: false

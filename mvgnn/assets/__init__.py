@@ -51,6 +51,7 @@ def rig_path(name: str) -> Path:
 #: ``checkpoints/README.md``.
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     "mmg": "mmg.ckpt",
+    "mmg_long": "mmg_long.ckpt",  # the same MMG, 5x longer schedule: the realtime chains' MMG
     "crg": "crg.ckpt",
     "crg_fused": "crg_fused.ckpt",  # model=crg_fused, the realtime chain's CRG
     "prg": "prg.ckpt",  # PRG on the triangulation estimator's poses

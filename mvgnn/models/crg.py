@@ -79,6 +79,7 @@ SEARCH_DEFAULTS: dict = {
     "pair_seed_gap": 0.0,
     "pair_seed_threshold": 0.3,
     "pair_seed_rays": "unmatched",
+    "pair_seed_refine": True,
     "mean_radius": 0.0,
     "mean_step": 100.0,
     "mean_power": 3.0,
@@ -91,7 +92,7 @@ SEARCH_MODES = ("paper", "official")
 MEAN_CANDIDATE_FRACTION = 0.5
 #: Whose rays pair into seeds: the 2D centre candidates the matcher left unmatched, or all.
 SEED_RAYS = ("unmatched", "all")
-_NON_NUMERIC_KEYS = ("mode", "pair_seed_rays")
+_NON_NUMERIC_KEYS = ("mode", "pair_seed_rays", "pair_seed_refine")
 
 
 def check_search_settings(settings: Mapping, where: str = "model.search") -> None:
@@ -103,6 +104,7 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     1``, ``0 < step_factor < 1`` (the lattice must shrink), ``cube_points`` a whole number
     >= 1, ``score_threshold`` and ``pair_seed_threshold`` in [0, 1] (confidences),
     ``pair_seed_gap`` >= 0 mm (0: no seeds), ``pair_seed_rays`` one of :data:`SEED_RAYS`,
+    ``pair_seed_refine`` a bool,
     ``mean_radius`` >= 0 mm (0: no :func:`~mvgnn.models.search.weighted_mean_refinement`),
     ``mean_step`` > 0 mm and ``mean_power`` > 0.
     """
@@ -112,6 +114,10 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     if s["pair_seed_rays"] not in SEED_RAYS:
         raise ValueError(
             f"{where}.pair_seed_rays: {s['pair_seed_rays']!r} is not one of {SEED_RAYS}"
+        )
+    if not isinstance(s["pair_seed_refine"], bool):
+        raise ValueError(
+            f"{where}.pair_seed_refine: {s['pair_seed_refine']!r} is not true or false"
         )
     for key in (k for k in SEARCH_DEFAULTS if k not in _NON_NUMERIC_KEYS):
         value = s[key]
@@ -602,7 +608,9 @@ class CentreScorerModule(FrameGraphModule):
         candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
         official variant, and the paper's with ``pair_seed_gap > 0`` (where two of them
         nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`; ``pair_seed_rays: all``:
-        the rays of every 2D centre candidate of the frame instead). With ``mean_radius >
+        the rays of every 2D centre candidate of the frame instead; ``pair_seed_refine:
+        false``: the seeds kept skip the search levels, see
+        :func:`~mvgnn.models.search.coarse_to_fine_search`). With ``mean_radius >
         0`` the centres found down to half the threshold then move to the weighted mean of a
         ball around them (:func:`~mvgnn.models.search.weighted_mean_refinement`), which applies
         the threshold. ``source``: the frame's evidence features where the caller has them
@@ -635,7 +643,7 @@ class CentreScorerModule(FrameGraphModule):
                 score, proposals, r0=s["r0"], tau0=s["tau0"], radius_factor=s["radius_factor"],
                 step_factor=s["step_factor"], eps=s["eps"], nms_distance=s["nms_distance"],
                 score_threshold=threshold, seeds=seeds,
-                seed_threshold=s["pair_seed_threshold"],
+                seed_threshold=s["pair_seed_threshold"], refine_seeds=s["pair_seed_refine"],
             )  # fmt: skip
         else:
             found = cube_search(

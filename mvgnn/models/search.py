@@ -195,13 +195,20 @@ def _score(scorer: Scorer, points: Tensor, func: str) -> Tensor:
     return scores
 
 
-def _refine(scorer: Scorer, centres: Tensor, offsets: Tensor, func: str) -> tuple[Tensor, Tensor]:
-    """One level: the best of ``centres [P, 1, 3] + offsets [1, L, 3]`` per proposal."""
+def _refine(
+    scorer: Scorer, centres: Tensor, offsets: Tensor, func: str, extra: Tensor | None = None
+) -> tuple[Tensor, Tensor, Tensor | None]:
+    """One level: the best of ``centres [P, 1, 3] + offsets [1, L, 3]`` per proposal, and the
+    scores of the ``extra [S, 3]`` points scored in the same call (None without them)."""
     p, lattice = centres.shape[0], offsets.shape[0]
     queries = (centres[:, None, :] + offsets.to(centres)[None]).reshape(-1, 3)
-    scores = _score(scorer, queries, func).reshape(p, lattice)
-    best_score, best = scores.max(dim=1)
-    return queries.reshape(p, lattice, 3)[torch.arange(p), best], best_score
+    if extra is None:
+        scores, extra_scores = _score(scorer, queries, func), None
+    else:
+        scores = _score(scorer, torch.cat([queries, extra.to(queries)]), func)
+        scores, extra_scores = scores[: p * lattice], scores[p * lattice :]
+    best_score, best = scores.reshape(p, lattice).max(dim=1)
+    return queries.reshape(p, lattice, 3)[torch.arange(p), best], best_score, extra_scores
 
 
 def coarse_to_fine_search(
@@ -217,6 +224,7 @@ def coarse_to_fine_search(
     score_threshold: float = 0.5,
     seeds: Tensor | None = None,
     seed_threshold: float = 0.3,
+    refine_seeds: bool = True,
 ) -> SearchResult:
     """The paper's search (section 3.3.1) around coarse centres ``proposals [P, 3]`` (mm).
 
@@ -231,32 +239,57 @@ def coarse_to_fine_search(
     ``seeds [S, 3]`` (mm, best first, e.g. :func:`ray_pair_seeds`) can add proposals: those
     farther than ``r0`` from every proposal (whose ball covers the others), thinned to one
     within ``nms_distance / 2`` (the first kept), are scored (one query each, one call); the
-    ones scoring ``>= seed_threshold``, after :func:`nms_3d`, become proposals too.
+    ones scoring ``>= seed_threshold``, after :func:`nms_3d`, become proposals too. With
+    ``refine_seeds=False`` the seeds are scored in the first level's call instead and the
+    ones kept join the result where they are, with their own score (one scorer call and the
+    levels of every kept seed fewer: a follow-up such as
+    :func:`weighted_mean_refinement` moves them).
     """
     func = "coarse_to_fine_search"
     centres = _check_points(proposals, "proposals", func)
     levels = search_levels(r0, tau0, radius_factor, step_factor, eps)
     queries = 0
+    pending = kept = None  # seeds scored with the first level (refine_seeds=False), kept ones
     if seeds is not None and seeds.shape[0] > 0:
         seeds = _check_points(seeds, "seeds", func).to(centres)
         if centres.shape[0]:
             seeds = seeds[torch.cdist(seeds, centres).min(dim=1).values > r0]
         rank = -torch.arange(seeds.shape[0], dtype=seeds.dtype, device=seeds.device)
         seeds = seeds[torch.sort(nms_3d(seeds, rank, nms_distance / 2)).values]
-        if seeds.shape[0]:
+        if seeds.shape[0] and not refine_seeds:
+            pending = seeds
+        elif seeds.shape[0]:
             seed_scores = _score(scorer, seeds, func)
             queries += seeds.shape[0]
-            good = seed_scores >= seed_threshold
-            seeds, seed_scores = seeds[good], seed_scores[good]
-            centres = torch.cat([centres, seeds[nms_3d(seeds, seed_scores, nms_distance)]])
+            centres = torch.cat([centres, _kept_seeds(seeds, seed_scores, seed_threshold,
+                                                      nms_distance)[0]])  # fmt: skip
     scores = centres.new_zeros(centres.shape[0])
-    if centres.shape[0] == 0:
+    if centres.shape[0] == 0 and pending is None:
         return SearchResult(centres.reshape(0, 3), scores, queries)
     for radius, step in levels:
+        if centres.shape[0] == 0 and pending is None:
+            break  # only seeds, none kept
         offsets = ball_lattice(radius, step, dtype=centres.dtype, device=centres.device)
-        centres, scores = _refine(scorer, centres, offsets, func)
         queries += centres.shape[0] * offsets.shape[0]
+        centres, scores, seed_scores = _refine(scorer, centres, offsets, func, extra=pending)
+        if pending is not None:
+            queries += pending.shape[0]
+            kept = _kept_seeds(pending, seed_scores, seed_threshold, nms_distance)
+            pending = None
+    if kept is not None:
+        centres = torch.cat([centres, kept[0]])
+        scores = torch.cat([scores, kept[1].to(scores)])
     return _finish(centres, scores, queries, nms_distance, score_threshold)
+
+
+def _kept_seeds(
+    seeds: Tensor, scores: Tensor, threshold: float, nms_distance: float
+) -> tuple[Tensor, Tensor]:
+    """The seeds scoring ``>= threshold``, after :func:`nms_3d`, and their scores."""
+    good = scores >= threshold
+    seeds, scores = seeds[good], scores[good]
+    keep = nms_3d(seeds, scores, nms_distance)
+    return seeds[keep], scores[keep]
 
 
 def _check_rays(origins: Tensor, directions: Tensor, func: str) -> tuple[Tensor, Tensor]:
@@ -400,7 +433,7 @@ def cube_search(
     if centres.shape[0] == 0:
         return SearchResult(centres.reshape(0, 3), centres.new_zeros(0), queries)
     offsets = cube_lattice(half_width, points_per_axis, dtype=centres.dtype, device=centres.device)
-    centres, scores = _refine(scorer, centres, offsets, func)
+    centres, scores, _ = _refine(scorer, centres, offsets, func)
     queries += centres.shape[0] * offsets.shape[0]
     return _finish(centres, scores, queries, nms_distance, score_threshold)
 

@@ -299,6 +299,10 @@ def test_search_with_the_network_as_scorer(frames):
     assert count > 0 and nobody.queries > count and (nobody.queries - count) % 198 == 0
     assert nobody.centres.shape[0] > 0
     assert model.refine(frame, torch.zeros(0, 3), score_threshold=0.0).queries == 0
+    # pair_seed_refine: false: the kept seeds skip the levels, so one query a seed in all.
+    seeded.search_settings["pair_seed_refine"] = False
+    unrefined = seeded.refine(frame, torch.zeros(0, 3), score_threshold=0.0)
+    assert unrefined.queries == count and unrefined.centres.shape[0] > 0
     # The weighted mean of a ball around each centre found: one more call, 81 queries each.
     meaned = CRGModule(search={"mean_radius": 250.0, "mean_step": 100.0}, **SMALL)
     meaned.load_state_dict(model.state_dict())
@@ -312,6 +316,8 @@ def test_search_with_the_network_as_scorer(frames):
     assert (strict.refine(frame, truth + 50.0).scores >= 0.99).all()
     with pytest.raises(ValueError, match=r"model\.search\.mean_power: -1"):
         CRGModule(search={"mean_power": -1.0})
+    with pytest.raises(ValueError, match=r"model\.search\.pair_seed_refine: 'no' is not true"):
+        CRGModule(search={"pair_seed_refine": "no"})
     with pytest.raises(ValueError, match=r"unknown model\.search keys"):
         CRGModule(search={"radius": 3.0})
     with pytest.raises(ValueError, match=r"model\.search\.mode"):

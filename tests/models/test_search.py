@@ -227,6 +227,19 @@ def test_seeded_search_finds_a_person_the_matcher_missed_for_one_query_a_seed():
     high = coarse_to_fine_search(PeakScorer(peaks), peaks[:1] + 40.0, seeds=seeds,
                                  seed_threshold=1.01)  # fmt: skip
     assert high.centres.shape == (1, 3) and high.queries == 2 + 198
+    # Unrefined seeds: scored in the first level's call, the kept one joins where it is.
+    once = PeakScorer(peaks)
+    skip = coarse_to_fine_search(once, peaks[:1] + 40.0, score_threshold=0.5, seeds=seeds,
+                                 refine_seeds=False)  # fmt: skip
+    assert once.calls == [19 + 2, 179] and skip.queries == 2 + 198
+    assert skip.centres.shape == (2, 3)
+    kept = skip.centres[torch.cdist(skip.centres, peaks[1:]).argmin(dim=0)]
+    assert torch.equal(kept, seeds[:1].to(kept))  # not moved
+    torch.testing.assert_close(skip.centres[0], result.centres[0])  # person 0 as before
+    alone = PeakScorer(peaks)
+    only = coarse_to_fine_search(alone, torch.zeros(0, 3), seeds=seeds, refine_seeds=False)
+    # Without proposals the seed beside person 0 is kept too: 3 seeds, 2 people, one call.
+    assert alone.calls == [3] and only.centres.shape == (2, 3) and only.queries == 3
     # Thinning keeps the first of seeds closer than nms_distance / 2, whatever their scores.
     near_pair = torch.tensor([[1500.0, 800.0, 1100.0], [1500.0, 800.0, 1000.0]])
     first = PeakScorer(peaks)
