@@ -196,6 +196,7 @@ def test_random_states_travel_in_a_weights_only_checkpoint(tmp_path):
 
 @pytest.mark.slow
 def test_killed_run_resumes_from_its_last_checkpoint_to_the_same_metrics(tmp_path):
+    import pickle
     import signal
     import subprocess
     import sys
@@ -212,9 +213,15 @@ def test_killed_run_resumes_from_its_last_checkpoint_to_the_same_metrics(tmp_pat
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 300
-        while not last.exists() and process.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)  # into the second epoch (an epoch takes several seconds here)
+        # Killed as soon as the first epoch's checkpoint is whole (it loads), inside the
+        # second epoch: a fixed wait after the file appears let the faster code of
+        # 2026-12-18 finish that epoch first (an epoch takes about a second here).
+        while process.poll() is None and time.monotonic() < deadline:
+            try:
+                torch.load(last, weights_only=True)
+                break
+            except (FileNotFoundError, RuntimeError, EOFError, pickle.UnpicklingError):
+                time.sleep(0.02)  # not there yet, or still being written
         assert process.poll() is None, "the run ended before it could be killed"
         process.send_signal(signal.SIGKILL)
         assert process.wait(timeout=60) == -signal.SIGKILL
