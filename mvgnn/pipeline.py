@@ -146,11 +146,8 @@ class PosePipeline:
                 f"two views (cameras); the frame has {frame.num_views}"
             )
         ms = {}
+        source = self._evidence(frame, ms) if source is None else source
         with torch.inference_mode():
-            if source is None:
-                start = time.perf_counter()
-                source = frame_features(frame)
-                ms["evidence"] = 1e3 * (time.perf_counter() - start)
             start = time.perf_counter()
             proposals = self.matcher.localize(frame, source=source)
             ms["localise"] = 1e3 * (time.perf_counter() - start)
@@ -210,6 +207,15 @@ class PosePipeline:
             poses, scores, centres, start_poses, confidence, missing, frame.evidence.joints, ms
         )
 
+    @staticmethod
+    @torch.inference_mode()
+    def _evidence(frame: Frame, ms: dict[str, float]) -> FeatureSource:
+        """The frame's evidence features, timed into ``ms["evidence"]``."""
+        start = time.perf_counter()
+        source = frame_features(frame)
+        ms["evidence"] = 1e3 * (time.perf_counter() - start)
+        return source
+
     def modules(self) -> list:
         """The pipeline's networks (``torch.nn.Module``): matcher, refiner, the estimator's
         module where it has one (the volumetric estimator), PRG."""
@@ -230,10 +236,7 @@ class PosePipeline:
         """The people of ``frame``: centres, then poses (a frame of fewer than two views
         raises ValueError, see :meth:`centres`)."""
         ms = {}
-        start = time.perf_counter()
-        with torch.inference_mode():
-            source = frame_features(frame)
-        ms["evidence"] = 1e3 * (time.perf_counter() - start)
+        source = self._evidence(frame, ms)
         centres, scores, localise_ms = self.centres(frame, source=source)
         out = self.poses_at(frame, centres, scores, source=source)
         out.milliseconds = ms | localise_ms | out.milliseconds
