@@ -229,11 +229,12 @@ class CRGNet(nn.Module):
 
     def _embed_dense(self, x: Tensor, xyz: Tensor, score: Tensor, mask: Tensor) -> Tensor:
         """:meth:`embed` of ``[B, V, ...]`` inputs with the view mean, by linearity: the view
-        mean's first layer of the mean is the mean of that layer's products, so ``x`` goes
-        through one product with the visual and view-mean weights stacked and the mean is
-        taken over those ``[B, V, 16]`` products rather than the ``[B, V, F]`` inputs (a
-        fifth of CRG's network time at 486 queries, measured). Equal to :meth:`embed` up to
-        float rounding; a query no view sees gets the embedding of a zero mean, as there."""
+        mean's first layer is linear, so it commutes with the mean over the views. ``x``
+        goes through one product with the visual and view-mean weights stacked, and the mean
+        is taken over the ``[B, V, 16]`` products rather than the ``[B, V, F]`` inputs (the
+        mean had been a fifth of CRG's network time at 486 queries). Equal to :meth:`embed`
+        up to float rounding; a query no view sees gets the embedding of a zero mean, as
+        there."""
         visual, view_mean = self.visual[0], self.view_mean[0]
         weight = torch.cat([visual.weight, view_mean.weight])
         bias = torch.cat([visual.bias, torch.zeros_like(view_mean.bias)])
