@@ -31,6 +31,7 @@ def test_shipped_checkpoints_load_as_their_modules():
 
     classes = {
         "mmg": MMGModule, "mmg_long": MMGModule, "crg": CRGModule, "crg_fused": CRGModule,
+        "crg_fused_seeds": CRGModule,
         "prg": PRGModule, "mlp_baseline": MLPBaselineModule, "volumetric": VolumetricPoseModule,
         "prg_heatmap_fusion": PRGModule, "prg_volumetric": PRGModule,
         "volumetric_detector": VolumetricPersonDetector,

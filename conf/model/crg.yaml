@@ -18,6 +18,9 @@ queries_per_frame: 256         # training queries per frame
 positive_fraction: 0.8         # the paper: positives : negatives = 4 : 1
 positive_sigma: 400.0          # mm per axis around a ground-truth centre
 target_sigma: 200.0            # mm, target max_j exp(-|X - X_j|^2 / (2 sigma^2))
+seed_fraction: 0.0             # not in the paper: this share of the training queries around
+seed_sigma: 100.0              # where two 2D candidates' rays pass within seed_gap mm (the
+seed_gap: 150.0                # search's pair seeds, mostly ghosts), jittered by seed_sigma mm
 val_proposal_noise: 150.0      # mm; > 0: validation also searches from jittered GT centres
 search:
   mode: paper                  # paper (coarse-to-fine balls) | official (one cubic lattice)

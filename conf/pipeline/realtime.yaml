@@ -2,7 +2,9 @@
 # The paper's chain for real time on a CPU:
 # - MMG: the shipped MMG trained 5x longer (mmg_long: same-person matching F1 79 against 69
 #   on synthetic validation scenes, half the false proposals; centre mAP 36.4 -> 39.4 there);
-# - CRG: the shipped CRG that also reads the evidence in world space (model=crg_fused). Its
+# - CRG: the shipped CRG that also reads the evidence in world space (model=crg_fused),
+#   trained with a quarter of its queries at ray-pair seeds (crg_fused_seeds: centre mAP
+#   39.4 -> 42.3 on synthetic validation scenes against crg_fused, trained without them). Its
 #   search: one coarse level (the 19 lattice points at 200 mm steps within 300 mm of each
 #   proposal), then each centre found (down to half the score threshold) moves to the
 #   confidence^3-weighted mean of a 250 mm ball around it (81 points at 100 mm), scored by the
@@ -17,7 +19,7 @@ matcher: learned
 mmg_checkpoint: shipped:mmg_long
 threshold: auto
 refiner: crg
-refiner_checkpoint: shipped:crg_fused
+refiner_checkpoint: shipped:crg_fused_seeds
 search:
   step_factor: 0.5
   eps: 200.0

@@ -53,7 +53,8 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     "mmg": "mmg.ckpt",
     "mmg_long": "mmg_long.ckpt",  # the same MMG, 5x longer schedule: the realtime chains' MMG
     "crg": "crg.ckpt",
-    "crg_fused": "crg_fused.ckpt",  # model=crg_fused, the realtime chain's CRG
+    "crg_fused": "crg_fused.ckpt",  # model=crg_fused (the realtime chains' CRG until 2026-12-18)
+    "crg_fused_seeds": "crg_fused_seeds.ckpt",  # model=crg_fused_seeds: the realtime chains' CRG
     "prg": "prg.ckpt",  # PRG on the triangulation estimator's poses
     "mlp_baseline": "mlp_baseline.ckpt",
     "volumetric": "volumetric.ckpt",

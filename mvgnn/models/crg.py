@@ -55,6 +55,7 @@ __all__ = [
     "CRGModule",
     "CRGNet",
     "CentreScorerModule",
+    "candidate_rays",
     "centre_target",
     "check_search_settings",
     "query_batch",
@@ -322,23 +323,49 @@ def sample_training_queries(
     positive_fraction: float = 0.8,
     positive_sigma: float = 400.0,
     generator: torch.Generator | None = None,
+    seeds: Tensor | None = None,
+    seed_fraction: float = 0.0,
+    seed_sigma: float = 100.0,
 ) -> Tensor:
     """Training queries ``[num_queries, 3]`` (mm) of one frame (paper section 3.3.2).
 
     ``round(positive_fraction * num_queries)`` positives, each around a ground-truth centre
     (drawn uniformly among ``centres [P, 3]``) displaced by N(0, ``positive_sigma``^2) per
     axis; the rest uniform in the capture box. A frame without people gets negatives only.
+
+    Not in the paper: with ``seed_fraction > 0`` and ``seeds [S, 3]`` (mm, e.g. where the rays
+    of two 2D centre candidates meet, :func:`~mvgnn.models.search.ray_pair_seeds`), that share
+    of the queries are seeds (drawn uniformly) displaced by N(0, ``seed_sigma``^2) per axis,
+    and the rest split as above. Seeded search scores exactly such points, most of them
+    ghosts of two people's rays; uniform negatives almost never fall there.
     """
     dtype = centres.dtype if centres.is_floating_point() else torch.float32
     center = torch.as_tensor(space_center, dtype=dtype)
     size = torch.as_tensor(space_size, dtype=dtype)
-    num_pos = round(positive_fraction * num_queries) if centres.shape[0] else 0
+    have_seeds = seeds is not None and seeds.shape[0] > 0
+    num_seed = round(seed_fraction * num_queries) if have_seeds else 0
+    rest = num_queries - num_seed
+    num_pos = round(positive_fraction * rest) if centres.shape[0] else 0
     who = torch.randint(max(centres.shape[0], 1), (num_pos,), generator=generator)
     noise = torch.randn(num_pos, 3, generator=generator, dtype=dtype) * positive_sigma
     positives = centres.to(dtype).reshape(-1, 3)[who] + noise if num_pos else noise
-    uniform = torch.rand(num_queries - num_pos, 3, generator=generator, dtype=dtype)
-    negatives = center + (uniform - 0.5) * size
-    return torch.cat([positives, negatives])
+    parts = [positives]
+    if num_seed:
+        pick = torch.randint(seeds.shape[0], (num_seed,), generator=generator)
+        jitter = torch.randn(num_seed, 3, generator=generator, dtype=dtype) * seed_sigma
+        parts.append(seeds.to(dtype).reshape(-1, 3)[pick] + jitter)
+    uniform = torch.rand(rest - num_pos, 3, generator=generator, dtype=dtype)
+    parts.append(center + (uniform - 0.5) * size)
+    return torch.cat(parts)
+
+
+def candidate_rays(frame: Frame) -> tuple[Tensor, Tensor]:
+    """The rays of every 2D centre candidate of ``frame``'s evidence: ``origins [C, 3]`` and
+    unit ``directions [C, 3]`` (mm, world, the cameras' dtype)."""
+    ev = frame.evidence
+    pixels = ev.centres[:, None, :2].to(frame.cameras.dtype)
+    rays = pixel_rays(pixels, frame.cameras[ev.centre_view])
+    return rays.origin[:, 0], rays.direction[:, 0]
 
 
 def query_batch(
@@ -469,11 +496,20 @@ class CentreScorerModule(FrameGraphModule):
         search: Mapping | None,
         optimizer: Callable | None,
         body_offsets_mm: Sequence[Sequence[float]] = (),
+        seed_fraction: float = 0.0,
+        seed_sigma: float = 100.0,
+        seed_gap: float = 150.0,
     ) -> int:
         """Checks and stores the shared settings; returns the visual input width."""
         name = type(self).__name__
         if not 0.0 <= positive_fraction <= 1.0:
             raise ValueError(f"{name}: positive_fraction {positive_fraction} is outside [0, 1]")
+        if not 0.0 <= seed_fraction < 1.0 or seed_sigma < 0 or seed_gap <= 0:
+            raise ValueError(
+                f"{name}: need seed_fraction in [0, 1), seed_sigma >= 0 mm and seed_gap > 0 mm, "
+                f"got {seed_fraction}, {seed_sigma}, {seed_gap}"
+            )
+        self.seed_sampling = {"fraction": seed_fraction, "sigma": seed_sigma, "gap": seed_gap}
         if queries_per_frame < 1 or positive_sigma <= 0 or target_sigma <= 0:
             raise ValueError(
                 f"{name}: need queries_per_frame >= 1 and positive_sigma, target_sigma > 0 mm, "
@@ -526,9 +562,16 @@ class CentreScorerModule(FrameGraphModule):
                 )
             generator = torch.Generator().manual_seed(int(frame.index)) if validation else None
             centres = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+            seeding = self.seed_sampling
+            seeds = None
+            if seeding["fraction"] > 0:
+                seeds = ray_pair_seeds(
+                    *candidate_rays(frame), frame.space_center, frame.space_size, seeding["gap"]
+                )
             points = sample_training_queries(
                 centres, frame.space_center, frame.space_size, hp.queries_per_frame,
-                hp.positive_fraction, hp.positive_sigma, generator,
+                hp.positive_fraction, hp.positive_sigma, generator, seeds, seeding["fraction"],
+                seeding["sigma"],
             )  # fmt: skip
             parts.append(
                 query_batch(frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu())
@@ -630,11 +673,7 @@ class CentreScorerModule(FrameGraphModule):
         if s["mode"] == "paper":
             seeds = None
             if s["pair_seed_gap"] > 0 and s["pair_seed_rays"] == "all":
-                ev = frame.evidence
-                rays = pixel_rays(
-                    ev.centres[:, None, :2].to(proposals), frame.cameras[ev.centre_view]
-                )
-                ray_origin, ray_direction = rays.origin[:, 0], rays.direction[:, 0]
+                ray_origin, ray_direction = candidate_rays(frame)
             if s["pair_seed_gap"] > 0 and ray_origin is not None and ray_direction is not None:
                 seeds = ray_pair_seeds(
                     ray_origin.to(proposals), ray_direction.to(proposals), frame.space_center,
@@ -704,6 +743,11 @@ class CRGModule(CentreScorerModule):
         body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
             around each query (:func:`query_batch`); empty: the paper's descriptor.
         view_mean_embed: of :class:`CRGNet`.
+        seed_fraction, seed_sigma, seed_gap: not in the paper. That share of the training
+            queries lies around the points where the rays of two 2D centre candidates of the
+            frame pass within ``seed_gap`` mm (the seeds of ``search.pair_seed_gap``),
+            displaced by N(0, ``seed_sigma``^2) mm per axis (:func:`sample_training_queries`);
+            0: the paper's queries.
     """
 
     def __init__(
@@ -726,13 +770,16 @@ class CRGModule(CentreScorerModule):
         optimizer: Callable | None = None,
         body_offsets_mm: Sequence[Sequence[float]] = (),
         view_mean_embed: int = 0,
+        seed_fraction: float = 0.0,
+        seed_sigma: float = 100.0,
+        seed_gap: float = 150.0,
     ):
         super().__init__()
         self.save_hyperparameters(ignore=["optimizer"])
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
             positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
-            body_offsets_mm,
+            body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
         )  # fmt: skip
         self.net = CRGNet(
             visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,

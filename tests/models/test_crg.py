@@ -14,6 +14,7 @@ from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.models.crg import (
     CRGModule,
     CRGNet,
+    candidate_rays,
     centre_target,
     query_batch,
     query_tensors,
@@ -230,6 +231,79 @@ def test_training_target_and_query_sampling():
     assert nobody.shape == (100, 3) and ((nobody - center).abs() <= size / 2).all()
 
 
+def test_seed_queries_lie_around_the_seeds_and_default_to_the_papers():
+    center, size = torch.tensor([0.0, 0.0, 1000.0]), torch.tensor([8000.0, 8000.0, 2000.0])
+    centres = torch.tensor([[1000.0, 0.0, 900.0], [-1500.0, 500.0, 900.0]])
+    seeds = torch.tensor([[3000.0, 3000.0, 500.0], [-3000.0, -3000.0, 1500.0]])
+    plain = sample_training_queries(centres, center, size, 400, 0.8, 300.0,
+                                    torch.Generator().manual_seed(3))  # fmt: skip
+    # No seeds, or a zero share: the paper's draws, bit for bit.
+    for kw in ({"seeds": seeds, "seed_fraction": 0.0}, {"seeds": torch.zeros(0, 3),
+                                                         "seed_fraction": 0.5}):  # fmt: skip
+        again = sample_training_queries(centres, center, size, 400, 0.8, 300.0,
+                                        torch.Generator().manual_seed(3), **kw)  # fmt: skip
+        torch.testing.assert_close(again, plain, rtol=0, atol=0)
+    g = torch.Generator().manual_seed(4)
+    q = sample_training_queries(centres, center, size, 4000, 0.8, 300.0, g, seeds, 0.25, 50.0)
+    assert q.shape == (4000, 3)
+    # 1,000 seed queries within a few sigma of a seed, 2,400 positives and 600 negatives.
+    near_seed = torch.cdist(q, seeds).min(dim=1).values < 4 * 50.0
+    seed_part = q[2400:3400]
+    assert near_seed[2400:3400].all() and near_seed.sum() < 1000 + 30
+    # The distance to a seed is chi with 3 degrees of freedom: mean sigma sqrt(8 / pi).
+    spread = torch.cdist(seed_part, seeds).min(dim=1).values.mean()
+    torch.testing.assert_close(
+        spread, torch.tensor(50.0 * math.sqrt(8 / math.pi)), rtol=0.05, atol=0
+    )
+    assert torch.cdist(q[:2400], centres).min(dim=1).values.median() < 600.0
+    assert ((q[3400:] - center).abs() <= size / 2).all()
+
+
+def test_candidate_rays_pass_through_their_candidates(frames):
+    from mvgnn.geometry import project
+
+    frame = frames[0]
+    origin, direction = candidate_rays(frame)
+    ev = frame.evidence
+    assert origin.shape == direction.shape == (ev.centres.shape[0], 3)
+    torch.testing.assert_close(
+        direction.norm(dim=-1), torch.ones(len(direction), dtype=direction.dtype)
+    )
+    torch.testing.assert_close(origin, frame.cameras.center[ev.centre_view])
+    for depth in (2000.0, 6000.0):  # every point of a ray projects onto its candidate
+        pixels = project(origin + depth * direction, frame.cameras)  # [V, C, 2]
+        mine = pixels[ev.centre_view, torch.arange(len(origin))]
+        # float32 cameras: ~1e-3 px of rounding at 2-6 m.
+        torch.testing.assert_close(mine, ev.centres[:, :2].to(mine), rtol=0, atol=1e-2)
+
+
+def test_training_with_seed_queries(frames):
+    model = CRGModule(**SMALL, queries_per_frame=200, seed_fraction=0.3, seed_sigma=0.0)
+    torch.manual_seed(0)
+    batch = model.training_batch(frames[:1])
+    plain = CRGModule(**SMALL, queries_per_frame=200)
+    torch.manual_seed(0)
+    paper = plain.training_batch(frames[:1])
+    assert batch.num_graphs == paper.num_graphs == 200
+    # With no jitter, 60 queries sit exactly on the frame's ray-pair seeds.
+    from mvgnn.models.search import ray_pair_seeds
+
+    frame = frames[0]
+    seeds = ray_pair_seeds(*candidate_rays(frame), frame.space_center, frame.space_size, 150.0)
+    assert seeds.shape[0] > 0
+    xyz = batch.xyz.view(200, frame.num_views, 3)[:, 0].double()
+    centre = torch.as_tensor(frame.space_center, dtype=torch.float64)
+    points = xyz / 2 * torch.as_tensor(frame.space_size, dtype=torch.float64) + centre
+    on_seed = torch.cdist(points, seeds.double()).min(dim=1).values < 1.0
+    assert on_seed.sum() == 60
+    loss, _ = model.loss(batch)
+    assert torch.isfinite(loss)
+    for bad in ({"seed_fraction": 1.0}, {"seed_fraction": -0.1}, {"seed_sigma": -1.0},
+                {"seed_gap": 0.0}):  # fmt: skip
+        with pytest.raises(ValueError, match="seed_fraction"):
+            CRGModule(**SMALL, **bad)
+
+
 def test_loss_ignores_unseen_queries_and_stays_finite(frames):
     model = CRGModule(**SMALL)
     batch = model.training_batch(frames[:2])
@@ -382,7 +456,9 @@ def test_body_offsets_read_the_evidence_where_they_point(frames):
             CRGModule(body_offsets_mm=bad)
 
 
-@pytest.mark.parametrize("name", ["crg", "crg_official", "crg_fused", "mlp_baseline"])
+@pytest.mark.parametrize(
+    "name", ["crg", "crg_official", "crg_fused", "crg_fused_seeds", "mlp_baseline"]
+)
 def test_configs_compose_and_instantiate(name):
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
@@ -393,9 +469,10 @@ def test_configs_compose_and_instantiate(name):
     expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
     assert type(model) is expected
     assert model.search_settings["mode"] == ("official" if name == "crg_official" else "paper")
-    if name == "crg_fused":  # as many reads a view as the paper's 17, so the same cost
+    if name.startswith("crg_fused"):  # as many reads a view as the paper's 17, so the same cost
         assert model.offsets.shape[0] + model.body_offsets.shape[0] == 18
         assert model.net.view_mean is not None
+    assert model.seed_sampling["fraction"] == (0.25 if name == "crg_fused_seeds" else 0.0)
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
