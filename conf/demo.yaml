@@ -18,5 +18,6 @@ scenes: 20              # synthetic Shelf-rig test scenes for the whole chain
 data_root: null         # real-data root (null: $MVGNN_DATA or ../shared/data)
 pictures: true          # PNGs of a synthetic scene (and a real Shelf frame) into <run dir>/pictures
 train: false            # retrain the modules first (experiment=shipped_modules) and use them
-train_overrides: []     # mvgnn-train overrides for train=true, e.g. [data.train_size=500]
+train_overrides: []     # mvgnn-train overrides for train=true, e.g. [data.train_size=500] or
+                        # [stage_jobs=2] (two modules at once)
 torch_threads: 1        # small graphs: a second thread costs more than it brings

@@ -4,6 +4,7 @@
 #   mvgnn-train -m model.hidden_channels=32,64        (a multirun sweep)
 #   mvgnn-train stages=[mmg,crg,prg]                  (all three, one after the other)
 #   mvgnn-train experiment=shipped_modules            (retrain the shipped modules)
+#   mvgnn-train experiment=realtime_modules           (retrain the realtime chains', 2 at once)
 defaults:
   - _self_
   - data: synthetic_shelf
@@ -25,3 +26,5 @@ curves: true       # draw <output_dir>/training_curves.png from the CSV log (log
 stages: null       # e.g. [mmg,crg,prg]: train these model configs one after the other, each
                    # into <output_dir>/<stage>/ (the other overrides apply to every stage)
 stage_overrides: null  # per stage, its own overrides, e.g. "{mmg: [trainer.max_epochs=10]}"
+stage_jobs: 1      # stages trained at once, each in its own process with torch_threads threads
+                   # (2 on 2 cores; a stage's console output then goes to <stage>/console.log)

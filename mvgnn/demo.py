@@ -201,7 +201,7 @@ def trained_modules(cfg: DictConfig) -> dict:
     start = time.perf_counter()
     checkpoints, _ = train_stages(
         list(plan.stages), overrides, str(Path(cfg.paths.output_dir) / "train"),
-        {k: list(v) for k, v in plan.stage_overrides.items()},
+        {k: list(v) for k, v in plan.stage_overrides.items()}, int(plan.get("stage_jobs") or 1),
     )  # fmt: skip
     minutes = (time.perf_counter() - start) / 60
     missing = [stage for stage, path in checkpoints.items() if path is None]

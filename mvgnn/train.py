@@ -39,8 +39,8 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
     """Fit ``cfg.model`` on ``cfg.data`` with ``cfg.trainer``; optionally test.
 
     With ``cfg.stages`` (a list of model configs, e.g. ``[mmg, crg, prg]``) each is trained
-    in turn instead (:func:`train_stages`), with the run's command-line ``overrides``
-    (default: Hydra's record of them) applied to every stage.
+    instead, in turn or ``cfg.stage_jobs`` at once (:func:`train_stages`), with the run's
+    command-line ``overrides`` (default: Hydra's record of them) applied to every stage.
 
     Returns the trainer's final metrics (``callback_metrics`` after fit, then test's) as
     plain floats; with stages, each prefixed by its stage (``mmg/val/loss``, ...).
@@ -56,7 +56,7 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
             )
         _, metrics = train_stages(
             list(cfg.stages), overrides, cfg.paths.output_dir,
-            {k: list(v) for k, v in stage_overrides.items()},
+            {k: list(v) for k, v in stage_overrides.items()}, int(cfg.get("stage_jobs") or 1),
         )  # fmt: skip
         return metrics
     import warnings
@@ -129,9 +129,10 @@ def train_stages(
     overrides: list[str],
     output_dir: str,
     stage_overrides: dict[str, list[str]] | None = None,
+    jobs: int = 1,
 ) -> tuple[dict[str, str], dict[str, float]]:
-    """Train the model configs ``stages`` one after the other (e.g. MMG, CRG and PRG:
-    their training is independent, each on its own synthetic scenes).
+    """Train the model configs ``stages`` (e.g. MMG, CRG and PRG: their training is
+    independent, each on its own synthetic scenes), one after the other or ``jobs`` at once.
 
     Each stage composes ``conf/train.yaml`` with ``model=<stage>``, its
     ``stage_overrides``, then ``overrides`` (the data, trainer, ... for every stage; they
@@ -139,27 +140,31 @@ def train_stages(
     ``<output_dir>/<stage>/`` (checkpoints, logs). Needs an initialised Hydra (inside a
     ``@hydra.main`` app or an ``initialize_config_module`` block).
 
+    With ``jobs > 1`` the stages train in that many worker processes (each with the run's
+    ``torch_threads``), started in the order listed as workers come free: on 2 cores put
+    the longest stage where it starts at once. A worker's console output (progress bars,
+    Lightning's messages) goes to ``<output_dir>/<stage>/console.log``, not the terminal.
+
     Returns the best (else last) checkpoint of each stage, also written to
     ``<output_dir>/checkpoints.yaml``, and the stages' final metrics prefixed by stage.
     """
     from pathlib import Path
 
     import yaml
-    from hydra import compose
 
-    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
+    if jobs < 1:
+        raise ValueError(f"stage_jobs: {jobs}; expected >= 1 (stages trained at once)")
+    configs = compose_stages(stages, overrides, output_dir, stage_overrides)
+    for stage, cfg in configs.items():
+        log.info("stage %s: training %s into %s", stage, cfg.model._target_, cfg.paths.output_dir)
+    if jobs == 1:
+        results = {stage: train(cfg) for stage, cfg in configs.items()}
+    else:
+        results = _train_in_workers(configs, jobs)
     checkpoints, metrics = {}, {}
-    for stage in stages:
-        out = Path(output_dir) / stage
-        cfg = compose(
-            config_name="train",
-            # The run's own overrides come last: they win over a stage's defaults.
-            overrides=[f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
-                       "stages=null", f"paths.output_dir={out}"],
-        )  # fmt: skip
-        log.info("stage %s: training %s into %s", stage, cfg.model._target_, out)
-        metrics |= {f"{stage}/{k}": v for k, v in train(cfg).items()}
-        found = sorted((out / "checkpoints").glob("*.ckpt"))
+    for stage, cfg in configs.items():
+        metrics |= {f"{stage}/{k}": v for k, v in results[stage].items()}
+        found = sorted((Path(cfg.paths.output_dir) / "checkpoints").glob("*.ckpt"))
         best = next((p for p in found if p.name != "last.ckpt"), None) or (found or [None])[0]
         checkpoints[stage] = None if best is None else str(best)
     Path(output_dir).mkdir(parents=True, exist_ok=True)
@@ -167,8 +172,84 @@ def train_stages(
     return checkpoints, metrics
 
 
+def compose_stages(
+    stages: list[str],
+    overrides: list[str],
+    output_dir: str,
+    stage_overrides: dict[str, list[str]] | None = None,
+) -> dict[str, DictConfig]:
+    """The training config of each stage of :func:`train_stages` (same arguments)."""
+    from pathlib import Path
+
+    from hydra import compose
+
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
+    configs = {}
+    for stage in stages:
+        configs[stage] = compose(
+            config_name="train",
+            # The run's own overrides come last: they win over a stage's defaults.
+            overrides=[f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
+                       "stages=null", f"paths.output_dir={Path(output_dir) / stage}"],
+        )  # fmt: skip
+    return configs
+
+
+def _train_in_workers(configs: dict[str, DictConfig], jobs: int) -> dict[str, dict]:
+    """:func:`train` of each config in a pool of ``jobs`` fresh (spawned) processes."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from omegaconf import OmegaConf
+
+    # Spawned, not forked: a forked child inherits torch's thread pools and Lightning's
+    # state from this process. The configs travel as YAML, interpolations unresolved.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {
+            stage: pool.submit(_train_logged, OmegaConf.to_yaml(cfg))
+            for stage, cfg in configs.items()
+        }
+        results = {}
+        for stage, future in futures.items():
+            try:
+                results[stage] = future.result()
+            except Exception as err:
+                raise RuntimeError(
+                    f"stage {stage} failed ({type(err).__name__}: {err}); its console output: "
+                    f"{configs[stage].paths.output_dir}/console.log"
+                ) from err
+            log.info("stage %s: done", stage)
+    return results
+
+
+def _train_logged(config_yaml: str) -> dict[str, float]:
+    """A worker's :func:`train`, its stdout and stderr (file descriptors included, where
+    Lightning's progress bars write) sent to ``<output_dir>/console.log``."""
+    import os
+    import sys
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.create(config_yaml)
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "console.log", "w") as console:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(console.fileno(), 1)
+        os.dup2(console.fileno(), 2)
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr, force=True)
+        try:
+            return train(cfg)
+        except Exception:
+            log.exception("stage failed")  # the traceback, where the message points
+            raise
+
+
 #: Keys of a multi-stage run that its stages do not inherit.
-STAGE_KEYS = ("stages", "stage_overrides", "model", "paths.output_dir")
+STAGE_KEYS = ("stages", "stage_overrides", "stage_jobs", "model", "paths.output_dir")
 
 
 def main() -> None:

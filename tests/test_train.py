@@ -257,3 +257,127 @@ def test_last_checkpoint_is_the_latest_epoch_not_the_best(tmp_path):
     files = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
     assert files == ["epoch_000.ckpt", "last.ckpt"]
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)["epoch"] == 1
+
+
+class _RateLog:
+    """Lightning callback: the optimiser's rate at each training step."""
+
+    def __new__(cls):
+        import lightning as L
+
+        class RateLog(L.Callback):
+            def __init__(self):
+                self.rates = []
+
+            def on_train_batch_start(self, trainer, *args):
+                self.rates.append(trainer.optimizers[0].param_groups[0]["lr"])
+
+        return RateLog()
+
+
+def _fit_rates(overrides: list[str], tmp_path, **trainer) -> list[float]:
+    import lightning as L
+
+    cfg = _compose(["model=mmg", "model.optimizer.lr=1e-3", *TINY_DATA, *overrides])
+    rates = _RateLog()
+    L.Trainer(
+        accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False, limit_val_batches=0, callbacks=[rates],
+        default_root_dir=str(tmp_path), **trainer,
+    ).fit(instantiate(cfg.model), datamodule=instantiate(cfg.data))  # fmt: skip
+    return rates.rates
+
+
+def test_cosine_lr_schedule_decays_to_zero_over_the_run_a_step_at_a_time(tmp_path):
+    import math
+
+    # 4 scenes in batches of 2, 3 epochs: 6 optimiser steps.
+    cosine = _fit_rates(["model.lr_schedule=cosine"], tmp_path, max_epochs=3)
+    expected = [1e-3 * 0.5 * (1 + math.cos(math.pi * k / 6)) for k in range(6)]
+    assert cosine == pytest.approx(expected, rel=1e-9)
+    assert _fit_rates([], tmp_path, max_epochs=3) == [1e-3] * 6  # constant, the default
+    assert _fit_rates(["model.lr_schedule=cosine"], tmp_path, max_steps=4) == pytest.approx(
+        [1e-3 * 0.5 * (1 + math.cos(math.pi * k / 4)) for k in range(4)], rel=1e-9
+    )
+
+
+def test_lr_schedule_refuses_an_unknown_name_and_a_run_of_unknown_length(tmp_path):
+    from mvgnn.models.crg import CRGModule
+
+    with pytest.raises(ValueError, match=r"CRGModule: lr_schedule 'linear' is not one of"):
+        CRGModule(lr_schedule="linear")
+    with pytest.raises(ValueError, match=r"lr_schedule 'cosine' needs a run of known length"):
+        _fit_rates(["model.lr_schedule=cosine"], tmp_path, max_epochs=-1, max_steps=-1)
+
+
+def _tiny_stages(tmp_path, jobs: int, stage_overrides=None):
+    from mvgnn.train import train_stages
+
+    tiny = [*TINY_DATA, "trainer.max_epochs=1", "logger=none", "trainer.enable_progress_bar=false",
+            "trainer.enable_model_summary=false"]  # fmt: skip
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        return train_stages(["mmg", "crg"], tiny, str(tmp_path), stage_overrides, jobs=jobs)
+
+
+def test_stages_trained_two_at_once_equal_those_trained_in_turn(tmp_path):
+    import torch
+
+    in_turn, _ = _tiny_stages(tmp_path / "in_turn", jobs=1)
+    at_once, metrics = _tiny_stages(tmp_path / "at_once", jobs=2)
+    assert set(at_once) == {"mmg", "crg"} and "crg/train/loss" in metrics
+    for stage in ("mmg", "crg"):
+        assert at_once[stage].startswith(str(tmp_path / "at_once" / stage / "checkpoints"))
+        assert "best checkpoint" in (tmp_path / "at_once" / stage / "console.log").read_text()
+        a = torch.load(in_turn[stage], weights_only=False)["state_dict"]
+        b = torch.load(at_once[stage], weights_only=False)["state_dict"]
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_failing_stage_in_a_worker_names_itself_and_its_console_log(tmp_path):
+    with pytest.raises(RuntimeError, match=r"(?s)stage crg failed .*lr_schedule 'linear'.*crg/co"):
+        _tiny_stages(tmp_path, jobs=2, stage_overrides={"crg": ["model.lr_schedule=linear"]})
+    assert "lr_schedule 'linear'" in (tmp_path / "crg" / "console.log").read_text()
+    with pytest.raises(ValueError, match=r"stage_jobs: 0; expected >= 1"):
+        _tiny_stages(tmp_path, jobs=0)
+
+
+# What each training preset's stages make: the shipped checkpoint of the same network.
+PRESET_CHECKPOINTS = {
+    "shipped_modules": {"mmg": "mmg", "crg": "crg", "prg": "prg"},
+    "realtime_modules": {"mmg": "mmg_long", "crg_fused_seeds": "crg_fused_seeds", "prg": "prg"},
+}
+
+
+@pytest.mark.parametrize("preset", sorted(PRESET_CHECKPOINTS))
+def test_training_presets_reproduce_the_shipped_modules_settings_and_schedules(preset, tmp_path):
+    import torch
+
+    from mvgnn.assets import checkpoint_path
+    from mvgnn.train import compose_stages
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
+        plan = compose("train", [f"experiment={preset}"])
+        assert dict(PRESET_CHECKPOINTS[preset]).keys() == set(plan.stages)
+        configs = compose_stages(
+            list(plan.stages), [f"experiment={preset}"], str(tmp_path),
+            {k: list(v) for k, v in plan.stage_overrides.items()},
+        )  # fmt: skip
+    for stage, name in PRESET_CHECKPOINTS[preset].items():
+        cfg, shipped = configs[stage], torch.load(checkpoint_path(name), weights_only=False)
+        settings = dict(instantiate(cfg.model).hparams)
+        # Checkpoints made before lr_schedule existed trained at a constant rate. MMG's
+        # clustering threshold is not trained: the chains choose it (threshold=auto).
+        recorded = {"lr_schedule": "constant", **shipped["hyper_parameters"]}
+        recorded.pop("threshold", None)
+        # Every setting the checkpoint records (older ones predate some keys, and search
+        # keys added since) is the preset's.
+        for key, value in recorded.items():
+            if isinstance(value, dict):
+                assert {k: settings[key][k] for k in value} == value, (name, key)
+            else:
+                assert settings[key] == value, (name, key)
+        steps = cfg.data.train_size // cfg.data.batch_size
+        assert shipped["epoch"] + 1 == cfg.trainer.max_epochs, name
+        assert shipped["global_step"] == cfg.trainer.max_epochs * steps, name

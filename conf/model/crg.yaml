@@ -44,6 +44,7 @@ search:
                                # mean of a ball of this radius around it (not in the paper)
   mean_step: 100.0             # mm, that ball's lattice step
   mean_power: 3.0              # weights confidence ** power
+lr_schedule: constant          # constant (the paper) | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -25,6 +25,7 @@ search:
   ray_step: 200.0
   nms_distance: 300.0
   score_threshold: 0.5
+lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -14,6 +14,7 @@ centre_noise_px: 25.0
 balanced_bce: false            # true: the official code's class-balanced BCE
 matcher: learned               # learned | epipolar | ground_truth
 threshold: 0.5
+lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -12,6 +12,7 @@ norm: batch                    # batch (VoxelPose) | group | none
 softmax_beta: 1.0              # soft-argmax inverse temperature (VoxelPose: 100)
 centre_jitter: 75.0            # mm per axis: training cubes centred at the root + N(0, this^2)
 visibility_channel: false      # true: a 16th input channel, the fraction of views seeing a voxel
+lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

@@ -19,6 +19,7 @@ nms_voxels: 1                  # NMS half-width in voxels (1: VoxelPose's 3^3 ma
 train_crop: [32, 32, 20]       # train on random crops of the grid (voxels, same spacing; null: the
                                # full grid): ~9x cheaper steps; validation and detection: full grid
 crop_near_root: 0.8            # share of crops around a ground-truth root (the rest anywhere)
+lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

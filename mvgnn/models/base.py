@@ -3,7 +3,8 @@
 A data module yields lists of :class:`~mvgnn.data.frame.Frame` s; a graph module turns them
 into one PyG batch of its own graphs in ``on_before_batch_transfer`` (so its steps see PyG
 batches), computes one loss per stage in ``_step`` and optimises with a partial
-``torch.optim`` constructor (Hydra ``_partial_: true``), Adam(lr=1e-4) by default.
+``torch.optim`` constructor (Hydra ``_partial_: true``), Adam(lr=1e-4) by default, at a
+constant rate or on a cosine decay over the run (``lr_schedule``).
 """
 
 from __future__ import annotations
@@ -30,6 +31,19 @@ class FrameGraphModule(L.LightningModule):
 
     default_lr = 1e-4
     optimizer_factory: Callable | None = None
+    #: ``constant`` or ``cosine``: the rate decays to zero over the run's optimiser steps
+    #: (``Trainer.estimated_stepping_batches``, so ``max_epochs`` or ``max_steps``), a step
+    #: at a time. Constant-rate Adam ends its runs on a noisy validation loss.
+    lr_schedule: str = "constant"
+    LR_SCHEDULES = ("constant", "cosine")
+
+    def _set_lr_schedule(self, lr_schedule: str) -> None:
+        if lr_schedule not in self.LR_SCHEDULES:
+            raise ValueError(
+                f"{type(self).__name__}: lr_schedule {lr_schedule!r} is not one of "
+                f"{list(self.LR_SCHEDULES)}"
+            )
+        self.lr_schedule = lr_schedule
 
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
         """The PyG batch a step consumes, built from a list of frames."""
@@ -77,5 +91,16 @@ class FrameGraphModule(L.LightningModule):
 
     def configure_optimizers(self):
         if self.optimizer_factory is None:
-            return torch.optim.Adam(self.parameters(), lr=self.default_lr)
-        return self.optimizer_factory(self.parameters())
+            optimizer = torch.optim.Adam(self.parameters(), lr=self.default_lr)
+        else:
+            optimizer = self.optimizer_factory(self.parameters())
+        if self.lr_schedule == "constant":
+            return optimizer
+        steps = self.trainer.estimated_stepping_batches
+        if not 0 < steps < float("inf"):
+            raise ValueError(
+                f"{type(self).__name__}: lr_schedule {self.lr_schedule!r} needs a run of known "
+                f"length (trainer.max_epochs or trainer.max_steps), got {steps} steps"
+            )
+        decay = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=int(steps))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": decay, "interval": "step"}}

@@ -748,6 +748,8 @@ class CRGModule(CentreScorerModule):
             frame pass within ``seed_gap`` mm (the seeds of ``search.pair_seed_gap``),
             displaced by N(0, ``seed_sigma``^2) mm per axis (:func:`sample_training_queries`);
             0: the paper's queries.
+        lr_schedule: ``constant`` (the paper) or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     def __init__(
@@ -773,9 +775,11 @@ class CRGModule(CentreScorerModule):
         seed_fraction: float = 0.0,
         seed_sigma: float = 100.0,
         seed_gap: float = 150.0,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
             positive_sigma, target_sigma, val_proposal_noise, search, optimizer,

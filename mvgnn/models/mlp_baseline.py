@@ -95,7 +95,7 @@ class MLPBaselineModule(CentreScorerModule):
             its defaults if ``None``) on the same visual input.
         num_layers: hidden layers.
         descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
-            positive_sigma, target_sigma, val_proposal_noise, search, optimizer: as for
+            positive_sigma, target_sigma, val_proposal_noise, search, optimizer, lr_schedule: as for
             :class:`~mvgnn.models.crg.CRGModule`.
     """
 
@@ -114,6 +114,7 @@ class MLPBaselineModule(CentreScorerModule):
         val_proposal_noise: float = 0.0,
         search: Mapping | None = None,
         optimizer: Callable | None = None,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         if int(num_views) < 2:
@@ -122,6 +123,7 @@ class MLPBaselineModule(CentreScorerModule):
                 "views to be seen from)"
             )
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         visual = self._setup(
             descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
             positive_sigma, target_sigma, val_proposal_noise, search, optimizer,

@@ -127,6 +127,8 @@ class MMGModule(FrameGraphModule):
         threshold: the pair score above which candidates may join one person.
         optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
             Adam(lr=1e-4) when omitted.
+        lr_schedule: ``constant`` or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     def __init__(
@@ -144,6 +146,7 @@ class MMGModule(FrameGraphModule):
         matcher: str = "learned",
         threshold: float = 0.5,
         optimizer: Callable | None = None,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         # Plain values in the checkpoint (a Hydra ListConfig would not load with weights_only).
@@ -157,6 +160,7 @@ class MMGModule(FrameGraphModule):
         if not 0.0 <= threshold <= 1.0:
             raise ValueError(f"model.threshold: {threshold} is outside [0, 1]")
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         self.optimizer_factory = optimizer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False

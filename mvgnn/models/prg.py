@@ -336,6 +336,8 @@ class PRGModule(FrameGraphModule):
         person_threshold: at inference, people whose mean joint confidence is below this are
             dropped (``None``: keep everyone).
         optimizer: a partial ``torch.optim`` constructor; Adam(lr=5e-5) (the paper) if omitted.
+        lr_schedule: ``constant`` or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     default_lr = 5e-5
@@ -362,6 +364,7 @@ class PRGModule(FrameGraphModule):
         confidence_weight: float = 0.1,
         person_threshold: float | None = None,
         optimizer: Callable | None = None,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         initial_estimator = dict(initial_estimator or {"name": "triangulation"})
@@ -377,6 +380,7 @@ class PRGModule(FrameGraphModule):
                 f"{confidence_sigma} must be positive (mm)"
             )
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         self.optimizer_factory = optimizer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False

@@ -101,6 +101,8 @@ class VolumetricPoseModule(FrameGraphModule):
             part of the space (Shelf) the voxels seen by one view hold the highest means.
         optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
             Adam(lr=1e-3) when omitted.
+        lr_schedule: ``constant`` or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     default_lr = 1e-3
@@ -116,6 +118,7 @@ class VolumetricPoseModule(FrameGraphModule):
         centre_jitter: float = 75.0,
         visibility_channel: bool = False,
         optimizer: Callable | None = None,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         cube_size = [float(s) for s in torch.as_tensor(cube_size).reshape(-1)]
@@ -143,6 +146,7 @@ class VolumetricPoseModule(FrameGraphModule):
                 f"{widths} pool {len(widths) - 1} times) and at least 2"
             )
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         self.optimizer_factory = optimizer
         self.net = V2VNet(self.input_channels, NUM_JOINTS, widths, front_kernel, norm)
         # Voxel centres relative to the cube's centre, float64 for building the volumes.

@@ -197,6 +197,8 @@ class VolumetricPersonDetector(FrameGraphModule):
             rest uniformly in the grid; frames without people always uniformly).
         optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
             Adam(lr=1e-3) when omitted.
+        lr_schedule: ``constant`` or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     default_lr = 1e-3
@@ -216,6 +218,7 @@ class VolumetricPersonDetector(FrameGraphModule):
         train_crop: Sequence[int] | None = (32, 32, 20),
         crop_near_root: float = 0.8,
         optimizer: Callable | None = None,
+        lr_schedule: str = "constant",
     ):
         super().__init__()
         name = type(self).__name__
@@ -267,6 +270,7 @@ class VolumetricPersonDetector(FrameGraphModule):
         if not 0 <= crop_near_root <= 1:
             raise ValueError(f"{name}: crop_near_root {crop_near_root} must be a share in [0, 1]")
         self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
         self.optimizer_factory = optimizer
         self.net = V2VNet(self.num_input_channels, 1, widths, front_kernel, norm)
 
