@@ -11,6 +11,6 @@ stage_jobs: 2
 stage_overrides:
   mmg: [model.centre_source=evidence, trainer.max_epochs=24, data.train_size=4000,
         data.val_size=200, model.optimizer.lr=1e-3]
-  crg_fused_seeds: [trainer.max_epochs=6, data.train_size=4000, data.val_size=100,
+  crg_fused_seeds: [trainer.max_epochs=6, data.train_size=6000, data.val_size=100,
                     model.optimizer.lr=1e-3]
   prg: [trainer.max_epochs=12, data.train_size=2000, data.val_size=200, model.optimizer.lr=1e-3]

@@ -3,7 +3,8 @@
 # seeds that pipeline=realtime_seeded scores, most of them ghosts where two people's rays
 # cross. Uniform negatives almost never land there, so crg_fused had not learnt to reject
 # them. Seed share and jitter chosen on synthetic validation scenes (seed 1;
-# experiments/results/bench.md). The realtime chains' CRG (shipped: crg_fused_seeds).
+# experiments/results/bench.md). The realtime chains' CRG (shipped: crg_fused_seeds, trained
+# on 6,000 scenes: mvgnn-train experiment=realtime_modules).
 defaults:
   - crg_fused
   - _self_

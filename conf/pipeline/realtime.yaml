@@ -3,8 +3,9 @@
 # - MMG: the shipped MMG trained 5x longer (mmg_long: same-person matching F1 79 against 69
 #   on synthetic validation scenes, half the false proposals; centre mAP 36.4 -> 39.4 there);
 # - CRG: the shipped CRG that also reads the evidence in world space (model=crg_fused),
-#   trained with a quarter of its queries at ray-pair seeds (crg_fused_seeds: centre mAP
-#   39.4 -> 42.3 on synthetic validation scenes against crg_fused, trained without them). Its
+#   trained with a quarter of its queries at ray-pair seeds on 6,000 scenes (crg_fused_seeds:
+#   centre mAP 39.4 -> 42.4 on synthetic validation scenes against crg_fused, trained without
+#   them on 2,000). Its
 #   search: one coarse level (the 19 lattice points at 200 mm steps within 300 mm of each
 #   proposal), then each centre found (down to half the score threshold) moves to the
 #   confidence^3-weighted mean of a 250 mm ball around it (81 points at 100 mm), scored by the
