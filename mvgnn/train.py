@@ -215,6 +215,7 @@ def _train_in_workers(configs: dict[str, DictConfig], jobs: int) -> dict[str, di
             try:
                 results[stage] = future.result()
             except Exception as err:
+                pool.shutdown(wait=False, cancel_futures=True)  # the stages not started yet
                 raise RuntimeError(
                     f"stage {stage} failed ({type(err).__name__}: {err}); its console output: "
                     f"{configs[stage].paths.output_dir}/console.log"

@@ -33,7 +33,8 @@ class FrameGraphModule(L.LightningModule):
     optimizer_factory: Callable | None = None
     #: ``constant`` or ``cosine``: the rate decays to zero over the run's optimiser steps
     #: (``Trainer.estimated_stepping_batches``, so ``max_epochs`` or ``max_steps``), a step
-    #: at a time. Constant-rate Adam ends its runs on a noisy validation loss.
+    #: at a time. (For ``crg_fused_seeds`` it did not raise the chain's centre accuracy:
+    #: ``experiments/results/bench.md``.)
     lr_schedule: str = "constant"
     LR_SCHEDULES = ("constant", "cosine")
 
