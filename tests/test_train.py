@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import lightning as L
 import pytest
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
@@ -259,25 +260,17 @@ def test_last_checkpoint_is_the_latest_epoch_not_the_best(tmp_path):
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)["epoch"] == 1
 
 
-class _RateLog:
-    """Lightning callback: the optimiser's rate at each training step."""
+class _RateLog(L.Callback):
+    """The optimiser's rate at each training step."""
 
-    def __new__(cls):
-        import lightning as L
+    def __init__(self):
+        self.rates = []
 
-        class RateLog(L.Callback):
-            def __init__(self):
-                self.rates = []
-
-            def on_train_batch_start(self, trainer, *args):
-                self.rates.append(trainer.optimizers[0].param_groups[0]["lr"])
-
-        return RateLog()
+    def on_train_batch_start(self, trainer, *args):
+        self.rates.append(trainer.optimizers[0].param_groups[0]["lr"])
 
 
 def _fit_rates(overrides: list[str], tmp_path, **trainer) -> list[float]:
-    import lightning as L
-
     cfg = _compose(["model=mmg", "model.optimizer.lr=1e-3", *TINY_DATA, *overrides])
     rates = _RateLog()
     L.Trainer(
