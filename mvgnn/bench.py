@@ -176,9 +176,12 @@ def device_name(device) -> str:
 
 
 def _flops(fn) -> int:
+    """The FLOPs of ``fn()``, counted eagerly: code compiled by ``torch.compile``
+    (``compile=true``) run under the counter stayed as slow as eager code afterwards."""
+    import torch
     from torch.utils.flop_counter import FlopCounterMode
 
-    with FlopCounterMode(display=False) as counter:
+    with torch.compiler.set_stance("force_eager"), FlopCounterMode(display=False) as counter:
         fn()
     return int(counter.get_total_flops())
 

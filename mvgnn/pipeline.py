@@ -247,7 +247,7 @@ class PosePipeline:
 #: mvgnn-eval, mvgnn-infer and mvgnn-bench; the ``pipeline`` config group sets them together).
 PIPELINE_KEYS = (
     "matcher", "mmg_checkpoint", "threshold", "refiner", "refiner_checkpoint", "search",
-    "estimator", "prg_checkpoint", "person_threshold", "device",
+    "estimator", "prg_checkpoint", "person_threshold", "device", "compile",
 )  # fmt: skip
 
 #: The refiner classes by name (``refiner``).
@@ -303,6 +303,9 @@ def build_pipeline(
       ``prg_checkpoint`` (None: no PRG) and ``person_threshold``.
     * ``device``: where the networks run (default ``cpu``; ``cuda``, ``cuda:N``), see
       :meth:`PosePipeline.to`.
+    * ``compile``: ``True`` runs the refiner's scoring network (CRG's, the chain's hot spot)
+      through ``torch.compile`` (:meth:`~mvgnn.models.crg.CentreScorerModule.compile_scorer`:
+      its first frames compile); default ``False``.
 
     A checkpoint may be ``shipped`` / ``shipped:NAME`` (:func:`shipped_checkpoint`).
     Errors name the key that is wrong.
@@ -324,6 +327,9 @@ def build_pipeline(
             raise ValueError(f"threshold: {threshold!r} is not in [0, 1] (or auto / null)")
         matcher.hparams.threshold = float(threshold)
     refiner = _refiner(get("refiner", "crg"), get("refiner_checkpoint"), get("search"))
+    compile_networks = get("compile", False)
+    if not isinstance(compile_networks, bool):
+        raise ValueError(f"compile: {compile_networks!r} is not true or false")
     spec = get("estimator", {"name": "triangulation"})
     if spec is not None and not isinstance(spec, (str, Mapping)):
         raise ValueError(f"estimator: {spec!r} is not a name or {{name: ..., ...}}")
@@ -341,9 +347,11 @@ def build_pipeline(
             if isinstance(value, str) or not 0.0 <= float(value) <= 1.0:
                 raise ValueError(f"person_threshold: {value!r}, expected in [0, 1] (or null)")
             prg.hparams.person_threshold = float(value)
-    return PosePipeline(matcher, estimator, refiner=refiner, prg=prg).to(
-        pipeline_device(get("device"))
-    )
+    pipeline = PosePipeline(matcher, estimator, refiner=refiner, prg=prg)
+    pipeline.to(pipeline_device(get("device")))
+    if compile_networks and refiner is not None:
+        refiner.compile_scorer()  # after the move: the compiled code is for that device
+    return pipeline
 
 
 def pipeline_device(value) -> torch.device:

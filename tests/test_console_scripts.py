@@ -143,8 +143,10 @@ def test_mvgnn_bench_writes_the_documented_schema(monkeypatch, tmp_path):
 
     _run(monkeypatch, main, "people=[1,2]", "scenes=1", "repeats=1", "warmup=1",
          "volumetric_detector=null", "space_sizes=[8000,16000]", "matmul_size=256",
-         "accuracy_scenes=2", "real_frames=2", f"hydra.run.dir={tmp_path}")  # fmt: skip
+         "accuracy_scenes=2", "real_frames=2", "compile=false",
+         f"hydra.run.dir={tmp_path}")  # fmt: skip
     report = json.loads((tmp_path / "bench.json").read_text())
+    assert report["pipeline"]["compile"] is False
     assert {"machine", "threads", "stages", "total_graph_ms", "crg_queries",
             "volumetric_ms"} <= set(report)  # fmt: skip
     assert set(report["stages"]) == set(STAGES)

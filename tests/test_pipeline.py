@@ -216,10 +216,55 @@ def test_every_pipeline_config_composes_and_builds(frames, name):
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("eval", overrides=[f"pipeline={name}", "threshold=0.5"])
-    pipeline = build_pipeline(pipeline_settings(cfg))
+    assert isinstance(cfg.compile, bool)
+    # Eager here (compiling costs 10-25 s a chain; the slow test below compiles one).
+    pipeline = build_pipeline({**pipeline_settings(cfg), "compile": False})
     centres, scores, _ = pipeline.centres(frames[0])
     assert centres.shape[1] == 3 and scores.shape == centres.shape[:1]
     if cfg.refiner_checkpoint:  # the pipeline's search overrides reach the refiner
         for key, value in cfg.search.items():
             if value is not None:
                 assert pipeline.refiner.search_settings[key] == value
+
+
+def _realtime_seeded(**overrides):
+    from hydra import compose, initialize_config_dir
+
+    from mvgnn.pipeline import build_pipeline, pipeline_settings
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("eval", overrides=["pipeline=realtime_seeded", "threshold=0.5"])
+    return build_pipeline({**pipeline_settings(cfg), **overrides})
+
+
+def test_compile_needs_a_bool_and_a_compiler(monkeypatch):
+    import mvgnn.models.crg as crg
+
+    with pytest.raises(ValueError, match="compile: 'yes' is not true or false"):
+        _realtime_seeded(compile="yes")
+    monkeypatch.setattr(crg, "_cpp_compiler", lambda: None)
+    with pytest.warns(RuntimeWarning, match="needs a C\\+\\+ compiler.*scores eagerly"):
+        pipeline = _realtime_seeded(compile=True)
+    assert pipeline.refiner._compiled_dense is None
+
+
+@pytest.mark.slow
+def test_compiled_crg_finds_the_eager_centres_and_counts_the_same_flops(frames):
+    from mvgnn.bench import _flops
+
+    eager, compiled = _realtime_seeded(compile=False), _realtime_seeded(compile=True)
+    assert eager.refiner._compiled_dense is None
+    assert compiled.refiner._compiled_dense is not None
+    found = 0
+    for frame in frames:
+        (a, sa, _), (b, sb, _) = eager.centres(frame), compiled.centres(frame)
+        assert a.shape == b.shape
+        torch.testing.assert_close(b, a, rtol=0, atol=1e-2)  # mm
+        torch.testing.assert_close(sb, sa, rtol=0, atol=1e-4)
+        found += a.shape[0]
+    assert found > 0
+    # The FLOP counter runs the compiled scorer eagerly and counts what eager code does.
+    assert _flops(lambda: compiled.centres(frames[0])) == _flops(lambda: eager.centres(frames[0]))
+    frame = max(frames, key=lambda f: eager.centres(f)[0].shape[0])
+    torch.testing.assert_close(compiled.centres(frame)[0], eager.centres(frame)[0], rtol=0,
+                               atol=1e-2)  # fmt: skip

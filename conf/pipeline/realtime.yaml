@@ -15,7 +15,9 @@
 #   experiments/results/bench.md). search.eps=50 search.mean_radius=0 restores the paper's
 #   levels (with the 0.5 shrink of experiments/results/crg_search_sweep.md: 200 -> 100 -> 50
 #   mm);
-# - the triangulation estimator and the shipped PRG.
+# - the triangulation estimator and the shipped PRG;
+# - CRG's network through torch.compile (compile: true; 1.2x faster CRG at 4 people, its
+#   first frames compile, ~10-25 s here; compile=false runs it eagerly).
 matcher: learned
 mmg_checkpoint: shipped:mmg_long
 threshold: auto
@@ -29,3 +31,4 @@ search:
   mean_power: 3.0
 estimator: {name: triangulation}
 prg_checkpoint: shipped
+compile: true

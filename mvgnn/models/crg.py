@@ -24,6 +24,9 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+import shutil
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 
 import torch
@@ -150,6 +153,11 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
             f"{where}.eps: {s['eps']} mm is larger than {where}.tau0 ({s['tau0']} mm): the "
             "search would stop before its first refinement; expected eps <= tau0"
         )
+
+
+def _cpp_compiler() -> str | None:
+    """The C++ compiler inductor's CPU backend would use ($CXX, else g++), or None."""
+    return shutil.which(os.environ.get("CXX") or "g++")
 
 
 def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
@@ -527,6 +535,7 @@ class CentreScorerModule(FrameGraphModule):
         except ValueError as err:
             raise ValueError(f"{name}: {err}") from None
         self.optimizer_factory = optimizer
+        self._compiled_dense = None  # compile_scorer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
@@ -625,17 +634,44 @@ class CentreScorerModule(FrameGraphModule):
 
         source = frame_features(frame) if source is None else source  # once for all levels
         offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
+        network = self._compiled_dense or self.net.forward_dense
 
         @torch.inference_mode()
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
                 inputs = query_tensors(frame, points[start : start + chunk], offsets, source, body)
-                logits = self.net.forward_dense(*(self.on_module_device(t) for t in inputs))
+                logits = network(*(self.on_module_device(t) for t in inputs))
                 out.append(torch.sigmoid(logits).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 
         return score
+
+    def compile_scorer(self) -> CentreScorerModule:
+        """Has :meth:`scorer` run the network through ``torch.compile(net.forward_dense,
+        dynamic=True)`` (inference only; training and ``forward`` stay eager) and returns the
+        module.
+
+        The CPU backend (inductor) fuses the network's element-wise tails, which eager
+        PyTorch runs one small pass at a time: 1.2x faster CRG at 4 people on a 2-core CPU
+        (``experiments/results/bench.md``), logits within ~1e-6 of the eager ones. The first
+        calls compile (~10-25 s on that CPU, a few seconds from inductor's on-disk cache;
+        a couple of shape ranges compile once each); inductor needs a C++ compiler on the
+        machine. Count FLOPs of a compiled scorer under
+        ``torch.compiler.set_stance("force_eager")`` (as ``mvgnn-bench`` does): a
+        ``FlopCounterMode`` over the compiled code left it as slow as the eager one from
+        then on (measured).
+        """
+        if self.device.type == "cpu" and not _cpp_compiler():
+            warnings.warn(
+                "compile: inductor needs a C++ compiler ($CXX or g++) and none was found; "
+                f"{type(self).__name__} scores eagerly",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return self
+        self._compiled_dense = torch.compile(self.net.forward_dense, dynamic=True)
+        return self
 
     def refine(
         self,

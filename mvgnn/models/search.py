@@ -34,6 +34,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -159,15 +160,17 @@ def nms_3d(centres: Tensor, scores: Tensor, distance: float) -> Tensor:
     order = torch.sort(scores, descending=True, stable=True).indices
     if order.numel() == 0:
         return order
-    close = torch.cdist(centres[order].double(), centres[order].double()) <= distance
-    keep = torch.ones(order.numel(), dtype=torch.bool)
-    # M is the number of proposals (a handful per frame): the greedy pass is a short loop.
+    ordered = centres[order].detach().double()
+    close = (torch.cdist(ordered, ordered) <= distance).cpu().numpy()
+    # M is the number of proposals and seeds (tens per frame): the greedy pass is a short loop,
+    # over numpy rows (a torch op per step cost ~0.5 ms a CRG frame at 4 people, seeded).
+    alive = np.ones(order.numel(), dtype=bool)
+    kept = []
     for i in range(order.numel()):
-        if keep[i]:
-            suppressed = close[i].clone()
-            suppressed[: i + 1] = False
-            keep &= ~suppressed
-    return order[keep]
+        if alive[i]:
+            kept.append(i)
+            alive &= ~close[i]  # the later ones near i; the earlier ones are decided already
+    return order[torch.as_tensor(kept, dtype=torch.long, device=order.device)]
 
 
 def _finish(

@@ -44,6 +44,9 @@ def test_world_to_camera_and_depth(make_cameras, make_points):
     x_cam = world_to_camera(points, cams)
     expected = torch.einsum("vij,nj->vni", cams.R, points) + cams.t[:, None, :]
     torch.testing.assert_close(x_cam, expected)
+    # [N, 3] points in [V] cameras take one [N, 3] x [3, 3 V] product; [1, N, 3] points the
+    # batched one: the same coordinates.
+    torch.testing.assert_close(x_cam, world_to_camera(points[None], cams))
     _, depth = project(points, cams, return_depth=True)
     torch.testing.assert_close(depth, x_cam[..., 2])
     assert (depth > 0).all()

@@ -120,6 +120,28 @@ def test_nms_3d_keeps_the_best_and_is_greedy():
     assert nms_3d(torch.zeros(0, 3), torch.zeros(0), 300.0).numel() == 0
 
 
+def _greedy_nms(centres: torch.Tensor, scores: torch.Tensor, distance: float) -> list[int]:
+    """The textbook greedy NMS, one centre at a time (ties: the earlier index first)."""
+    order = sorted(range(len(scores)), key=lambda i: (-float(scores[i]), i))
+    kept = []
+    for i in order:
+        if all(float((centres[i] - centres[k]).norm()) > distance for k in kept):
+            kept.append(i)
+    return kept
+
+
+def test_nms_3d_equals_the_textbook_greedy_pass_with_ties():
+    g = torch.Generator().manual_seed(0)
+    for _ in range(200):
+        m = int(torch.randint(0, 40, (1,), generator=g))
+        # A coarse lattice and few score levels: coincident centres, ties in score and
+        # centres exactly at the suppression distance.
+        centres = torch.randint(0, 6, (m, 3), generator=g).double() * 200
+        scores = torch.randint(0, 4, (m,), generator=g).double()
+        distance = float(torch.randint(0, 4, (1,), generator=g)) * 200
+        assert nms_3d(centres, scores, distance).tolist() == _greedy_nms(centres, scores, distance)
+
+
 def test_ray_points_cover_the_box_part_of_each_ray():
     center, size = torch.tensor([0.0, 0.0, 1000.0]), torch.tensor([8000.0, 6000.0, 2000.0])
     origins = torch.tensor([[0.0, -9000.0, 1000.0], [0.0, -9000.0, 5000.0], [100.0, 0.0, 500.0]])
