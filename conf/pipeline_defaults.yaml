@@ -29,4 +29,4 @@ estimator:              # initial poses of the people found (null: localisation 
 prg_checkpoint: null    # a trained PRGModule checkpoint (null: the initial poses; shipped)
 person_threshold: null  # with PRG: drop people below this confidence (null: the checkpoint's)
 device: cpu             # where the networks run: cpu | cuda | cuda:N (geometry and evidence stay on the CPU)
-compile: false          # true: CRG's network through torch.compile (its first frames compile; needs a C++ compiler)
+compile: false          # true: CRG's network and evidence reads through torch.compile (its first frames compile; needs a C++ compiler)

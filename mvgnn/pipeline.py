@@ -303,9 +303,10 @@ def build_pipeline(
       ``prg_checkpoint`` (None: no PRG) and ``person_threshold``.
     * ``device``: where the networks run (default ``cpu``; ``cuda``, ``cuda:N``), see
       :meth:`PosePipeline.to`.
-    * ``compile``: ``True`` runs the refiner's scoring network (CRG's, the chain's hot spot)
-      through ``torch.compile`` (:meth:`~mvgnn.models.crg.CentreScorerModule.compile_scorer`:
-      its first frames compile); default ``False``.
+    * ``compile``: ``True`` runs the refiner's scoring network and evidence reads (CRG's,
+      the chain's hot spot) through ``torch.compile``
+      (:meth:`~mvgnn.models.crg.CentreScorerModule.compile_scorer`: its first frames
+      compile); default ``False``.
 
     A checkpoint may be ``shipped`` / ``shipped:NAME`` (:func:`shipped_checkpoint`).
     Errors name the key that is wrong.

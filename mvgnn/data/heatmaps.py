@@ -71,6 +71,11 @@ _CHUNK_ELEMENTS = 1 << 23
 # than 64 MB chunks, round-robin on this 2-core machine).
 _SAMPLE_CHUNK_ELEMENTS = 1 << 18
 
+#: The most candidates of one (view, channel) that :meth:`AnalyticHeatmaps.sample_reads`
+#: compiles for (the table padded to a multiple of 4 slots, so at most 4 compiled shapes);
+#: a frame with more (a crowd) is read by the eager path.
+COMPILED_MAX_CANDIDATES = 16
+
 #: A Gaussian is cut to 0 where its exponent falls below -EXPONENT_CUTOFF (exp(-30) = 9e-14,
 #: at 7.7 sigma): far below any feature's resolution, and it keeps ``exp`` off its
 #: underflow path, which is ~50x slower on CPUs (the bulk of the query-candidate pairs of a
@@ -101,6 +106,45 @@ def cut_exp(exponent: Tensor, *, inplace: bool = False) -> Tensor:
     if inplace:
         return F.threshold_(exponent.clamp_(min=-EXPONENT_CUTOFF).exp_(), _CUT_VALUE, 0.0)
     return F.threshold(exponent.clamp(min=-EXPONENT_CUTOFF).exp(), _CUT_VALUE, 0.0)
+
+
+def _reads_kernel(
+    x: Tensor,
+    y: Tensor,
+    log_score: Tensor,
+    inv: Tensor,
+    qx: Tensor,
+    qy: Tensor,
+    image_size: Tensor,
+    reads: int,
+) -> Tensor:
+    """The compiled body of :meth:`AnalyticHeatmaps.sample_reads`: slot tables ``[V, 16,
+    K]``, query pixels ``qx, qy [V, Q R]``, ``image_size [V, 2]`` -> ``[Q, V, R 16]``."""
+    best = None
+    for k in range(x.shape[2]):  # unrolled: element-wise code inductor vectorises
+        dx, dy = qx[:, None] - x[:, :, k, None], qy[:, None] - y[:, :, k, None]
+        exponent = log_score[:, :, k, None] - inv[:, :, k, None] * (dx * dx + dy * dy)
+        best = exponent if best is None else torch.maximum(best, exponent)
+    width, height = image_size[:, 0, None], image_size[:, 1, None]
+    inside = (qx >= -0.5) & (qx <= width - 0.5) & (qy >= -0.5) & (qy <= height - 0.5)
+    value = torch.where(inside[:, None], cut_exp(best), 0.0)  # NaN pixels read 0 too
+    views, channels, n = value.shape
+    return (
+        value.view(views, channels, n // reads, reads)
+        .permute(2, 0, 3, 1)
+        .reshape(n // reads, views, reads * channels)
+    )
+
+
+_COMPILED_READS = None
+
+
+def _compiled_reads():
+    """``torch.compile(_reads_kernel, dynamic=True)``, built at the first use."""
+    global _COMPILED_READS
+    if _COMPILED_READS is None:
+        _COMPILED_READS = torch.compile(_reads_kernel, dynamic=True)
+    return _COMPILED_READS
 
 
 @dataclass(frozen=True)
@@ -372,6 +416,7 @@ class AnalyticHeatmaps:
             :, None, :
         ]  # [V, 1, 2] float64
         self._lifted = self._lift(table.view(num_views, -1, 4), self._origin).to(dtype)
+        self._slots = None  # sample_reads' compiled tables, built at its first call
 
     @staticmethod
     def _lift(table: Tensor, origin: Tensor) -> Tensor:
@@ -405,11 +450,56 @@ class AnalyticHeatmaps:
         out._origin = self._origin.to(device=device)
         table = self.table.view(self.num_views, -1, 4)
         out._lifted = self._lift(table, self._origin).to(device=device, dtype=dtype)
+        out._slots = None
         return out
 
     def sample(self, pixels: Tensor) -> Tensor:
         """``H`` at ``pixels [V, N, 2]`` (px) -> ``[V, N, 16]``; 0 outside the image."""
         return self.sample_channels_first(pixels).transpose(1, 2).contiguous()
+
+    def sample_reads(self, pixels: Tensor, *, compiled: bool = False) -> Tensor:
+        """``H`` at ``pixels [V, Q, R, 2]`` (px: ``R`` reads of each of ``Q`` queries in every
+        view) in the layout of a query's node features: ``[Q, V, R 16]`` (read-major).
+
+        ``compiled=True`` (float32 pixels; a frame of at most
+        :data:`COMPILED_MAX_CANDIDATES` candidates a channel, else the eager path) runs a
+        ``torch.compile`` kernel of the exponents ``log s - |u - p|^2 / (2 sigma^2)`` with
+        the max over the padded candidate slots unrolled: element-wise work that inductor
+        fuses with the ``exp`` and the transpose into the query layout, where the eager
+        path writes and re-reads ``[V, 16 Kmax, N]`` products (2.7x faster at 486 queries
+        of 18 reads, measured). Its exponents do not cancel (no lifted terms), so it is
+        closer to the float64 values than the eager float32 path.
+        """
+        if pixels.dim() != 4 or pixels.shape[0] != self.num_views or pixels.shape[-1] != 2:
+            raise ValueError(
+                f"AnalyticHeatmaps.sample_reads: pixels has shape {tuple(pixels.shape)}, "
+                f"expected [{self.num_views}, Q, R, 2]"
+            )
+        v, q, r = pixels.shape[:3]
+        if (
+            compiled
+            and pixels.dtype == torch.float32
+            and self.max_candidates <= COMPILED_MAX_CANDIDATES
+        ):
+            # Contiguous coordinates: strided ones made the kernel 5x slower (measured).
+            qx, qy = (c.contiguous() for c in pixels.reshape(v, q * r, 2).unbind(-1))
+            size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
+            tables = [t.to(pixels.device) for t in self._slot_tables()]
+            return _compiled_reads()(*tables, qx, qy, size, r)
+        best = self.sample_channels_first(pixels.reshape(v, q * r, 2))  # [V, 16, Q R]
+        return best.view(v, NUM_CHANNELS, q, r).permute(2, 0, 3, 1).reshape(q, v, r * NUM_CHANNELS)
+
+    def _slot_tables(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """``x, y, log s, 1 / (2 sigma^2)``, each ``[V, 16, K4]`` float32 (``K4``: ``Kmax``
+        rounded up to a multiple of 4, padding with ``log s`` far below the cut), built once."""
+        if self._slots is None:
+            kmax = self.max_candidates
+            padded = torch.zeros(*self.table.shape[:2], -(-kmax // 4) * 4, 4, dtype=torch.float64)
+            padded[:, :, :kmax] = self.table.double()
+            x, y, score, inv = padded.unbind(-1)
+            log_score = torch.where(score > 0, torch.log(score.clamp(min=1e-300)), _NEVER)
+            self._slots = tuple(t.float().contiguous() for t in (x, y, log_score, inv))
+        return self._slots
 
     def sample_channels_first(self, pixels: Tensor) -> Tensor:
         """:meth:`sample` as ``[V, 16, N]``, the layout the product and the max give."""

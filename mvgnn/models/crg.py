@@ -38,7 +38,7 @@ from torch_geometric.utils import scatter
 from mvgnn.data.features import FeatureSource, sample_channels_first
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
-from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS, AnalyticHeatmaps
 from mvgnn.geometry import in_image, pixel_rays, project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
@@ -417,6 +417,8 @@ def query_tensors(
     offsets: Tensor,
     source: FeatureSource | None = None,
     body_offsets: Tensor | None = None,
+    *,
+    compiled: bool = False,
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """The CRG node inputs of ``points [Q, 3]`` (mm) as the dense tensors of
     ``forward_dense``: ``x [Q, V, F]``, ``xyz [Q, V, 3]``, ``score [Q, V, 1]`` (float32) and
@@ -425,7 +427,9 @@ def query_tensors(
     The search's path: no PyG batch and no edges, and the queries and their body points are
     projected in one call (the graphs' bookkeeping and a second projection were a fifth of
     CRG's time at 4 people). The features are float32, within ~4e-4 of their value
-    (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`).
+    (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`). ``compiled=True``: analytic heatmaps
+    are read by their compiled kernel
+    (:meth:`~mvgnn.data.heatmaps.AnalyticHeatmaps.sample_reads`; other sources as before).
     """
     if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
         raise ValueError("query_tensors: offsets must start with the origin (ring_offsets does)")
@@ -444,11 +448,14 @@ def query_tensors(
     moved_pixels = torch.where((depth[:, :, 1:] > 0)[..., None], pixels[:, :, 1:], -1e6)
     both = torch.cat([ring, moved_pixels], dim=2)  # [V, Q, K + M, 2]
     source = frame_features(frame) if source is None else source
-    desc = sample_channels_first(source, both.reshape(num_views, -1, 2))  # [V, C, Q (K + M)]
-    # One copy into the network's layout [Q, V, K + M, C].
-    channels, reads = desc.shape[1], both.shape[2]
-    desc = desc.view(num_views, channels, num_queries, reads).permute(2, 0, 3, 1)
-    x = desc.float().contiguous().view(num_queries, num_views, reads * channels)  # [Q, V, F]
+    if isinstance(source, AnalyticHeatmaps):  # straight into the network's layout
+        x = source.sample_reads(both, compiled=compiled).float()  # [Q, V, (K + M) C]
+    else:
+        desc = sample_channels_first(source, both.reshape(num_views, -1, 2))  # [V, C, Q (K+M)]
+        # One copy into the network's layout [Q, V, K + M, C].
+        channels, reads = desc.shape[1], both.shape[2]
+        desc = desc.view(num_views, channels, num_queries, reads).permute(2, 0, 3, 1)
+        x = desc.float().contiguous().view(num_queries, num_views, reads * channels)
     center = torch.as_tensor(frame.space_center, dtype=points.dtype)
     extent = torch.as_tensor(frame.space_size, dtype=points.dtype)
     xyz = ((points - center) / extent * 2).float()[:, None, :].expand(-1, num_views, -1)
@@ -635,12 +642,16 @@ class CentreScorerModule(FrameGraphModule):
         source = frame_features(frame) if source is None else source  # once for all levels
         offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
         network = self._compiled_dense or self.net.forward_dense
+        compiled = self._compiled_dense is not None
 
         @torch.inference_mode()
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
-                inputs = query_tensors(frame, points[start : start + chunk], offsets, source, body)
+                inputs = query_tensors(
+                    frame, points[start : start + chunk], offsets, source, body,
+                    compiled=compiled,
+                )  # fmt: skip
                 logits = network(*(self.on_module_device(t) for t in inputs))
                 out.append(torch.sigmoid(logits).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
@@ -649,15 +660,16 @@ class CentreScorerModule(FrameGraphModule):
 
     def compile_scorer(self) -> CentreScorerModule:
         """Has :meth:`scorer` run the network through ``torch.compile(net.forward_dense,
-        dynamic=True)`` (inference only; training and ``forward`` stay eager) and returns the
-        module.
+        dynamic=True)`` and read analytic heatmaps with their compiled kernel
+        (:meth:`~mvgnn.data.heatmaps.AnalyticHeatmaps.sample_reads`); returns the module.
+        Inference only: training and ``forward`` stay eager.
 
-        The CPU backend (inductor) fuses the network's element-wise tails, which eager
-        PyTorch runs one small pass at a time: 1.2x faster CRG at 4 people on a 2-core CPU
-        (``experiments/results/bench.md``), logits within ~1e-6 of the eager ones. The first
-        calls compile (~10-25 s on that CPU, a few seconds from inductor's on-disk cache;
-        a couple of shape ranges compile once each); inductor needs a C++ compiler on the
-        machine. Count FLOPs of a compiled scorer under
+        The CPU backend (inductor) fuses the network's element-wise tails and the evidence
+        reads, which eager PyTorch runs one small pass at a time: 1.4-1.5x faster CRG at 4
+        people on a 2-core CPU (``experiments/results/bench.md``), centres within ~1e-2 mm
+        of the eager ones. The first calls compile (~10-25 s on that CPU, a few seconds
+        from inductor's on-disk cache; a few shape ranges compile once each); inductor needs
+        a C++ compiler on the machine. Count FLOPs of a compiled scorer under
         ``torch.compiler.set_stance("force_eager")`` (as ``mvgnn-bench`` does): a
         ``FlopCounterMode`` over the compiled code left it as slow as the eager one from
         then on (measured).

@@ -123,6 +123,67 @@ def test_analytic_heatmaps_read_zero_at_nan_and_far_pixels():
     torch.testing.assert_close(got[:, 3:], source.sample(pixels[:, 3:]))
 
 
+def _query_layout(values: torch.Tensor, queries: int, reads: int) -> torch.Tensor:
+    """``[V, Q R, 16]`` -> the reads' layout ``[Q, V, R 16]``."""
+    views = values.shape[0]
+    return (
+        values.view(views, queries, reads, NUM_CHANNELS)
+        .transpose(0, 1)
+        .reshape(queries, views, reads * NUM_CHANNELS)
+    )
+
+
+def _reads_pixels(evidence, size, queries: int, reads: int, seed: int) -> torch.Tensor:
+    """``[V, Q, R, 2]`` float32: near the candidates, anywhere, outside, NaN, far."""
+    g = torch.Generator().manual_seed(seed)
+    views = evidence.num_views
+    pixels = interior_points(views, queries * reads, size, seed=seed, margin=-0.4)
+    for v in range(views):
+        own = evidence.keypoints[evidence.keypoint_view == v, :2].double()
+        pick = own[torch.randint(own.shape[0], (-(-queries * reads // 2),), generator=g)]
+        pixels[v, ::2] = pick + 20 * torch.randn(pick.shape, generator=g, dtype=torch.float64)
+    w, h = size
+    pixels[:, 1:8] = torch.tensor(
+        [[-0.6, 10.0], [w - 0.4, 10.0], [10.0, -0.6], [10.0, h - 0.4], [math.nan, 5.0],
+         [1e9, 1e9], [-0.5, h - 0.5]], dtype=torch.float64,
+    )  # fmt: skip
+    return pixels.view(views, queries, reads, 2).float()
+
+
+def test_sample_reads_is_sample_in_the_query_layout():
+    evidence = random_evidence(9, per_channel=17)  # beyond what the compiled kernel takes
+    source = AnalyticHeatmaps(evidence, SIZE)
+    pixels = _reads_pixels(evidence, SIZE, queries=7, reads=3, seed=10)
+    want = _query_layout(source.sample(pixels.view(2, 21, 2)), 7, 3)
+    assert torch.equal(source.sample_reads(pixels), want)
+    # More than COMPILED_MAX_CANDIDATES a channel: the eager path, compiled or not.
+    assert source.max_candidates > heatmaps_module.COMPILED_MAX_CANDIDATES
+    assert torch.equal(source.sample_reads(pixels, compiled=True), want)
+    with pytest.raises(ValueError, match=r"sample_reads: pixels has shape \(2, 21, 2\)"):
+        source.sample_reads(pixels.view(2, 21, 2))
+
+
+@pytest.mark.slow
+def test_compiled_reads_equal_the_brute_force_maximum():
+    # 5 candidates a joint channel and 2 centres: slots padded to 8, zero-score padding.
+    size = (1920, 1080)
+    evidence = random_evidence(11, size=size, per_channel=5)
+    rule = SigmaRule(adaptive=False, sigma_px=16.97)
+    source = AnalyticHeatmaps(evidence, size, sigma=rule)
+    pixels = _reads_pixels(evidence, size, queries=40, reads=6, seed=12)
+    got = source.sample_reads(pixels, compiled=True)
+    assert got.shape == (40, 2, 6 * NUM_CHANNELS) and got.dtype == torch.float32
+    flat = pixels.view(2, 240, 2).double()
+    inside = ((flat >= -0.5) & (flat <= torch.tensor(size) - 0.5)).all(-1, keepdim=True)
+    want = torch.where(inside, brute_force(evidence, flat, rule), 0.0)
+    want = _query_layout(want, 40, 6)
+    assert want.max() > 0.9 and (want == 0).any()
+    # No lifted terms to cancel: closer to float64 than the eager float32 path (5e-4).
+    assert ((got.double() - want).abs() <= 1e-5 * want + 1e-6).all(), (got - want).abs().max()
+    eager = source.sample_reads(pixels)
+    assert ((got - eager).abs() <= 5e-4 * eager + 1e-6).all()
+
+
 def test_cut_exp_is_exp_above_the_cut_and_zero_below():
     exponent = torch.tensor([0.0, -1.0, -29.0, -EXPONENT_CUTOFF + 2e-3, -EXPONENT_CUTOFF - 1e-3,
                              -100.0, -1e30, -math.inf], dtype=torch.float64)  # fmt: skip
