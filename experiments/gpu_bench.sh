@@ -30,8 +30,9 @@ run)
     python3 -c "import torch; print(torch.__version__, torch.cuda.get_device_name(0))"
     # The GPU's run: every people count, the volumetric detector and the space scaling up to
     # 32 m (VoxelPose's grid at 100 mm voxels, 2 M voxels there); accuracy does not depend on
-    # the device, so it is not measured again.
-    common=(accuracy_scenes=0 "people=[1,2,4,8,16,30]" repeats=10 scenes=3
+    # the device, so it is not measured again. Eager (compile=false): whether that machine has
+    # the compilers torch.compile needs is unknown, and a failed compile would spend the run.
+    common=(accuracy_scenes=0 "people=[1,2,4,8,16,30]" repeats=10 scenes=3 compile=false
             "space_sizes=[8000,16000,32000,64000,100000]")
     bench() { python3 -c 'import sys; from mvgnn.bench import main; sys.argv[0] = "mvgnn-bench"; main()' "$@"; }
     bench "${common[@]}" device=cuda "hydra.run.dir=$out/cuda" 2>&1 | tail -n 60

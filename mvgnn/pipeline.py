@@ -317,6 +317,9 @@ def build_pipeline(
     if unknown:
         raise ValueError(f"pipeline: unknown keys {sorted(unknown)}; known: {list(PIPELINE_KEYS)}")
     get = settings.get
+    compile_networks = get("compile", False)
+    if not isinstance(compile_networks, bool):
+        raise ValueError(f"compile: {compile_networks!r} is not true or false")
     matcher = _matcher(get("matcher", "learned"), get("mmg_checkpoint"))
     threshold = get("threshold")
     if threshold == "auto":
@@ -328,9 +331,6 @@ def build_pipeline(
             raise ValueError(f"threshold: {threshold!r} is not in [0, 1] (or auto / null)")
         matcher.hparams.threshold = float(threshold)
     refiner = _refiner(get("refiner", "crg"), get("refiner_checkpoint"), get("search"))
-    compile_networks = get("compile", False)
-    if not isinstance(compile_networks, bool):
-        raise ValueError(f"compile: {compile_networks!r} is not true or false")
     spec = get("estimator", {"name": "triangulation"})
     if spec is not None and not isinstance(spec, (str, Mapping)):
         raise ValueError(f"estimator: {spec!r} is not a name or {{name: ..., ...}}")

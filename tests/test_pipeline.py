@@ -217,7 +217,7 @@ def test_every_pipeline_config_composes_and_builds(frames, name):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("eval", overrides=[f"pipeline={name}", "threshold=0.5"])
     assert isinstance(cfg.compile, bool)
-    # Eager here (compiling costs 10-25 s a chain; the slow test below compiles one).
+    # Eager here (compiling costs 10-40 s a chain; the slow test below compiles one).
     pipeline = build_pipeline({**pipeline_settings(cfg), "compile": False})
     centres, scores, _ = pipeline.centres(frames[0])
     assert centres.shape[1] == 3 and scores.shape == centres.shape[:1]

@@ -665,16 +665,16 @@ class CentreScorerModule(FrameGraphModule):
         Inference only: training and ``forward`` stay eager.
 
         The CPU backend (inductor) fuses the network's element-wise tails and the evidence
-        reads, which eager PyTorch runs one small pass at a time: 1.4-1.5x faster CRG at 4
+        reads, which eager PyTorch runs one small pass at a time: 1.5-1.6x faster CRG at 4
         people on a 2-core CPU (``experiments/results/bench.md``), centres within ~1e-2 mm
-        of the eager ones. The first calls compile (~10-25 s on that CPU, a few seconds
-        from inductor's on-disk cache; a few shape ranges compile once each); inductor needs
-        a C++ compiler on the machine. Count FLOPs of a compiled scorer under
+        of the eager ones. The first frames compile (37 s on that CPU from a cold cache, 10 s
+        from inductor's on-disk cache; two shape changes compile once more each); inductor
+        needs a C++ compiler on the machine. Count FLOPs of a compiled scorer under
         ``torch.compiler.set_stance("force_eager")`` (as ``mvgnn-bench`` does): a
         ``FlopCounterMode`` over the compiled code left it as slow as the eager one from
         then on (measured).
         """
-        if self.device.type == "cpu" and not _cpp_compiler():
+        if not _cpp_compiler():  # the evidence reads run on the CPU whatever the device
             warnings.warn(
                 "compile: inductor needs a C++ compiler ($CXX or g++) and none was found; "
                 f"{type(self).__name__} scores eagerly",

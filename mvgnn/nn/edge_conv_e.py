@@ -447,7 +447,8 @@ def _target_term(
     the ``[N, H]`` outputs (``h_source = x_j @ w_j.T`` exists already) rather than the
     strided ``[H, F]`` weight blocks, which costs more than the products on small graphs.
     """
-    if x_i is x_j and x_i.shape[:-1].numel() < x_i.size(-1):
+    # Compiled, one form for every size (asked first: a test of the size would compile twice).
+    if not torch.compiler.is_compiling() and x_i is x_j and x_i.shape[:-1].numel() < x_i.size(-1):
         return F.linear(x_i, w_i, bias) - h_source
     return F.linear(x_i, w_i - w_j, bias)
 
