@@ -466,7 +466,7 @@ class AnalyticHeatmaps:
         ``torch.compile`` kernel of the exponents ``log s - |u - p|^2 / (2 sigma^2)`` with
         the max over the padded candidate slots unrolled: element-wise work that inductor
         fuses with the ``exp`` and the transpose into the query layout, where the eager
-        path writes and re-reads ``[V, 16 Kmax, N]`` products (2.7x faster at 486 queries
+        path writes and re-reads ``[V, 16 Kmax, N]`` products (2.2x faster at 486 queries
         of 18 reads, measured). Its exponents do not cancel (no lifted terms), so it is
         closer to the float64 values than the eager float32 path.
         """
