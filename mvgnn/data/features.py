@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["FeatureMaps", "FeatureSource", "sample_channels_first"]
+__all__ = ["FeatureMaps", "FeatureSource", "query_layout", "sample_channels_first", "sample_reads"]
 
 
 @runtime_checkable
@@ -92,3 +92,28 @@ def sample_channels_first(source: FeatureSource, pixels: Tensor) -> Tensor:
     if channels_first is not None:
         return channels_first(pixels)
     return source.sample(pixels).transpose(1, 2)
+
+
+def query_layout(channels_first: Tensor, reads: int) -> Tensor:
+    """Features ``[V, C, Q R]`` (``R`` reads of each of ``Q`` queries, query-major) in the
+    layout of a query's node features: ``[Q, V, R C]`` (read-major), one copy."""
+    views, channels, n = channels_first.shape
+    queries = n // reads
+    return (
+        channels_first.view(views, channels, queries, reads)
+        .permute(2, 0, 3, 1)
+        .reshape(queries, views, reads * channels)
+    )
+
+
+def sample_reads(source: FeatureSource, pixels: Tensor, *, compiled: bool = False) -> Tensor:
+    """``source``'s features at ``pixels [V, Q, R, 2]`` in the query layout ``[Q, V, R C]``:
+    the source's own ``sample_reads`` where it has one (``compiled``: its compiled kernel,
+    :meth:`~mvgnn.data.heatmaps.AnalyticHeatmaps.sample_reads`), else
+    :func:`sample_channels_first` and :func:`query_layout`."""
+    own = getattr(source, "sample_reads", None)
+    if own is not None:
+        return own(pixels, compiled=compiled)
+    views, queries, reads = pixels.shape[:3]
+    flat = pixels.reshape(views, queries * reads, 2)
+    return query_layout(sample_channels_first(source, flat), reads)

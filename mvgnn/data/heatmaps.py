@@ -37,7 +37,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from mvgnn.data.features import FeatureMaps
+from mvgnn.data.features import FeatureMaps, query_layout
 from mvgnn.data.frame import Evidence2D, ranks_in_groups
 from mvgnn.skeletons import get_skeleton
 
@@ -128,12 +128,7 @@ def _reads_kernel(
     width, height = image_size[:, 0, None], image_size[:, 1, None]
     inside = (qx >= -0.5) & (qx <= width - 0.5) & (qy >= -0.5) & (qy <= height - 0.5)
     value = torch.where(inside[:, None], cut_exp(best), 0.0)  # NaN pixels read 0 too
-    views, channels, n = value.shape
-    return (
-        value.view(views, channels, n // reads, reads)
-        .permute(2, 0, 3, 1)
-        .reshape(n // reads, views, reads * channels)
-    )
+    return query_layout(value, reads)
 
 
 _COMPILED_READS = None
@@ -486,8 +481,7 @@ class AnalyticHeatmaps:
             size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
             tables = [t.to(pixels.device) for t in self._slot_tables()]
             return _compiled_reads()(*tables, qx, qy, size, r)
-        best = self.sample_channels_first(pixels.reshape(v, q * r, 2))  # [V, 16, Q R]
-        return best.view(v, NUM_CHANNELS, q, r).permute(2, 0, 3, 1).reshape(q, v, r * NUM_CHANNELS)
+        return query_layout(self.sample_channels_first(pixels.reshape(v, q * r, 2)), r)
 
     def _slot_tables(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """``x, y, log s, 1 / (2 sigma^2)``, each ``[V, 16, K4]`` float32 (``K4``: ``Kmax``

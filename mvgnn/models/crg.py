@@ -35,10 +35,10 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
-from mvgnn.data.features import FeatureSource, sample_channels_first
+from mvgnn.data.features import FeatureSource, sample_reads
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
-from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS, AnalyticHeatmaps
+from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
 from mvgnn.geometry import in_image, pixel_rays, project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
@@ -427,9 +427,8 @@ def query_tensors(
     The search's path: no PyG batch and no edges, and the queries and their body points are
     projected in one call (the graphs' bookkeeping and a second projection were a fifth of
     CRG's time at 4 people). The features are float32, within ~4e-4 of their value
-    (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`). ``compiled=True``: analytic heatmaps
-    are read by their compiled kernel
-    (:meth:`~mvgnn.data.heatmaps.AnalyticHeatmaps.sample_reads`; other sources as before).
+    (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`). ``compiled=True``: a source with a
+    compiled reader uses it (:func:`~mvgnn.data.features.sample_reads`).
     """
     if offsets.shape[0] == 0 or bool(offsets[0].abs().max() > 0):
         raise ValueError("query_tensors: offsets must start with the origin (ring_offsets does)")
@@ -448,14 +447,7 @@ def query_tensors(
     moved_pixels = torch.where((depth[:, :, 1:] > 0)[..., None], pixels[:, :, 1:], -1e6)
     both = torch.cat([ring, moved_pixels], dim=2)  # [V, Q, K + M, 2]
     source = frame_features(frame) if source is None else source
-    if isinstance(source, AnalyticHeatmaps):  # straight into the network's layout
-        x = source.sample_reads(both, compiled=compiled).float()  # [Q, V, (K + M) C]
-    else:
-        desc = sample_channels_first(source, both.reshape(num_views, -1, 2))  # [V, C, Q (K+M)]
-        # One copy into the network's layout [Q, V, K + M, C].
-        channels, reads = desc.shape[1], both.shape[2]
-        desc = desc.view(num_views, channels, num_queries, reads).permute(2, 0, 3, 1)
-        x = desc.float().contiguous().view(num_queries, num_views, reads * channels)
+    x = sample_reads(source, both, compiled=compiled).float()  # [Q, V, (K + M) C]
     center = torch.as_tensor(frame.space_center, dtype=points.dtype)
     extent = torch.as_tensor(frame.space_size, dtype=points.dtype)
     xyz = ((points - center) / extent * 2).float()[:, None, :].expand(-1, num_views, -1)
