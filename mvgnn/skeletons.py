@@ -6,19 +6,26 @@ joint indices). Joint names share one vocabulary across sets (``left_shoulder``,
 
 Registered sets (:func:`get_skeleton`):
 
-=============  ==  ===========================================================================
-name           J   what it is
-=============  ==  ===========================================================================
-``body25``     25  OpenPose BODY_25 (the Shelf detections in ``shelf/4d_association``)
-``coco17``     17  COCO keypoints (VoxelPose's and mmpose's 2D detectors)
-``panoptic19`` 19  CMU Panoptic ``joints19`` ("coco19"; joint 2 is the body centre)
-``panoptic15`` 15  the first 15 of ``panoptic19``, as VoxelPose evaluates Panoptic
-``shelf14``    14  Shelf / Campus ground truth (``actorsGT.mat``)
-``shelf15``    15  ``shelf14`` + mid-hip: 4D-Association's SHELF15 (the layout of its gt.txt)
-``skel19``     19  4D-Association's SKEL19 (``src/skel.h``), the layout of its ``skel.txt``
-``cmu_asf31``  31  CMU mocap ASF: the root and the end point of each of the 30 bones
-``canonical15``15  mvgnn's pose-bank set (below)
-=============  ==  ===========================================================================
+=====================  ===  ===================================================================
+name                   J    what it is
+=====================  ===  ===================================================================
+``body25``             25   OpenPose BODY_25 (the Shelf detections in ``shelf/4d_association``)
+``coco17``             17   COCO keypoints (VoxelPose's and mmpose's 2D detectors)
+``panoptic19``         19   CMU Panoptic ``joints19`` ("coco19"; joint 2 is the body centre)
+``panoptic15``         15   the first 15 of ``panoptic19``, as VoxelPose evaluates Panoptic
+``shelf14``            14   Shelf / Campus ground truth (``actorsGT.mat``)
+``shelf15``            15   ``shelf14`` + mid-hip: 4D-Association's SHELF15 (its gt.txt layout)
+``skel19``             19   4D-Association's SKEL19 (``src/skel.h``), the layout of ``skel.txt``
+``cmu_asf31``          31   CMU mocap ASF: the root and the end point of each of the 30 bones
+``coco18``             18   OpenPose's COCO model (``POSE_COCO_BODY_PARTS``): COCO-17 + neck
+``halpe26``            26   Halpe-26 (AlphaPose, RTMPose): COCO-17 + top head, neck, mid-hip,
+                            6 foot points
+``coco_wholebody133``  133  COCO-WholeBody: COCO-17 + 6 foot points, 68 face landmarks
+                            (``face_0..67``), 21 points per hand (``left_hand_0..20``, then
+                            ``right_hand_0..20``; ``_0`` is the hand's wrist point)
+``h36m17``             17   Human3.6M's 17 joints in VideoPose3D's order (``mid_hip`` first)
+``canonical15``        15   mvgnn's pose-bank set (below)
+=====================  ===  ===================================================================
 
 The canonical 15-joint set (``canonical15``) is the Panoptic-15 layout with its three
 trunk points replaced by points that every source defines, so that a pose bank mixing CMU
@@ -36,6 +43,13 @@ Mappings are functions on arrays ``[..., J, C]`` (numpy arrays or torch tensors,
 (:func:`get_mapping`) so that a result can say which one produced it. Reorderings and
 midpoints are exact; the head constructions of VoxelPose and 4D-Association are replicated
 as published (3D only, world z up, millimetres). Nothing here is fitted to Shelf ground truth.
+
+Every 3D estimator outputs ``canonical15`` poses; :data:`OUTPUT_SKELETONS` names, for each
+skeleton a user may ask for instead (``mvgnn-infer output_skeleton=...``), the mapping from
+``canonical15`` (:func:`output_mapping`). These copy the joints of the same name, stand the
+centres in for the target's trunk joints (``neck`` = shoulder centre, ``mid_hip`` = hip
+centre, ...) and leave NaN what ``canonical15`` does not know (nose, eyes, ears, feet); each
+mapping's ``note`` lists how every joint that is not copied is made.
 """
 
 from __future__ import annotations
@@ -49,6 +63,7 @@ import numpy as np
 
 __all__ = [
     "MAPPINGS",
+    "OUTPUT_SKELETONS",
     "SKELETONS",
     "JointMapping",
     "Skeleton",
@@ -58,6 +73,7 @@ __all__ = [
     "get_mapping",
     "get_skeleton",
     "mid_hip",
+    "output_mapping",
 ]
 
 
@@ -205,6 +221,80 @@ _CMU_ASF_PARENT = {
 _CMU_ASF31 = ("root", *_CMU_ASF_PARENT)
 _CMU_ASF31_LIMBS = _limbs_by_name(_CMU_ASF31, ((p, c) for c, p in _CMU_ASF_PARENT.items()))
 
+# OpenPose's COCO model (POSE_COCO_BODY_PARTS): COCO-17 reordered, with a neck.
+_COCO18 = (
+    "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder",
+    "left_elbow", "left_wrist", "right_hip", "right_knee", "right_ankle", "left_hip",
+    "left_knee", "left_ankle", "right_eye", "left_eye", "right_ear", "left_ear",
+)  # fmt: skip
+_COCO18_LIMBS = _limbs_by_name(_COCO18, (
+    ("neck", "right_shoulder"), ("neck", "left_shoulder"), ("right_shoulder", "right_elbow"),
+    ("right_elbow", "right_wrist"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
+    ("neck", "right_hip"), ("right_hip", "right_knee"), ("right_knee", "right_ankle"),
+    ("neck", "left_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
+    ("neck", "nose"), ("nose", "right_eye"), ("right_eye", "right_ear"), ("nose", "left_eye"),
+    ("left_eye", "left_ear"),
+))  # fmt: skip
+
+# Halpe-26 (AlphaPose, RTMPose body8-halpe26): COCO-17, then the top of the head, the neck,
+# the mid-hip and the feet. Limbs: mmpose's halpe26 links without the eye-eye and ear-shoulder
+# ones, which close loops, and with neck-nose, as OpenPose draws it: a tree.
+_FEET = (
+    "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "left_heel",
+    "right_heel",
+)  # fmt: skip
+_HALPE26 = (*_COCO17, "top_head", "neck", "mid_hip", *_FEET)
+_HALPE26_LIMBS = _limbs_by_name(_HALPE26, (
+    ("left_ankle", "left_knee"), ("left_knee", "left_hip"), ("right_ankle", "right_knee"),
+    ("right_knee", "right_hip"), ("left_hip", "mid_hip"), ("right_hip", "mid_hip"),
+    ("mid_hip", "neck"), ("neck", "top_head"), ("neck", "left_shoulder"),
+    ("neck", "right_shoulder"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
+    ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("nose", "left_eye"),
+    ("nose", "right_eye"), ("left_eye", "left_ear"), ("right_eye", "right_ear"),
+    ("neck", "nose"), ("left_ankle", "left_big_toe"), ("left_ankle", "left_small_toe"),
+    ("left_ankle", "left_heel"), ("right_ankle", "right_big_toe"),
+    ("right_ankle", "right_small_toe"), ("right_ankle", "right_heel"),
+))  # fmt: skip
+
+# COCO-WholeBody: COCO-17, the feet (left big toe, small toe, heel, then the right ones),
+# 68 face landmarks and 21 points of each hand (left, then right).
+_WHOLEBODY_FEET = (
+    "left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe",
+    "right_heel",
+)  # fmt: skip
+_COCO_WHOLEBODY133 = (
+    *_COCO17, *_WHOLEBODY_FEET, *(f"face_{k}" for k in range(68)),
+    *(f"left_hand_{k}" for k in range(21)), *(f"right_hand_{k}" for k in range(21)),
+)  # fmt: skip
+_COCO_WHOLEBODY133_LIMBS = (
+    *_COCO17_LIMBS,
+    *_limbs_by_name(_COCO_WHOLEBODY133, (
+        ("left_ankle", "left_big_toe"), ("left_ankle", "left_small_toe"),
+        ("left_ankle", "left_heel"), ("right_ankle", "right_big_toe"),
+        ("right_ankle", "right_small_toe"), ("right_ankle", "right_heel"),
+        # hand_0, the hand's own wrist point, hangs on the body's wrist so that each hand is
+        # part of the body's graph (mmpose links the fingers to the body's wrist instead and
+        # leaves hand_0 out)
+        ("left_wrist", "left_hand_0"), ("right_wrist", "right_hand_0"),
+    )),
+    # Each finger from hand_0 through its four points. The face has no published limbs: its
+    # 68 landmarks are joined to nothing.
+    *(
+        (_COCO_WHOLEBODY133.index(f"{side}_hand_{0 if k % 4 == 1 else k - 1}"),
+         _COCO_WHOLEBODY133.index(f"{side}_hand_{k}"))
+        for side in ("left", "right") for k in range(1, 21)
+    ),
+)  # fmt: skip
+
+# Human3.6M's 17 joints as the 3D lifting literature uses them (VideoPose3D's order).
+_H36M17 = (
+    "mid_hip", "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee",
+    "left_ankle", "spine", "thorax", "neck_nose", "head", "left_shoulder", "left_elbow",
+    "left_wrist", "right_shoulder", "right_elbow", "right_wrist",
+)  # fmt: skip
+_H36M17_PARENT = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 9, 8, 11, 12, 8, 14, 15)
+_H36M17_LIMBS = tuple((p, j) for j, p in enumerate(_H36M17_PARENT) if p >= 0)
+
 _CANONICAL15 = (
     "shoulder_centre", "head_centre", "hip_centre",
     *_sided("shoulder", "elbow", "wrist", "hip", "knee", "ankle"),
@@ -223,6 +313,10 @@ SKELETONS = MappingProxyType(
             Skeleton("skel19", _SKEL19, _SKEL19_LIMBS),
             Skeleton("cmu_asf31", _CMU_ASF31, _CMU_ASF31_LIMBS),
             Skeleton("canonical15", _CANONICAL15, _PANOPTIC15_LIMBS),
+            Skeleton("coco18", _COCO18, _COCO18_LIMBS),
+            Skeleton("halpe26", _HALPE26, _HALPE26_LIMBS),
+            Skeleton("coco_wholebody133", _COCO_WHOLEBODY133, _COCO_WHOLEBODY133_LIMBS),
+            Skeleton("h36m17", _H36M17, _H36M17_LIMBS),
         )
     }
 )
@@ -313,7 +407,8 @@ class JointMapping:
         function: the mapping on validated arrays.
         dims: the coordinate sizes ``C`` it accepts (the head constructions need 3D).
         exact: True when every output joint is a source joint or a midpoint of two;
-            False when some are constructed (interpolated heads) or missing (NaN).
+            False when some are constructed (interpolated heads), stood in for by another
+            point (the shoulder centre as a neck) or missing (NaN).
         note: how the non-exact joints are made.
     """
 
@@ -385,6 +480,37 @@ def _reorder(source: str, target: str):
     return lambda x: x[..., index, :]
 
 
+def _by_name_or_nan(source: str, target: str, stand_ins=None):
+    """A mapping ``[..., J_source, C] -> [..., J_target, C]`` for a target with joints the
+    source lacks: a joint named in ``stand_ins`` is the source joint named there (a name) or
+    the midpoint of two (a pair of names); any other joint is copied by name where the
+    source has it and NaN where it has not."""
+    src, dst = get_skeleton(source), get_skeleton(target)
+    stand_ins = dict(stand_ins or {})
+    plan = []  # per target joint: (k,) copy, (a, b) midpoint, () NaN
+    for joint in dst.joints:
+        if joint in stand_ins:
+            made = stand_ins[joint]
+            plan.append(src.indices((made,) if isinstance(made, str) else made))
+        elif joint in src.joints:
+            plan.append((src.index(joint),))
+        else:
+            plan.append(())
+
+    def function(x):
+        columns = []
+        for index in plan:
+            if len(index) == 2:
+                columns.append(_mid(x, *index))
+            elif index:
+                columns.append(x[..., index[0], :])
+            else:
+                columns.append(_nan_like(x[..., 0, :]))
+        return _stack(columns, x)
+
+    return function
+
+
 def _to_canonical(source: str, shoulders, ears_or_head, hips, limbs):
     """A canonical15 mapping from index pairs for the three centres and the 12 limb joints."""
     limb_index = list(get_skeleton(source).indices(limbs))
@@ -442,6 +568,11 @@ def coco2shelf3D(coco_pose):  # VoxelPose's name, kept so that it can be found
 _register("body25_to_coco17", "body25", "coco17", note="by joint name")(
     _reorder("body25", "coco17")
 )
+# The 2D detectors' other layouts all hold COCO-17's joints under the same names.
+for _source in ("coco18", "halpe26", "coco_wholebody133"):
+    _register(f"{_source}_to_coco17", _source, "coco17", note="by joint name")(
+        _reorder(_source, "coco17")
+    )
 
 
 @_register(
@@ -510,22 +641,13 @@ def _skel19_to_shelf14(x):
     return _skel19_to_shelf15(x)[..., :14, :]
 
 
-@_register(
+_skel19_to_coco17 = _register(
     "skel19_to_coco17",
     "skel19",
     "coco17",
     exact=False,
     note="by joint name; SKEL19 has no eyes: they are NaN",
-)
-def _skel19_to_coco17(x):
-    skel = get_skeleton("skel19")
-    columns = []
-    for joint in _COCO17:
-        if joint in skel.joints:
-            columns.append(x[..., skel.index(joint), :])
-        else:
-            columns.append(_nan_like(x[..., 0, :]))
-    return _stack(columns, x)
+)(_by_name_or_nan("skel19", "coco17"))
 
 
 @_register(
@@ -559,7 +681,15 @@ _SHOULDERS = ("left_shoulder", "right_shoulder")
 _HIPS = ("left_hip", "right_hip")
 _EARS = ("left_ear", "right_ear")
 _EAR_NOTE = "head centre = ear midpoint; shoulder and hip centres = midpoints"
-for _source in ("panoptic19", "body25", "coco17", "skel19"):
+for _source in (
+    "panoptic19",
+    "body25",
+    "coco17",
+    "skel19",
+    "coco18",
+    "halpe26",
+    "coco_wholebody133",
+):
     _register_canonical(_source, _SHOULDERS, _EARS, _HIPS, _EAR_NOTE)
 _register_canonical(
     "shelf14",
@@ -612,3 +742,76 @@ def _canonical_to_shelf14(x):
         head_centre=x[..., 1, :],
     )
     return _stack([*(out[..., k, :] for k in range(12)), bottom, top], x)
+
+
+# --- output skeletons: the estimators' canonical15 poses in another joint set -----------------
+
+# Per output skeleton, the target joints that a canonical15 point stands in for (a name) or
+# that are the midpoint of two (a pair); the other joints are copied by name or are NaN.
+# H36M's head: its Neck/Nose and Head lie between the shoulders and the crown; canonical15's
+# only head point is the ear centre, so neck_nose is the midpoint of shoulder and ear centres
+# (4D-Association's bottom head) and head is the ear centre, both on the shoulder-to-ear
+# line, without the forward offset of H36M's points towards the face.
+_OUTPUT_STAND_INS = {
+    "coco17": {},
+    "body25": {"neck": "shoulder_centre", "mid_hip": "hip_centre"},
+    "panoptic15": {"neck": "shoulder_centre", "mid_hip": "hip_centre"},
+    "h36m17": {
+        "mid_hip": "hip_centre",
+        "spine": ("hip_centre", "shoulder_centre"),
+        "thorax": "shoulder_centre",
+        "neck_nose": ("shoulder_centre", "head_centre"),
+        "head": "head_centre",
+    },
+}
+# What a note says beyond the rules above.
+_OUTPUT_CAVEATS = {
+    "h36m17": "neck_nose and head lie on the shoulder-to-ear line, without H36M's forward "
+    "offset towards the face",
+}
+
+
+def _output_note(target: str, stand_ins) -> str:
+    """The note of ``canonical15_to_<target>``: how each joint that is not copied is made."""
+    made = [
+        f"{joint} = {v if isinstance(v, str) else f'midpoint of {v[0]} and {v[1]}'}"
+        for joint, v in stand_ins.items()
+    ]
+    missing = [j for j in get_skeleton(target).joints if j not in (*_CANONICAL15, *stand_ins)]
+    if missing:
+        made.append(f"NaN (canonical15 has no such point): {', '.join(missing)}")
+    caveat = [_OUTPUT_CAVEATS[target]] if target in _OUTPUT_CAVEATS else []
+    return "; ".join(["joints of the same name copied", *made, *caveat])
+
+
+for _target, _stand_ins in _OUTPUT_STAND_INS.items():
+    _register(
+        f"canonical15_to_{_target}",
+        "canonical15",
+        _target,
+        exact=False,  # each has stand-ins or NaN joints
+        note=_output_note(_target, _stand_ins),
+    )(_by_name_or_nan("canonical15", _target, _stand_ins))
+
+# Output skeleton -> the mapping name from canonical15 (None: canonical15 itself). Shelf's
+# mapping builds the top head in 3D, so it takes 3D poses only.
+OUTPUT_SKELETONS = MappingProxyType(
+    {
+        "canonical15": None,
+        "shelf14": "canonical15_to_shelf14_4da",
+        **{target: f"canonical15_to_{target}" for target in _OUTPUT_STAND_INS},
+    }
+)
+
+
+def output_mapping(skeleton: str) -> JointMapping | None:
+    """The mapping of the estimators' ``canonical15`` poses ``[..., 15, C]`` to the output
+    skeleton ``skeleton`` (:data:`OUTPUT_SKELETONS`), or None for ``canonical15`` itself;
+    SkeletonError listing the known output skeletons for any other name."""
+    try:
+        name = OUTPUT_SKELETONS[skeleton]
+    except KeyError:
+        raise SkeletonError(
+            f"unknown output skeleton {skeleton!r}; known: {', '.join(sorted(OUTPUT_SKELETONS))}"
+        ) from None
+    return None if name is None else get_mapping(name)

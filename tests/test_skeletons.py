@@ -3,12 +3,15 @@ sources' own tables, the VoxelPose and 4D-Association head constructions on hand
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
 
 from mvgnn.skeletons import (
     MAPPINGS,
+    OUTPUT_SKELETONS,
     SKELETONS,
     Skeleton,
     SkeletonError,
@@ -17,6 +20,7 @@ from mvgnn.skeletons import (
     get_mapping,
     get_skeleton,
     mid_hip,
+    output_mapping,
 )
 
 EXPECTED_SIZES = {
@@ -29,13 +33,58 @@ EXPECTED_SIZES = {
     "skel19": 19,
     "cmu_asf31": 31,
     "canonical15": 15,
+    "coco18": 18,
+    "halpe26": 26,
+    "coco_wholebody133": 133,
+    "h36m17": 17,
 }
+# Sets whose limbs form a tree (connected, J - 1 limbs); the others close loops (COCO's hips
+# and shoulders, Shelf's trunk).
+TREES = ("body25", "panoptic19", "panoptic15", "skel19", "cmu_asf31", "canonical15", "coco18",
+         "halpe26", "h36m17")  # fmt: skip
+# Joints that no published limb reaches: COCO-WholeBody's 68 face landmarks.
+UNLINKED = {"coco_wholebody133": {f"face_{k}" for k in range(68)}}
 
 # The sources' own joint names, written as they publish them (independent of our vocabulary).
 OPENPOSE_BODY25 = (
     "Nose Neck RShoulder RElbow RWrist LShoulder LElbow LWrist MidHip RHip RKnee RAnkle LHip "
     "LKnee LAnkle REye LEye REar LEar LBigToe LSmallToe LHeel RBigToe RSmallToe RHeel"
 ).split()
+# OpenPose poseParameters: POSE_COCO_BODY_PARTS (background left out), POSE_COCO_PAIRS_RENDER.
+OPENPOSE_COCO18 = (
+    "Nose Neck RShoulder RElbow RWrist LShoulder LElbow LWrist RHip RKnee RAnkle LHip LKnee "
+    "LAnkle REye LEye REar LEar"
+).split()
+OPENPOSE_COCO18_PAIRS = (1, 2, 1, 5, 2, 3, 3, 4, 5, 6, 6, 7, 1, 8, 8, 9, 9, 10, 1, 11, 11, 12,
+                         12, 13, 1, 0, 0, 14, 14, 16, 0, 15, 15, 17)  # fmt: skip
+# mmpose configs/_base_/datasets/halpe26.py: keypoint names after COCO's, and its links.
+HALPE26_EXTRA = (
+    "head neck hip left_big_toe right_big_toe left_small_toe right_small_toe left_heel right_heel"
+).split()
+MMPOSE_HALPE26_LINKS = (
+    ("left_ankle", "left_knee"), ("left_knee", "left_hip"), ("left_hip", "hip"),
+    ("right_ankle", "right_knee"), ("right_knee", "right_hip"), ("right_hip", "hip"),
+    ("head", "neck"), ("neck", "hip"), ("neck", "left_shoulder"),
+    ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"), ("neck", "right_shoulder"),
+    ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("left_eye", "right_eye"),
+    ("nose", "left_eye"), ("nose", "right_eye"), ("left_eye", "left_ear"),
+    ("right_eye", "right_ear"), ("left_ear", "left_shoulder"), ("right_ear", "right_shoulder"),
+    ("left_ankle", "left_big_toe"), ("left_ankle", "left_small_toe"), ("left_ankle", "left_heel"),
+    ("right_ankle", "right_big_toe"), ("right_ankle", "right_small_toe"),
+    ("right_ankle", "right_heel"),
+)  # fmt: skip
+# mmpose configs/_base_/datasets/coco_wholebody.py: names after COCO's 17.
+WHOLEBODY_FEET = (
+    "left_big_toe left_small_toe left_heel right_big_toe right_small_toe right_heel".split()
+)
+WHOLEBODY_FINGERS = ("thumb", "forefinger", "middle_finger", "ring_finger", "pinky_finger")
+# VideoPose3D: H36M's 17 joints after remove_joints and the shoulder rewiring.
+H36M_NAMES = (
+    "Hip RHip RKnee RFoot LHip LKnee LFoot Spine Thorax Neck/Nose Head LShoulder LElbow LWrist "
+    "RShoulder RElbow RWrist"
+).split()
+VIDEOPOSE3D_PARENTS = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 9, 8, 11, 12, 8, 14, 15)
+VIDEOPOSE3D_LEFT, VIDEOPOSE3D_RIGHT = (4, 5, 6, 11, 12, 13), (1, 2, 3, 14, 15, 16)
 COCO_KEYPOINTS = (
     "nose left_eye right_eye left_ear right_ear left_shoulder right_shoulder left_elbow "
     "right_elbow left_wrist right_wrist left_hip right_hip left_knee right_knee left_ankle "
@@ -80,15 +129,8 @@ def _coded_pose(skeleton: str, dims: int = 3, batch=()) -> np.ndarray:
 # --- registry ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED_SIZES))
-def test_registered_skeleton_is_sane(name):
-    skel = get_skeleton(name)
-    assert skel.name == name and skel.num_joints == EXPECTED_SIZES[name]
-    assert len(set(skel.joints)) == skel.num_joints
-    assert all(0 <= a < skel.num_joints and 0 <= b < skel.num_joints for a, b in skel.limbs)
-    assert len({frozenset(limb) for limb in skel.limbs}) == len(skel.limbs)
-    # every joint hangs on the skeleton: the limb graph is connected
-    reached, frontier = {0}, [0]
+def _reached_from(skel: Skeleton, start: int) -> set[int]:
+    reached, frontier = {start}, [start]
     while frontier:
         j = frontier.pop()
         for a, b in skel.limbs:
@@ -96,7 +138,27 @@ def test_registered_skeleton_is_sane(name):
                 if u == j and v not in reached:
                     reached.add(v)
                     frontier.append(v)
-    assert reached == set(range(skel.num_joints))
+    return reached
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_SIZES))
+def test_registered_skeleton_is_sane(name):
+    skel = get_skeleton(name)
+    assert skel.name == name and skel.num_joints == EXPECTED_SIZES[name]
+    assert len(set(skel.joints)) == skel.num_joints
+    assert all(0 <= a < skel.num_joints and 0 <= b < skel.num_joints for a, b in skel.limbs)
+    assert len({frozenset(limb) for limb in skel.limbs}) == len(skel.limbs)
+    # every joint hangs on the skeleton (the limb graph is connected), but those that no
+    # published limb reaches, which no limb touches at all
+    unlinked = set(skel.indices(UNLINKED.get(name, ())))
+    assert _reached_from(skel, 0) == set(range(skel.num_joints)) - unlinked
+    assert not unlinked & {j for limb in skel.limbs for j in limb}
+
+
+@pytest.mark.parametrize("name", TREES)
+def test_tree_skeletons_have_one_limb_per_joint_but_the_root(name):
+    skel = get_skeleton(name)
+    assert len(skel.limbs) == skel.num_joints - 1  # connected (above) with J - 1 edges: a tree
 
 
 def test_registry_lists_exactly_the_expected_sets():
@@ -163,6 +225,79 @@ def test_mappings_reject_wrong_shapes_with_the_expected_one():
 
 def test_our_body25_names_follow_openpose_order():
     assert get_skeleton("body25").joints == tuple(map(_openpose_to_ours, OPENPOSE_BODY25))
+
+
+def test_coco18_follows_openpose_coco_order_and_pairs():
+    skel = get_skeleton("coco18")
+    assert skel.joints == tuple(map(_openpose_to_ours, OPENPOSE_COCO18))
+    pairs = zip(OPENPOSE_COCO18_PAIRS[::2], OPENPOSE_COCO18_PAIRS[1::2])
+    assert {frozenset(p) for p in pairs} == {frozenset(limb) for limb in skel.limbs}
+
+
+def test_halpe26_follows_mmpose_order_and_is_its_links_made_a_tree():
+    ours = {"head": "top_head", "hip": "mid_hip"}  # our vocabulary (Shelf's, BODY_25's)
+    skel = get_skeleton("halpe26")
+    assert skel.joints == tuple(ours.get(n, n) for n in (*COCO_KEYPOINTS, *HALPE26_EXTRA))
+    links = {frozenset(ours.get(n, n) for n in link) for link in MMPOSE_HALPE26_LINKS}
+    # the three links that close loops out, the neck-nose link (as OpenPose) in
+    loops = ({"left_eye", "right_eye"}, {"left_ear", "left_shoulder"},
+             {"right_ear", "right_shoulder"})  # fmt: skip
+    expected = (links - {frozenset(loop) for loop in loops}) | {frozenset({"neck", "nose"})}
+    assert {frozenset(skel.joints[j] for j in limb) for limb in skel.limbs} == expected
+
+
+def test_coco_wholebody133_follows_mmpose_order_with_hands_on_the_wrists():
+    skel = get_skeleton("coco_wholebody133")
+    hand = ["hand_root", *(f"{f}{k}" for f in WHOLEBODY_FINGERS for k in range(1, 5))]
+    published = (
+        *COCO_KEYPOINTS, *WHOLEBODY_FEET, *(f"face-{k}" for k in range(68)),
+        *(f"{side}_{p}" for side in ("left", "right") for p in hand),
+    )  # fmt: skip
+    ours = {f"{side}_{p}": f"{side}_hand_{k}" for side in ("left", "right")
+            for k, p in enumerate(hand)}  # fmt: skip
+    assert skel.joints == tuple(ours.get(n, n.replace("face-", "face_")) for n in published)
+    limbs = {frozenset(skel.joints[j] for j in limb) for limb in skel.limbs}
+    body = {frozenset(COCO_KEYPOINTS[j] for j in limb) for limb in get_skeleton("coco17").limbs}
+    feet = {frozenset({f"{side}_ankle", f"{side}_{p}"}) for side in ("left", "right")
+            for p in ("big_toe", "small_toe", "heel")}  # fmt: skip
+    # mmpose: wrist - finger1 - finger2 - finger3 - finger4; ours goes through hand_0
+    fingers = set()
+    for side in ("left", "right"):
+        fingers.add(frozenset({f"{side}_wrist", f"{side}_hand_0"}))
+        for f in WHOLEBODY_FINGERS:
+            chain = [f"{side}_hand_0", *(ours[f"{side}_{f}{k}"] for k in range(1, 5))]
+            fingers |= {frozenset(pair) for pair in itertools.pairwise(chain)}
+    assert limbs == body | feet | fingers
+
+
+def test_h36m17_follows_videopose3d():
+    skel = get_skeleton("h36m17")
+
+    def ours(name):
+        if name in ("Hip", "Neck/Nose"):
+            return {"Hip": "mid_hip", "Neck/Nose": "neck_nose"}[name]
+        if name[0] in "LR" and name[1].isupper():  # H36M's 17-joint "Foot" is the ankle
+            part = {"Foot": "ankle"}.get(name[1:], name[1:].lower())
+            return {"L": "left_", "R": "right_"}[name[0]] + part
+        return name.lower()
+
+    assert skel.joints == tuple(map(ours, H36M_NAMES))
+    assert set(skel.limbs) == {(p, j) for j, p in enumerate(VIDEOPOSE3D_PARENTS) if p >= 0}
+    assert all(skel.joints[j].startswith("left_") for j in VIDEOPOSE3D_LEFT)
+    assert all(skel.joints[j].startswith("right_") for j in VIDEOPOSE3D_RIGHT)
+
+
+@pytest.mark.parametrize("source", ["coco18", "halpe26", "coco_wholebody133"])
+def test_2d_layouts_to_coco17_pick_each_coco_joint_by_name(source):
+    pose = _coded_pose(source, dims=2, batch=(3,))
+    coco = get_mapping(f"{source}_to_coco17")(pose)
+    src = get_skeleton(source)
+    for k, name in enumerate(COCO_KEYPOINTS):
+        np.testing.assert_array_equal(coco[:, k], pose[:, src.index(name)])
+    if source == "coco18":  # OpenPose's order is not COCO's: a real reordering
+        assert src.index("left_eye") == OPENPOSE_COCO18.index("LEye") == 15
+    else:  # Halpe and WholeBody start with COCO-17
+        np.testing.assert_array_equal(coco, pose[:, :17])
 
 
 def test_body25_to_coco17_picks_each_coco_joint_by_its_openpose_name():
@@ -345,6 +480,9 @@ def test_canonical15_to_shelf14_uses_the_4da_head_rule():
         ("body25", ("left_ear", "right_ear")),
         ("coco17", ("left_ear", "right_ear")),
         ("skel19", ("left_ear", "right_ear")),
+        ("coco18", ("left_ear", "right_ear")),
+        ("halpe26", ("left_ear", "right_ear")),
+        ("coco_wholebody133", ("left_ear", "right_ear")),
         ("shelf14", ("bottom_head", "top_head")),
     ],
 )
@@ -401,3 +539,113 @@ def test_cmu_asf31_matches_the_asf_files_and_maps_bone_ends(data_dir):
             assert length == pytest.approx(asf.bones[s + bone].length * asf.mm_per_unit)
     # y is up in ASF: head centre above the shoulder centre above the hip centre
     assert out[1, 1] > out[0, 1] > out[2, 1]
+
+
+# --- output skeletons: canonical15 -> another set ---------------------------------------------
+
+SHO, HEAD, HIP = "shoulder_centre", "head_centre", "hip_centre"
+FACE = {"nose", "left_eye", "right_eye", "left_ear", "right_ear"}
+FEET = {f"{side}_{p}" for side in ("left", "right") for p in ("big_toe", "small_toe", "heel")}
+# Per output set: the joints made from canonical centres (the mean of the listed ones) and
+# the joints that must be NaN; every other joint is copied from canonical15 by name.
+OUTPUT_RULES = {
+    "coco17": ({}, FACE),
+    "body25": ({"neck": (SHO,), "mid_hip": (HIP,)}, FACE | FEET),
+    "panoptic15": ({"neck": (SHO,), "mid_hip": (HIP,)}, {"nose"}),
+    "h36m17": (
+        {"mid_hip": (HIP,), "spine": (HIP, SHO), "thorax": (SHO,), "neck_nose": (SHO, HEAD),
+         "head": (HEAD,)},
+        set(),
+    ),
+}  # fmt: skip
+
+
+def test_output_skeletons_name_their_mappings_from_canonical15():
+    assert set(OUTPUT_SKELETONS) >= {*OUTPUT_RULES, "canonical15", "shelf14"}
+    assert output_mapping("canonical15") is None and OUTPUT_SKELETONS["canonical15"] is None
+    assert output_mapping("shelf14") is get_mapping("canonical15_to_shelf14_4da")
+    for skeleton, name in OUTPUT_SKELETONS.items():
+        if name is None:
+            continue
+        mapping = output_mapping(skeleton)
+        assert mapping is get_mapping(name)
+        assert (mapping.source, mapping.target) == ("canonical15", skeleton)
+    with pytest.raises(TypeError):
+        OUTPUT_SKELETONS["mine"] = None  # read-only
+
+
+@pytest.mark.parametrize("name", ["h36m", "coco_wholebody133", "Canonical15", ""])
+def test_unknown_output_skeleton_raises_listing_the_known_ones(name):
+    with pytest.raises(SkeletonError, match=rf"unknown output skeleton '{name}'.*body25.*shelf14"):
+        output_mapping(name)
+
+
+@pytest.mark.parametrize("skeleton", sorted(OUTPUT_SKELETONS))
+def test_every_output_skeleton_maps_numpy_and_torch_poses(skeleton):
+    mapping = output_mapping(skeleton)
+    poses = np.random.default_rng(2).normal(scale=500.0, size=(4, 2, 15, 3))
+    if mapping is None:  # canonical15 itself
+        assert skeleton == "canonical15"
+        return
+    joints = get_skeleton(skeleton).num_joints
+    out = mapping(poses)
+    assert isinstance(out, np.ndarray) and out.shape == (4, 2, joints, 3)
+    out_t = mapping(torch.from_numpy(poses))
+    assert isinstance(out_t, torch.Tensor) and out_t.shape == (4, 2, joints, 3)
+    np.testing.assert_allclose(out_t.numpy(), out, rtol=1e-12, atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.parametrize("target", sorted(OUTPUT_RULES))
+@pytest.mark.parametrize("as_torch", [False, True])
+@pytest.mark.parametrize("dims", [2, 3])
+def test_canonical15_outputs_copy_make_and_nan_as_documented(target, as_torch, dims):
+    made, nan = OUTPUT_RULES[target]
+    mapping = get_mapping(f"canonical15_to_{target}")
+    assert mapping is output_mapping(target)
+    pose = _coded_pose("canonical15", dims=dims, batch=(2, 3))
+    out = mapping(torch.from_numpy(pose) if as_torch else pose)
+    assert isinstance(out, torch.Tensor) is as_torch
+    out = out.numpy() if as_torch else out
+    canonical, dst = get_skeleton("canonical15"), get_skeleton(target)
+    assert out.shape == (2, 3, dst.num_joints, dims) and out.dtype == np.float64
+    for k, joint in enumerate(dst.joints):
+        if joint in nan:
+            assert np.isnan(out[..., k, :]).all(), joint
+        elif joint in made:
+            points = [pose[..., canonical.index(n), :] for n in made[joint]]
+            expected = points[0] if len(points) == 1 else (points[0] + points[1]) / 2
+            np.testing.assert_array_equal(out[..., k, :], expected, err_msg=joint)
+        else:
+            np.testing.assert_array_equal(out[..., k, :], pose[..., canonical.index(joint), :])
+    # the rules above cover every target joint that canonical15 does not share by name
+    assert set(dst.joints) - set(canonical.joints) == set(made) - set(canonical.joints) | nan
+    assert mapping.exact is False
+    for joint in (*made, *nan):  # the note says how each joint that is not copied is made
+        assert joint in mapping.note
+
+
+def test_canonical15_to_h36m17_trunk_and_head_on_a_hand_made_pose():
+    canonical = get_skeleton("canonical15")
+    pose = np.zeros((15, 3))
+    pose[canonical.index(SHO)] = (10, 20, 1400)
+    pose[canonical.index(HEAD)] = (30, 20, 1600)
+    pose[canonical.index(HIP)] = (0, 0, 900)
+    h36m = get_skeleton("h36m17")
+    out = get_mapping("canonical15_to_h36m17")(pose)
+    by_joint = dict(zip(h36m.joints, out))
+    np.testing.assert_array_equal(by_joint["mid_hip"], [0, 0, 900])
+    np.testing.assert_array_equal(by_joint["spine"], [5, 10, 1150])  # hip-shoulder midpoint
+    np.testing.assert_array_equal(by_joint["thorax"], [10, 20, 1400])
+    np.testing.assert_array_equal(by_joint["neck_nose"], [20, 20, 1500])  # shoulder-ear middle
+    np.testing.assert_array_equal(by_joint["head"], [30, 20, 1600])
+    assert np.isfinite(out).all()
+
+
+def test_canonical15_to_panoptic15_and_back_keeps_the_limb_joints():
+    # Panoptic's own neck and mid-hip differ from the centres; the limb joints do not.
+    pose = _coded_pose("canonical15", batch=(2,))
+    panoptic = get_mapping("canonical15_to_panoptic15")(pose)
+    skel = get_skeleton("panoptic15")
+    np.testing.assert_array_equal(panoptic[:, skel.index("neck")], pose[:, 0])
+    np.testing.assert_array_equal(panoptic[:, skel.index("mid_hip")], pose[:, 2])
+    np.testing.assert_array_equal(panoptic[:, 3:], pose[:, 3:])  # same limb order as Panoptic
