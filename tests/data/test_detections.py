@@ -1,4 +1,6 @@
-"""A user's 2D detections: the mvgnn detections JSON, OpenPose folders, writing, bad input."""
+"""A user's 2D detections: the mvgnn detections JSON (as a sequence and as a stream), writing,
+format detection, bad input. OpenPose and MMPose folders: test_openpose_json.py,
+test_mmpose_json.py."""
 
 from __future__ import annotations
 
@@ -11,8 +13,12 @@ import pytest
 
 from mvgnn.data.readers import (
     DETECTION_SKELETONS,
+    MAX_CLAMPED_SCORE,
+    DetectionFrame,
     DetectionSequence,
+    DetectionStream,
     ReaderError,
+    open_detections,
     read_detections,
     write_detections,
 )
@@ -135,7 +141,7 @@ def without(key: str) -> dict:
 
 
 JOINT5 = "frames[3]['cam1'][0][5] (left_shoulder)"
-KNOWN = "expected one of coco17, body25, canonical15"
+KNOWN = "expected one of coco17, coco18, body25, halpe26, coco_wholebody133, canonical15"
 BAD_FILES = {
     "missing skeleton": (without("skeleton"), "missing key 'skeleton'"),
     "missing views": (without("views"), "missing key 'views'"),
@@ -219,6 +225,7 @@ def test_a_missing_file_is_a_reader_error(tmp_path):
         ({"frames": [[np.zeros((1, 15, 3))] * 2] * 2}, "has shape (1, 15, 3), expected [P, 17, 3]"),
         ({"frames": [[np.full((1, 17, 3), np.nan)] * 2] * 2}, "NaN or inf"),
         ({"frames": [[np.full((1, 17, 3), 2.0)] * 2] * 2}, "score outside [0, 1]"),
+        ({"fps": 0.0}, "fps 0.0, expected a positive number or None"),
     ],
 )
 def test_a_sequence_checks_its_contents(change, message):
@@ -233,92 +240,137 @@ def test_a_sequence_checks_its_contents(change, message):
         DetectionSequence(**(fields | change))
 
 
-# --- OpenPose folders -------------------------------------------------------------------------
-def openpose_file(path, people) -> None:
-    """An OpenPose ``--write_json`` file of ``people`` ``[P, 25, 3]`` (or flat lists)."""
-    entries = [
-        {"person_id": [-1], "pose_keypoints_2d": np.asarray(p).ravel().tolist()} for p in people
+def test_every_skeleton_is_known():
+    assert DETECTION_SKELETONS == (
+        "coco17",
+        "coco18",
+        "body25",
+        "halpe26",
+        "coco_wholebody133",
+        "canonical15",
+    )
+    for name in DETECTION_SKELETONS:
+        get_skeleton(name)  # registered
+
+
+def test_fps_is_written_and_read_back(tmp_path):
+    sequence = random_sequence("halpe26")
+    sequence = DetectionSequence(
+        sequence.skeleton, sequence.views, sequence.frames, sequence.indices, fps=29.97
+    )
+    back = read_detections(write_detections(tmp_path / "dets.json", sequence))
+    assert back.fps == 29.97
+    assert_same(back, sequence)
+    assert open_detections(tmp_path / "dets.json").fps == 29.97
+    assert read_detections(write_json(tmp_path / "no_fps.json", valid())).fps is None
+
+
+@pytest.mark.parametrize("fps", [0, -25, "25", True, None])
+def test_a_bad_fps_is_an_error(tmp_path, fps):
+    data = valid()
+    data["fps"] = fps
+    path = write_json(tmp_path / "dets.json", data)
+    if fps is None:
+        assert open_detections(path).fps is None
+        return
+    with pytest.raises(ReaderError, match=re.escape(f"{path}: 'fps': expected a positive")):
+        open_detections(path)
+
+
+# --- the mvgnn JSON as a stream ---------------------------------------------------------------
+def test_the_mvgnn_json_opens_as_a_stream(tmp_path):
+    data = valid(views=["cam0", "cam1", "cam2"])
+    data["frames"] = [
+        {"index": 7, "cam0": [person(17)], "cam1": []},
+        {"index": 3, "cam2": [person(17), person(17, 0.5)]},
     ]
-    path.write_text(json.dumps({"version": 1.3, "people": entries}))
+    path = write_json(tmp_path / "dets.json", data)
+    stream = open_detections(path)
+    assert isinstance(stream, DetectionStream)
+    assert (stream.skeleton, stream.views, stream.source) == ("coco17", data["views"], path)
+    assert stream.numbers == [3, 7] and len(stream) == 2 and stream.fps is None
+    frames = list(stream)
+    assert all(isinstance(f, DetectionFrame) for f in frames)
+    assert [f.number for f in frames] == [3, 7]
+    # A view left out of a frame of the mvgnn JSON has no one: it is there, empty.
+    shapes = [{view: people.shape for view, people in f.people.items()} for f in frames]
+    assert shapes == [
+        {"cam0": (0, 17, 3), "cam1": (0, 17, 3), "cam2": (2, 17, 3)},
+        {"cam0": (1, 17, 3), "cam1": (0, 17, 3), "cam2": (0, 17, 3)},
+    ]
+    assert all(f.problems == () for f in frames)
+    assert stream.report() == [f"camera {v!r}: all 2 frames (3, 7)" for v in data["views"]]
+    np.testing.assert_array_equal(stream.frame(3).people["cam2"][1], np.array(person(17, 0.5)))
+    with pytest.raises(KeyError):
+        stream.frame(4)
 
 
-def openpose_folder(root, counts: dict[str, int], seed: int = 0) -> dict:
-    """Folders ``root/{view}`` with ``counts[view]`` files; returns ``{view: [[P, 25, 3]]}``."""
-    rng = np.random.default_rng(seed)
-    written = {}
-    for view, count in counts.items():
-        (root / view).mkdir(parents=True)
-        written[view] = []
-        # Written in reverse so that the reader must sort by name, not by creation.
-        for f in reversed(range(count)):
-            people = random_people(rng, int(rng.integers(0, 3)), 25)
-            openpose_file(root / view / f"video_{f:012d}_keypoints.json", people)
-            written[view].insert(0, people)
-    return written
+def test_a_fault_of_one_view_is_a_problem_of_its_frame(tmp_path):
+    path = write_json(tmp_path / "dets.json", with_joint([1.0, 2.0, -0.1]))
+    frames = list(open_detections(path))
+    assert len(frames) == 4 and [f.problems for f in frames[:3]] == [()] * 3
+    assert set(frames[3].people) == {"cam0"}  # cam1 of frame 3 is dropped, the rest read
+    assert frames[3].problems == (
+        f"{path}: {JOINT5}: score -0.1, expected in [0, 1] (0 = not "
+        "detected; up to 1.05 is read as 1)",
+    )
+    # read_detections raises it, or with strict=False reads the view as empty.
+    with pytest.raises(ReaderError, match=re.escape(f"{path}: {JOINT5}: score -0.1")):
+        read_detections(path)
+    sequence = read_detections(path, strict=False)
+    assert sequence.frames[3][1].shape == (0, 17, 3) and sequence.frames[3][0].shape[0] == 1
+    assert sequence.problems == frames[3].problems
+    # A strict stream raises it when the frame is read.
+    stream = open_detections(path, strict=True)
+    assert stream.strict and stream.frame(2).problems == ()
+    with pytest.raises(ReaderError, match=re.escape(f"{path}: {JOINT5}: score -0.1")):
+        stream.frame(3)
 
 
-def test_openpose_folders_read_as_body25(tmp_path):
-    written = openpose_folder(tmp_path, {"cam_b": 3, "cam_a": 3})
-    (tmp_path / ".hidden").mkdir()
-    (tmp_path / "notes.txt").write_text("not a view")
-    (tmp_path / "cam_a" / "video_000000000000_rendered.png").write_bytes(b"")
-    sequence = read_detections(tmp_path)
-    assert sequence.skeleton == "body25"
-    assert sequence.views == ["cam_a", "cam_b"]
-    assert sequence.indices == [0, 1, 2] and sequence.source == str(tmp_path)
-    for f in range(3):
-        for v, view in enumerate(sequence.views):
-            np.testing.assert_array_equal(sequence.frames[f][v], written[view][f])
+def test_views_pick_and_order_the_cameras(tmp_path):
+    path = write_json(tmp_path / "dets.json", valid(views=["cam0", "cam1"]))
+    stream = open_detections(path, views=["cam1"])
+    assert stream.views == ["cam1"] and set(next(iter(stream)).people) == {"cam1"}
+    assert read_detections(path, views=["cam1", "cam0"]).views == ["cam1", "cam0"]
+    with pytest.raises(ReaderError, match=re.escape(f"{path}: no camera 'cam7' in the")):
+        open_detections(path, views=["cam0", "cam7"])
 
 
-def test_openpose_scores_slightly_above_one_are_clamped(tmp_path):
-    (tmp_path / "c0").mkdir()
-    (tmp_path / "c1").mkdir()
-    people = np.full((1, 25, 3), 10.0)
-    people[..., 2] = 1.02
-    openpose_file(tmp_path / "c0" / "a_keypoints.json", people)
-    openpose_file(tmp_path / "c1" / "a_keypoints.json", [])
-    sequence = read_detections(tmp_path)
-    assert (sequence.frames[0][0][..., 2] == 1.0).all()
-    assert sequence.frames[0][1].shape == (0, 25, 3)
+def test_skeleton_must_match_the_files(tmp_path):
+    path = write_json(tmp_path / "dets.json", valid())
+    assert open_detections(path, skeleton="coco17").skeleton == "coco17"
+    with pytest.raises(ReaderError, match=re.escape(f"{path}: 'skeleton': 'coco17', but")):
+        open_detections(path, skeleton="body25")
 
 
-def test_openpose_views_must_hold_the_same_number_of_files(tmp_path):
-    openpose_folder(tmp_path, {"cam0": 3, "cam1": 2})
-    with pytest.raises(
-        ReaderError, match=re.escape(f"{tmp_path / 'cam1'}: 2 *_keypoints.json files, but")
-    ) as info:
-        read_detections(tmp_path)
-    assert f"{tmp_path / 'cam0'} has 3" in str(info.value)
+def test_max_score_raises_the_clamp(tmp_path):
+    path = write_json(tmp_path / "dets.json", with_joint([1.0, 2.0, 1.15]))
+    with pytest.raises(ReaderError, match="pass max_score to read higher scores as 1"):
+        read_detections(path)
+    assert MAX_CLAMPED_SCORE == 1.05
+    assert read_detections(path, max_score=1.2).frames[3][1][0, 5, 2] == 1.0
 
 
 @pytest.mark.parametrize(
-    ("values", "message"),
+    ("kwargs", "message"),
     [
-        ([1.0] * 54, "54 values: OpenPose's COCO-18 model, which is not supported"),
-        ([1.0] * 72, "72 values, expected 75 (BODY_25"),
-        ([1.0] * 73 + [2.0, 1.5], "joint 24 (right_heel): score 1.5, expected in [0, 1]"),
-        ("abc", "expected a flat list of numbers"),
+        ({"skeleton": "h36m"}, "skeleton='h36m': expected one of coco17"),
+        ({"views": "cam0"}, "expected a list of camera names, not one name"),
+        ({"views": []}, "expected at least one camera name"),
+        ({"views": ["cam0", "cam0"]}, "the names repeat"),
+        ({"max_score": 0.5}, "max_score=0.5: expected a finite number of at least 1"),
     ],
 )
-def test_bad_openpose_files(tmp_path, values, message):
-    openpose_folder(tmp_path, {"cam0": 1, "cam1": 1})
-    bad = tmp_path / "cam1" / "video_000000000000_keypoints.json"
-    openpose_file(bad, [])
-    data = json.loads(bad.read_text())
-    data["people"] = [{"pose_keypoints_2d": values}]
-    bad.write_text(json.dumps(data))
-    with pytest.raises(ReaderError, match=re.escape(f"{bad}: people[0]: ")) as info:
-        read_detections(tmp_path)
-    assert message in str(info.value)
+def test_bad_arguments(tmp_path, kwargs, message):
+    path = write_json(tmp_path / "dets.json", valid())
+    with pytest.raises(ValueError, match=re.escape(message)):
+        open_detections(path, **kwargs)
 
 
-def test_openpose_folder_errors(tmp_path):
-    with pytest.raises(ReaderError, match="no camera sub-folders"):
-        read_detections(tmp_path)
+def test_a_folder_of_no_known_format(tmp_path):
     (tmp_path / "cam0").mkdir()
-    with pytest.raises(ReaderError, match=re.escape(f"{tmp_path / 'cam0'}: no *_keypoints.json")):
-        read_detections(tmp_path)
-    (tmp_path / "cam0" / "x_keypoints.json").write_text('{"version": 1.3}')
-    with pytest.raises(ReaderError, match="expected an OpenPose object with a list 'people'"):
+    (tmp_path / "cam0" / "image.png").write_bytes(b"")
+    with pytest.raises(ReaderError, match=re.escape(f"{tmp_path}: no detections found; expected")):
+        open_detections(tmp_path)
+    with pytest.raises(ReaderError, match="no detections found"):
         read_detections(tmp_path)

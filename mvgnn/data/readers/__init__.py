@@ -17,9 +17,12 @@ calibrations -> ``Rig``        :func:`read_rig` (detects the format),
                                :func:`read_4dassoc_detection_views`, :func:`read_skeletons`
 Shelf / Campus ground truth    :func:`read_actors_gt` (``actorsGT.mat`` / ``.npy``)
 VoxelPose 2D detections        :func:`read_voxelpose_predictions` (``pred_*.pkl``)
-a user's 2D detections         :func:`read_detections` (mvgnn detections JSON, OpenPose
-                               ``--write_json`` folders) -> :class:`DetectionSequence`,
-                               :func:`write_detections`
+a user's 2D detections         :func:`open_detections` -> :class:`DetectionStream` of
+                               :class:`DetectionFrame` (read frame by frame; mvgnn
+                               detections JSON, OpenPose-format ``*_keypoints.json``
+                               folders, MMPose prediction JSON),
+                               :func:`read_detections` -> :class:`DetectionSequence`,
+                               :func:`read_openpose_folder`, :func:`write_detections`
 Panoptic 3D poses              :func:`read_panoptic_poses`
 CMU mocap                      :func:`read_asf`, :func:`read_amc`
 =============================  =============================================================
@@ -37,7 +40,11 @@ from mvgnn.data.readers.cmu_mocap import (
 from mvgnn.data.readers.detections import (
     DETECTION_SKELETONS,
     MAX_CLAMPED_SCORE,
+    TOOL_MAX_SCORE,
+    DetectionFrame,
     DetectionSequence,
+    DetectionStream,
+    open_detections,
     read_detections,
     read_openpose_folder,
     write_detections,
@@ -52,6 +59,7 @@ from mvgnn.data.readers.four_d_association import (
     read_skeletons,
     read_skeletons_with_confidence,
 )
+from mvgnn.data.readers.openpose_json import write_openpose_folder
 from mvgnn.data.readers.panoptic import (
     PANOPTIC_HD_CAMERAS,
     PANOPTIC_TO_Z_UP,
@@ -82,16 +90,20 @@ __all__ = [
     "PANOPTIC_HD_CAMERAS",
     "PANOPTIC_TO_Z_UP",
     "RIG_FORMATS",
+    "TOOL_MAX_SCORE",
     "Y_UP_TO_Z_UP",
     "AsfBone",
     "AsfSkeleton",
+    "DetectionFrame",
     "DetectionSequence",
+    "DetectionStream",
     "MotionClip",
     "OpenPoseFrame",
     "PanopticBodies",
     "ReaderError",
     "detect_rig_format",
     "load_shipped_rig",
+    "open_detections",
     "read_4dassoc_calibration",
     "read_4dassoc_detection_views",
     "read_actors_gt",
@@ -110,5 +122,6 @@ __all__ = [
     "read_voxelpose_calibration",
     "read_voxelpose_predictions",
     "write_detections",
+    "write_openpose_folder",
     "write_rig_yaml",
 ]

@@ -182,10 +182,22 @@ def load_shipped_rig(name: str, *, dtype: torch.dtype = torch.float32) -> Rig:
     return read_rig(path, dtype=dtype)
 
 
-def read_rig_or_shipped(value: str | os.PathLike, *, dtype: torch.dtype = torch.float32) -> Rig:
+def read_rig_or_shipped(
+    value: str | os.PathLike,
+    *,
+    image_size: ImageSize | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> Rig:
     """A shipped rig by name (``"shelf"``, ``"campus"``), else the calibration file at
-    ``value`` (:func:`read_rig`; a relative path is relative to the working directory)."""
+    ``value`` (:func:`read_rig`; a relative path is relative to the working directory).
+
+    ``image_size``: ``(w, h)`` px for a calibration format that does not store it
+    (VoxelPose); a file that stores its own, or a shipped rig, refuses it."""
     if str(value) in SHIPPED_RIGS:
+        if image_size is not None:
+            raise ReaderError(
+                f"{value}: a shipped rig comes with its image sizes; drop the image size"
+            )
         return load_shipped_rig(str(value), dtype=dtype)
     path = Path(value)
     if not path.exists() and not path.suffix:
@@ -193,4 +205,4 @@ def read_rig_or_shipped(value: str | os.PathLike, *, dtype: torch.dtype = torch.
             f"{value}: neither a shipped rig ({', '.join(sorted(SHIPPED_RIGS))}) nor a "
             "calibration file"
         )
-    return read_rig(value, dtype=dtype)
+    return read_rig(value, image_size=image_size, dtype=dtype)

@@ -92,10 +92,10 @@ def _image_sizes(image_size: ImageSize, names: list[str], path) -> dict[str, tup
 def _size_pair(value, path) -> tuple[int, int]:
     if value is None:
         raise ReaderError(
-            f"{path}: a VoxelPose calibration has no image size; pass image_size=(width, "
-            f"height) or one of {sorted(KNOWN_IMAGE_SIZES)} to read_rig, or, where only a "
-            "file can be given (load_user_frames, mvgnn-infer), convert it once: "
-            "write_rig_yaml(read_rig(path, image_size=(w, h)), 'rig.yaml')"
+            f"{path}: a VoxelPose calibration has no image size; give it: "
+            "rig_image_size=[W,H] (mvgnn-infer, mvgnn-bench), data.image_size=[W,H] (a data "
+            f"group of mvgnn-train / mvgnn-eval), image_size=(w, h) or one of "
+            f"{sorted(KNOWN_IMAGE_SIZES)} (read_rig in Python)"
         )
     try:
         w, h = (int(v) for v in value)
