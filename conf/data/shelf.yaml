@@ -9,6 +9,7 @@ cameras: null              # views to use, in order; null: all 5
 gt_joints: shelf14         # shelf14 (the PCP protocol) | shelf15 (as stored) | canonical15
 min_score: 0.0             # drop detections scoring below it
 parse: true                # group candidates into 2D people by their PAFs (false: ungrouped)
+ungrouped: true            # with parse, keep the candidates no person took (false: only the people's, as OpenPose --write_json without --part_candidates)
 space_center: null         # capture box (mm); null: derived as for synthetic_shelf
 space_size: null
 space:

@@ -406,9 +406,10 @@ class ShelfFrames(Dataset):
     """
 
     def __init__(self, rig: Rig, views, ground_truth, *, gt_joints: str, min_score: float,
-                 space_center, space_size, source: str, parse: bool = True):  # fmt: skip
+                 space_center, space_size, source: str, parse: bool = True,
+                 ungrouped: bool = True):  # fmt: skip
         self.rig, self.views, self.ground_truth = rig, views, ground_truth
-        self.parse = bool(parse)
+        self.parse, self.ungrouped = bool(parse), bool(ungrouped)
         self.gt_joints, self.min_score, self.source = gt_joints, float(min_score), source
         self.space_center, self.space_size = space_center, space_size
 
@@ -424,6 +425,7 @@ class ShelfFrames(Dataset):
             [view[k] for view in self.views],
             min_score=self.min_score,
             parse=self.parse,
+            ungrouped=self.ungrouped,
             source=f"{self.source}: frame {k}",
         )
         poses, ids = _shelf_gt(self.ground_truth[k], self.gt_joints)
@@ -457,6 +459,9 @@ class ShelfDataModule(_RigData):
             (:func:`~mvgnn.data.real_evidence.evidence_from_openpose`): person centres from
             the parsed people, head centres from their ears; ``False``: ungrouped candidates,
             the MidHip candidates as centres.
+        ungrouped: with ``parse``, keep the candidates the parse left out of every person
+            (``False``: only the people's, what OpenPose's ``--write_json`` output holds
+            without ``--part_candidates``).
         space_center, space_size, space: the capture box, as for :class:`SyntheticDataModule`
             (derived from the same cameras by default, so it matches ``synthetic_shelf``).
         frames: frame indices to keep (0..300), all if None.
@@ -471,6 +476,7 @@ class ShelfDataModule(_RigData):
         gt_joints: str = "shelf14",
         min_score: float = 0.0,
         parse: bool = True,
+        ungrouped: bool = True,
         space_center: Sequence[float] | None = None,
         space_size: Sequence[float] | None = None,
         space: Mapping | None = None,
@@ -488,6 +494,7 @@ class ShelfDataModule(_RigData):
         self.rig = load_rig(str(self.folder / "calibration.json"), cameras=_plain(cameras))
         self._set_space(space_center, space_size, space)
         self.gt_joints, self.min_score, self.parse = gt_joints, float(min_score), bool(parse)
+        self.ungrouped = bool(ungrouped)
         self.frames = None if frames is None else [int(f) for f in _plain(frames)]
         self._dataset: Dataset | None = None
 
@@ -506,7 +513,7 @@ class ShelfDataModule(_RigData):
         dataset: Dataset = ShelfFrames(
             self.rig, views, ground_truth, gt_joints=self.gt_joints, min_score=self.min_score,
             space_center=self.space_center, space_size=self.space_size, source=str(self.folder),
-            parse=self.parse,
+            parse=self.parse, ungrouped=self.ungrouped,
         )  # fmt: skip
         if self.frames is not None:
             bad = [f for f in self.frames if not 0 <= f < len(dataset)]

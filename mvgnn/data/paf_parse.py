@@ -21,7 +21,7 @@ import numpy as np
 
 from mvgnn.data.readers import BODY25_PAF_PAIRS
 
-__all__ = ["PARSE_ORDER", "PafParse", "parse_view"]
+__all__ = ["PARSE_ORDER", "PafParse", "openpose_frames", "parse_view", "parsed_people"]
 
 NUM_BODY25 = 25
 
@@ -159,3 +159,35 @@ def parse_view(
     person = tuple(new_id[o] for o in owner)
     table = np.stack([people[p] for p in kept]) if kept else np.zeros((0, 25), dtype=np.int64)
     return PafParse(person, table, np.asarray([scores[p] for p in kept], dtype=np.float64))
+
+
+def parsed_people(joints: Sequence[np.ndarray], parse: PafParse) -> np.ndarray:
+    """The people of a parse as OpenPose's ``--write_json`` writes them: ``[N, 25, 3]``
+    (x px, y px, score) BODY_25 rows, ``(0, 0, 0)`` for a joint the person lacks."""
+    cands = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in joints]
+    people = np.zeros((parse.num_people, NUM_BODY25, 3))
+    for p, row in enumerate(parse.people):
+        for j in np.flatnonzero(row >= 0).tolist():
+            people[p, j] = cands[j][row[j]]
+    return people
+
+
+def openpose_frames(views, numbers: Sequence[int], names: Sequence[str], *,
+                    part_candidates: bool = False, **options):  # fmt: skip
+    """Bottom-up BODY_25 candidates with PAF scores (``views[v][f]``:
+    :class:`~mvgnn.data.readers.OpenPoseFrame`, e.g. the Shelf files of 4D-Association)
+    turned into what OpenPose's ``--write_json`` would write for them: per frame a
+    :class:`~mvgnn.data.readers.DetectionFrame` whose people are :func:`parse_view`'s
+    (``options``) and, with ``part_candidates``, every candidate as ``--part_candidates``
+    adds. ``numbers``: the frames' numbers; ``names``: the views' camera names."""
+    from mvgnn.data.readers import DetectionFrame
+
+    for f, number in enumerate(numbers):
+        people, candidates = {}, {}
+        for name, view in zip(names, views, strict=True):
+            frame = view[f]
+            joints = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in frame.joints]
+            people[name] = parsed_people(joints, parse_view(joints, frame.pafs, **options))
+            if part_candidates:
+                candidates[name] = tuple(joints)
+        yield DetectionFrame(int(number), people, (), candidates)

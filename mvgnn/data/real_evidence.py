@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -31,7 +32,7 @@ import torch
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import BODY25_TO_CANONICAL15_CANDIDATES
 from mvgnn.data.readers import BODY25_PAF_PAIRS, DETECTION_SKELETONS, OpenPoseFrame
-from mvgnn.skeletons import get_mapping, get_skeleton
+from mvgnn.skeletons import get_skeleton
 
 __all__ = [
     "COCO_HEAD_MODES",
@@ -146,10 +147,67 @@ def _midpoint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([(a[0] + b[0]) / 2, (a[1] + b[1]) / 2, min(a[2], b[2])])
 
 
-def _parsed_head(cands, row) -> tuple[np.ndarray, int, int] | None:
-    """A parsed person's head_centre (x, y, score) and its BODY_25 source (joint, row),
-    ``-1, -1`` for a midpoint; ``None`` without ears."""
-    ears = [(j, int(row[j])) for j in _EARS if row[j] >= 0]
+#: A canonical joint that no single source joint gives: it is made per 2D person.
+CONSTRUCTED = -1
+
+
+@dataclass(frozen=True)
+class PeopleRule:
+    """How the canonical15 candidates of 2D people come from a 2D skeleton's joints, by
+    joint name: one rule for PAF-parsed OpenPose candidates (the Shelf evaluation path) and
+    for a user's top-down people in any skeleton (:func:`evidence_from_people`).
+
+    * Each canonical joint with a source joint (``sources[c] >= 0``) takes every candidate of
+      that joint: the 12 limb joints by name, ``shoulder_centre`` <- ``neck`` and
+      ``hip_centre`` <- ``mid_hip`` where the skeleton has them (BODY_25, COCO-18, Halpe-26).
+    * The others (:data:`CONSTRUCTED`) are made per person: ``shoulder_centre`` and
+      ``hip_centre`` as the midpoints of the two shoulders / hips, ``head_centre`` as the
+      midpoint of the ears, or one ear at :data:`LONE_EAR_WEIGHT` of its score (the head
+      seen in profile, where the ears project close together).
+    * A person's centre candidate is its hip_centre; without one, a point one torso length
+      below its shoulder_centre at :data:`NECK_CENTRE_WEIGHT` of its score (see
+      :func:`_torso_below`).
+
+    Attributes:
+        skeleton: the 2D joint set.
+        sources: per canonical joint, the skeleton's joint index or :data:`CONSTRUCTED`.
+    """
+
+    skeleton: str
+    sources: tuple[int, ...]
+
+    @classmethod
+    def by_name(cls, skeleton: str) -> PeopleRule:
+        """The rule of ``skeleton`` (any 2D set of :mod:`mvgnn.skeletons` with shoulders,
+        hips and the limb joints)."""
+        skel = get_skeleton(skeleton)
+        present = {"shoulder_centre": "neck", "hip_centre": "mid_hip"}
+        sources = []
+        for joint in CANONICAL.joints:
+            name = present.get(joint, joint)
+            sources.append(skel.index(name) if name in skel.joints else CONSTRUCTED)
+        return cls(skel.name, tuple(sources))
+
+    def with_sources(self, sources: Sequence[int]) -> PeopleRule:
+        return PeopleRule(self.skeleton, tuple(int(b) for b in sources))
+
+
+def _joint(skel, name: str) -> int | None:
+    return skel.index(name) if name in skel.joints else None
+
+
+def _found(cands, row, joint: int | None) -> np.ndarray | None:
+    """The person's candidate of ``joint`` (a copy), ``None`` if it has none."""
+    if joint is None or joint == CONSTRUCTED or row[joint] < 0:
+        return None
+    return cands[joint][row[joint]]
+
+
+def _person_head(cands, row, skel) -> tuple[np.ndarray, int, int] | None:
+    """A person's head_centre (x, y, score) and its source (joint, row), ``-1, -1`` for a
+    midpoint; ``None`` without ears."""
+    ears = [(j, int(row[j])) for j in (_joint(skel, "right_ear"), _joint(skel, "left_ear"))
+            if j is not None and row[j] >= 0]  # fmt: skip
     if len(ears) == 2:
         return _midpoint(cands[ears[0][0]][ears[0][1]], cands[ears[1][0]][ears[1][1]]), -1, -1
     if len(ears) == 1:
@@ -160,29 +218,86 @@ def _parsed_head(cands, row) -> tuple[np.ndarray, int, int] | None:
     return None
 
 
-def _parsed_centre(cands, row) -> tuple[np.ndarray, int, int] | None:
-    """A parsed person's centre candidate (x, y, score) and its BODY_25 source (joint, row;
-    ``-1, -1`` when constructed): its MidHip, else a point one torso length below its neck
-    (the torso length from its neck-shoulder or upper-arm lengths, the longer estimate:
-    foreshortening only shortens them); ``None`` if neither. (The hips hang from the MidHip
-    in the BODY_25 tree, so a parsed person without a MidHip has no hips either.)"""
-    if row[_MID_HIP] >= 0:
-        return cands[_MID_HIP][row[_MID_HIP]].copy(), _MID_HIP, int(row[_MID_HIP])
-    if row[_NECK] < 0:
-        return None
-    neck = cands[_NECK][row[_NECK]]
+def _person_midpoint(cands, row, skel, pair: tuple[str, str]) -> np.ndarray | None:
+    a, b = (_found(cands, row, _joint(skel, name)) for name in pair)
+    return None if a is None or b is None else _midpoint(a, b)
+
+
+def _torso_below(neck: np.ndarray, cands, row, skel) -> np.ndarray | None:
+    """A point one torso length below ``neck`` (image down: people stand upright before
+    upright cameras), the torso length from the person's neck-shoulder or upper-arm lengths,
+    the longer estimate (foreshortening only shortens them); ``None`` without a shoulder."""
     torso = []
-    for shoulder, elbow in zip(_SHOULDERS, _ELBOWS, strict=True):
-        if row[shoulder] >= 0:
-            s = cands[shoulder][row[shoulder]]
-            torso.append(np.linalg.norm(s[:2] - neck[:2]) * _TORSO_MM / _NECK_SHOULDER_MM)
-            if row[elbow] >= 0:
-                e = cands[elbow][row[elbow]]
-                torso.append(np.linalg.norm(e[:2] - s[:2]) * _TORSO_MM / _UPPER_ARM_MM)
+    for side in ("right", "left"):
+        s = _found(cands, row, _joint(skel, f"{side}_shoulder"))
+        if s is None:
+            continue
+        torso.append(np.linalg.norm(s[:2] - neck[:2]) * _TORSO_MM / _NECK_SHOULDER_MM)
+        e = _found(cands, row, _joint(skel, f"{side}_elbow"))
+        if e is not None:
+            torso.append(np.linalg.norm(e[:2] - s[:2]) * _TORSO_MM / _UPPER_ARM_MM)
     if not torso:
         return None
-    # Image down: people stand upright before upright cameras.
-    return np.array([neck[0], neck[1] + max(torso), neck[2] * NECK_CENTRE_WEIGHT]), -1, -1
+    return np.array([neck[0], neck[1] + max(torso), neck[2] * NECK_CENTRE_WEIGHT])
+
+
+def _people_candidates(
+    cands, people, person_of, rule: PeopleRule, min_score: float, v: int,
+    kp_rows, kp_meta, ce_rows, ce_meta, ungrouped: bool = True,
+) -> None:  # fmt: skip
+    """Append one view's canonical15 candidates to ``kp_rows`` / ``kp_meta`` (view, canonical
+    joint, source joint, source row, person) and its person-centre candidates to ``ce_rows``
+    / ``ce_meta`` (view, source row or -1, person), by ``rule``.
+
+    Args:
+        cands: per joint of ``rule.skeleton``, its candidates ``[n_j, 3]`` (x px, y px,
+            score) in the view.
+        people: ``[N, J]`` each person's candidate row per joint, ``-1`` for none.
+        person_of: per joint ``[n_j]``, the person of each candidate, ``-1`` ungrouped.
+        ungrouped: keep the ungrouped candidates.
+    """
+    skel = get_skeleton(rule.skeleton)
+    head, shoulders, hips = (CANONICAL.index(j) for j in
+                             ("head_centre", "shoulder_centre", "hip_centre"))  # fmt: skip
+    for c, b in enumerate(rule.sources):
+        if b == CONSTRUCTED:
+            continue
+        keep = cands[b][:, 2] >= min_score
+        if not ungrouped:
+            keep &= np.asarray(person_of[b]) >= 0
+        for r in np.flatnonzero(keep).tolist():
+            kp_rows.append(cands[b][r])
+            kp_meta.append((v, c, b, r, int(person_of[b][r])))
+    for p, row in enumerate(people):
+        made = {}
+        if rule.sources[shoulders] == CONSTRUCTED:
+            made[shoulders] = _person_midpoint(
+                cands, row, skel, ("right_shoulder", "left_shoulder")
+            )
+        if rule.sources[head] == CONSTRUCTED:
+            made[head] = _person_head(cands, row, skel)
+        if rule.sources[hips] == CONSTRUCTED:
+            made[hips] = _person_midpoint(cands, row, skel, ("right_hip", "left_hip"))
+        for c, found in sorted(made.items()):
+            if isinstance(found, tuple):
+                found, b, r = found
+            else:
+                b = r = -1
+            if found is not None and found[2] >= min_score:
+                kp_rows.append(found)
+                kp_meta.append((v, c, b, r, p))
+        centre, r = _found(cands, row, rule.sources[hips]), -1
+        if centre is not None:
+            centre, r = centre.copy(), int(row[rule.sources[hips]])
+        elif rule.sources[hips] == CONSTRUCTED:
+            centre = made[hips]
+        if centre is None:
+            neck = _found(cands, row, rule.sources[shoulders])
+            neck = made.get(shoulders) if neck is None else neck
+            centre = None if neck is None else _torso_below(neck, cands, row, skel)
+        if centre is not None and centre[2] >= min_score:
+            ce_rows.append(centre)
+            ce_meta.append((v, r, p))
 
 
 def evidence_from_openpose(
@@ -193,6 +308,7 @@ def evidence_from_openpose(
     head: str | None = None,
     parse_options: Mapping | None = None,
     min_score: float = 0.0,
+    ungrouped: bool = True,
     source: str = "openpose",
     dtype: torch.dtype = torch.float32,
 ) -> Evidence2D:
@@ -217,6 +333,8 @@ def evidence_from_openpose(
             the midpoint of its ears (scored by the weaker), or its one ear at half its
             score; ungrouped ears give none.
         parse_options: keyword arguments of :func:`~mvgnn.data.paf_parse.parse_view`.
+        ungrouped: with ``parse``, keep the candidates no parsed person took (``False``:
+            only the people's, as OpenPose's ``--write_json`` writes them).
         min_score: candidates scoring below it are dropped (0 keeps every candidate); the
             parse sees every candidate.
         source: named in error messages (e.g. the detection folder and frame).
@@ -241,8 +359,10 @@ def evidence_from_openpose(
         )
     if head == "ears" and not parse:
         raise ValueError("evidence_from_openpose: head 'ears' needs parse=True (ears by person)")
-    sources = body25_candidate_sources(mapping)
-    head_joint = CANONICAL.index("head_centre")
+    sources = list(body25_candidate_sources(mapping))
+    if head == "ears":
+        sources[CANONICAL.index("head_centre")] = CONSTRUCTED
+    rule = PeopleRule("body25", tuple(sources))
     num_views = len(frames)
     kp_rows, kp_meta = [], []  # meta: view, canonical joint, source joint, source row, group
     ce_rows, ce_meta = [], []
@@ -262,35 +382,32 @@ def evidence_from_openpose(
             _as_candidates(frame.joints[b], f"{where}, BODY_25 joint {b} ({BODY25.joints[b]})")
             for b in range(BODY25.num_joints)
         ]
-        parsed = parse_view(cands, frame.pafs, **dict(parse_options or {})) if parse else None
+        pafs.append(list(frame.pafs))
+        if parse:
+            parsed = parse_view(cands, frame.pafs, **dict(parse_options or {}))
+            _people_candidates(cands, parsed.people, parsed.person, rule, min_score, v,
+                               kp_rows, kp_meta, ce_rows, ce_meta, ungrouped)  # fmt: skip
+            continue
         for c, b in enumerate(sources):
-            if c == head_joint and head == "ears":
-                continue
-            group = parsed.person[b] if parsed else np.full(len(cands[b]), -1)
             for r in np.flatnonzero(cands[b][:, 2] >= min_score).tolist():
                 kp_rows.append(cands[b][r])
-                kp_meta.append((v, c, b, r, int(group[r])))
-        if parsed is None:
-            b = sources[HIP_CENTRE]
-            for r in np.flatnonzero(cands[b][:, 2] >= min_score).tolist():
-                ce_rows.append(cands[b][r])
-                ce_meta.append((v, r, -1))
-            pafs.append(list(frame.pafs))
-            continue
-        for p, row in enumerate(parsed.people):
-            found = _parsed_head(cands, row) if head == "ears" else None
-            if found is not None and found[0][2] >= min_score:
-                kp_rows.append(found[0])
-                kp_meta.append((v, head_joint, found[1], found[2], p))
-            found = _parsed_centre(cands, row)
-            if found is not None and found[0][2] >= min_score:
-                ce_rows.append(found[0])
-                ce_meta.append((v, found[2] if found[1] == _MID_HIP else -1, p))
-        pafs.append(list(frame.pafs))
+                kp_meta.append((v, c, b, r, -1))
+        b = sources[HIP_CENTRE]
+        for r in np.flatnonzero(cands[b][:, 2] >= min_score).tolist():
+            ce_rows.append(cands[b][r])
+            ce_meta.append((v, r, -1))
     extras = {"pafs": pafs, "paf_pairs": BODY25_PAF_PAIRS}
+    return _candidate_evidence(kp_rows, kp_meta, ce_rows, ce_meta, num_views, extras, parse, dtype)
+
+
+def _candidate_evidence(kp_rows, kp_meta, ce_rows, ce_meta, num_views: int, extras: dict,
+                        grouped: bool, dtype) -> Evidence2D:  # fmt: skip
+    """canonical15 evidence of the rows and meta :func:`_people_candidates` appends, with
+    ``keypoint_source_joint``, ``keypoint_source_index`` and ``centre_source_index`` added to
+    ``extras``; ``grouped``: the candidates carry their 2D person (``keypoint_group``)."""
     if not kp_rows and not ce_rows:
         empty = _empty_evidence(num_views, dtype, extras)
-        if parse:
+        if grouped:
             empty.keypoint_group = empty.centre_group = torch.zeros(0, dtype=torch.long)
         return empty
 
@@ -300,7 +417,7 @@ def evidence_from_openpose(
         return t
 
     def column(meta, k) -> torch.Tensor:
-        return torch.as_tensor([m[k] for m in meta], dtype=torch.long)
+        return torch.as_tensor([m[k] for m in meta], dtype=torch.long).reshape(-1)
 
     extras |= {
         "keypoint_source_joint": column(kp_meta, 2),
@@ -316,8 +433,8 @@ def evidence_from_openpose(
         num_views=num_views,
         joints="canonical15",
         extras=extras,
-        keypoint_group=column(kp_meta, 4) if parse else None,
-        centre_group=column(ce_meta, 2) if parse else None,
+        keypoint_group=column(kp_meta, 4) if grouped else None,
+        centre_group=column(ce_meta, 2) if grouped else None,
     )
 
 
@@ -436,6 +553,39 @@ def evidence_from_voxelpose_predictions(
 _ANY_SCORE = float(np.nextafter(0.0, 1.0))
 
 
+def _top_down_candidates(pose: np.ndarray, candidates: Sequence[np.ndarray] | None = None):
+    """One view's top-down people ``[P, J, 3]`` as per-joint candidates (the joints scoring
+    above 0), each person's row per joint (``[P, J]``, -1 where not found) and each
+    candidate's person: the layout of a PAF parse, so :func:`_people_candidates` reads both.
+
+    ``candidates``: per joint ``[n_j, 3]`` every candidate the detector found before it
+    assembled people (OpenPose ``--part_candidates``), in its order; a person's joint is the
+    candidate at the same place, the others stay ungrouped, as a parse leaves them."""
+    num_people, num_joints = pose.shape[:2]
+    cands, person_of = [], []
+    people = np.full((num_people, num_joints), -1, dtype=np.int64)
+    for j in range(num_joints):
+        rows = np.flatnonzero(pose[:, j, 2] > 0)
+        if candidates is None:
+            cands.append(pose[rows, j])
+            person_of.append(rows)
+            people[rows, j] = np.arange(len(rows))
+            continue
+        table = np.asarray(candidates[j], dtype=np.float64).reshape(-1, 3)
+        owner = np.full(len(table), -1, dtype=np.int64)
+        extra = []
+        for p in rows.tolist():
+            same = np.flatnonzero((table[:, :2] == pose[p, j, :2]).all(1) & (owner < 0))
+            if len(same):
+                owner[same[0]], people[p, j] = p, same[0]
+            else:  # a joint the candidate list lacks is still the person's
+                people[p, j] = len(table) + len(extra)
+                extra.append(p)
+        cands.append(np.concatenate([table, pose[extra, j]]))
+        person_of.append(np.concatenate([owner, np.asarray(extra, dtype=np.int64)]))
+    return cands, people, person_of
+
+
 def evidence_from_people(
     people_per_view: Sequence[np.ndarray],
     skeleton: str,
@@ -443,22 +593,26 @@ def evidence_from_people(
     min_score: float = 0.05,
     source: str = "detections",
     dtype: torch.dtype = torch.float32,
+    candidates: Sequence[Sequence[np.ndarray] | None] | None = None,
 ) -> Evidence2D:
     """The canonical15 evidence of detected 2D people, one array ``[P_v, J, 3]`` (x px,
-    y px, score) per view, all in ``skeleton``.
+    y px, score) per view, all in ``skeleton``; ``candidates``: per view ``None`` or, per
+    joint, ``[n_j, 3]`` every candidate the detector found before it assembled people
+    (OpenPose ``--part_candidates``): those no person took are kept as ungrouped candidates,
+    as the Shelf evaluation path keeps the candidates its PAF parse leaves.
 
-    * ``coco17``: :func:`evidence_from_coco` (midpoint centres, ``head="auto"``).
-    * ``body25``: each person converted to COCO-17 by joint name
-      (:func:`mvgnn.skeletons.get_mapping` ``("body25_to_coco17")``), then as ``coco17``.
-    * ``canonical15``: the joints as candidates directly.
+    Every skeleton of :data:`~mvgnn.data.readers.DETECTION_SKELETONS` but canonical15 goes
+    through :class:`PeopleRule` by joint name, the rule of the Shelf evaluation path's
+    PAF-parsed people (:func:`evidence_from_openpose`): the neck and mid-hip where the
+    detector gives them (BODY_25, COCO-18, Halpe-26), else the shoulders' and hips'
+    midpoints; the ears' midpoint (or one ear) for the head; the hip centre, else a point
+    below the neck, for the person's centre. canonical15 people are taken as they are.
 
     Joints scoring below ``min_score`` are dropped, and so is every joint scoring 0 even with
     ``min_score=0`` (score 0 means "not detected": OpenPose writes (0, 0, 0)); a midpoint
-    scores the weaker of its ends, so one built from a dropped joint is dropped too (no
-    hip_centre halfway to the origin). Every candidate carries its person's index in its view
-    (``keypoint_group`` / ``centre_group``, also in ``extras`` as for
-    :func:`evidence_from_coco`); the person-centre candidates are the hip_centre candidates.
-    Scores are clamped to [0, 1].
+    is made only from two detected ends and scores the weaker one. Every candidate carries
+    its person's index in its view (``keypoint_group`` / ``centre_group``, also in
+    ``extras`` as for :func:`evidence_from_coco`). Scores are clamped to [0, 1].
     """
     if skeleton not in DETECTION_SKELETONS:
         raise ValueError(
@@ -477,14 +631,30 @@ def evidence_from_people(
                 f"{source}: view {v}: people have shape {pose.shape}, expected "
                 f"[P, {skel.num_joints}, 3] ({skeleton} x, y, score)"
             )
-        people.append(pose)
-    threshold = max(float(min_score), _ANY_SCORE)
-    if skeleton == "body25":
-        people = [get_mapping("body25_to_coco17")(pose) for pose in people]
-        skeleton = "coco17"
-    if skeleton == "coco17":
-        return evidence_from_coco(people, min_score=threshold, source=source, dtype=dtype)
-    for v, pose in enumerate(people):
         if not np.isfinite(pose).all():
             raise ValueError(f"{source}: view {v}: a pose has a NaN or infinite value")
-    return _people_evidence(people, threshold, dtype)
+        people.append(pose)
+    threshold = max(float(min_score), _ANY_SCORE)
+    if skeleton == "canonical15":
+        return _people_evidence(people, threshold, dtype)
+    rule = PeopleRule.by_name(skeleton)
+    kp_rows, kp_meta, ce_rows, ce_meta = [], [], [], []
+    if candidates is not None and len(candidates) != len(people):
+        raise ValueError(
+            f"{source}: candidates for {len(candidates)} views, people for {len(people)}"
+        )
+    for v, pose in enumerate(people):
+        extra = None if candidates is None else candidates[v]
+        if extra is not None and len(extra) != skel.num_joints:
+            raise ValueError(
+                f"{source}: view {v}: candidates of {len(extra)} joints, expected "
+                f"{skel.num_joints} ({skeleton})"
+            )
+        cands, rows, person_of = _top_down_candidates(pose, extra)
+        _people_candidates(cands, rows, person_of, rule, threshold, v,
+                           kp_rows, kp_meta, ce_rows, ce_meta)  # fmt: skip
+    evidence = _candidate_evidence(kp_rows, kp_meta, ce_rows, ce_meta, len(people), {}, True, dtype)
+    # SigmaRule reads the groups from extras where keypoint_person is unknown.
+    evidence.extras |= {"keypoint_group": evidence.keypoint_group,
+                        "centre_group": evidence.centre_group}  # fmt: skip
+    return evidence

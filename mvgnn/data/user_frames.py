@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import torch
@@ -21,15 +21,16 @@ from mvgnn.data.frame import Frame
 from mvgnn.data.readers import (
     DETECTION_SKELETONS,
     DetectionSequence,
+    DetectionStream,
     ReaderError,
-    read_detections,
+    open_detections,
     read_rig_or_shipped,
 )
 from mvgnn.data.real_evidence import evidence_from_people
 from mvgnn.geometry import Rig
 from mvgnn.skeletons import get_skeleton
 
-__all__ = ["frames_to_detections", "load_user_frames"]
+__all__ = ["UserFrames", "UserRig", "frames_to_detections", "load_user_frames"]
 
 MIN_VIEWS = 2
 
@@ -46,23 +47,247 @@ def _space_vector(value, name: str, positive: bool) -> torch.Tensor:
     return vector
 
 
-def _check_pixels(detections: DetectionSequence, source: str) -> None:
-    """Raise if every detected joint lies in [0, 1] x [0, 1]: normalised coordinates (as
-    some tools and 4D-Association's files store them) would all land in the top-left pixel
-    and make nonsense 3D poses without any other sign of trouble."""
+def _normalised(people: Mapping[str, np.ndarray]) -> int:
+    """The count of detected joints if every one lies in [0, 1] x [0, 1] (coordinates
+    normalised by the image size, as some tools and 4D-Association's files store them), else
+    0: in pixels they would all land in the top-left pixel and make nonsense 3D poses
+    without any other sign of trouble."""
     detected = 0
-    for people in detections.frames:
-        for pose in people:
-            seen = pose[..., 2] > 0
-            if seen.any():
-                if np.abs(pose[..., :2][seen]).max() > 1.0:
-                    return  # one joint beyond 1 px: pixels
-                detected += int(seen.sum())
-    if detected >= 2:
-        raise ReaderError(
-            f"{source}: all {detected} detected joints have x, y in [0, 1]: normalised "
-            "coordinates? expected pixels (x right, y down in the camera's image)"
+    for pose in people.values():
+        seen = pose[..., 2] > 0
+        if seen.any():
+            if np.abs(pose[..., :2][seen]).max() > 1.0:
+                return 0  # one joint beyond 1 px: pixels
+            detected += int(seen.sum())
+    return detected
+
+
+class UserRig:
+    """A user's calibrated cameras matched by name to the views of their detections, with the
+    capture space: :meth:`frame` turns one frame of 2D people into a
+    :class:`~mvgnn.data.frame.Frame`.
+
+    Args:
+        rig: the calibration (a :class:`~mvgnn.geometry.Rig`).
+        views: the detections' camera names: a subset of the rig's cameras, in any order.
+        skeleton: the detections' joint set
+            (:data:`~mvgnn.data.readers.DETECTION_SKELETONS`).
+        min_score: joints scoring below it are dropped (see
+            :func:`~mvgnn.data.real_evidence.evidence_from_people`).
+        space_center, space_size: the capture space ``[3]`` (mm, world); each defaults to
+            :func:`~mvgnn.data.synthetic.capture_space_from_cameras` of the used cameras.
+        source, rig_source: named in messages.
+        dtype: float dtype of the cameras and pixel tables.
+
+    Attributes:
+        names: the used cameras, in the rig's order; ``cameras`` their
+            :class:`~mvgnn.geometry.Camera` ``[V]``; ``space_center``, ``space_size``.
+        dropped: the detected joints dropped so far for lying outside their image, and
+            ``first_dropped`` a description of the first.
+
+    Raises:
+        ReaderError: a view that the rig lacks (naming the rig's cameras) or fewer than 2.
+        ValueError: a bad ``min_score``, ``space_center`` or ``space_size``.
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        views: Sequence[str],
+        skeleton: str,
+        *,
+        min_score: float = 0.05,
+        space_center=None,
+        space_size=None,
+        source: str = "detections",
+        rig_source: str = "the rig",
+        dtype: torch.dtype = torch.float32,
+    ):
+        if not 0.0 <= float(min_score) <= 1.0:  # NaN fails too
+            raise ValueError(f"load_user_frames: min_score = {min_score}, expected in [0, 1]")
+        unknown = [name for name in views if name not in rig.names]
+        if unknown:
+            raise ReaderError(
+                f"{source}: view {unknown[0]!r} is not a camera of {rig_source}; its cameras "
+                f"are {rig.names}"
+            )
+        used = [v for v, name in enumerate(rig.names) if name in views]
+        if len(used) < MIN_VIEWS:
+            raise ReaderError(
+                f"{source}: {len(used)} view(s) {list(views)}, expected at least {MIN_VIEWS} "
+                "cameras to triangulate from"
+            )
+        self.names = [rig.names[v] for v in used]
+        self.cameras = rig.cameras[torch.as_tensor(used)].to(dtype)
+        self.skeleton, self.min_score = skeleton, float(min_score)
+        self.source, self.dtype = str(source), dtype
+        if space_center is None or space_size is None:
+            from mvgnn.data.synthetic import capture_space_from_cameras
+
+            try:
+                center, size = capture_space_from_cameras(self.cameras)
+            except ValueError as err:
+                raise ValueError(
+                    f"load_user_frames: cannot infer the capture space of {rig_source} ({err}); "
+                    "pass space_center and space_size (mm)"
+                ) from None
+        if space_center is not None:
+            center = _space_vector(space_center, "space_center", positive=False)
+        if space_size is not None:
+            size = _space_vector(space_size, "space_size", positive=True)
+        self.space_center, self.space_size = center, size
+        self._sizes = self.cameras.image_size.cpu().double().numpy()  # [V, 2] (width, height)
+        self._joints = get_skeleton(skeleton).joints
+        self.dropped, self.first_dropped = 0, None
+
+    def frame(
+        self,
+        number: int,
+        people: Mapping[str, np.ndarray],
+        candidates: Mapping[str, Sequence[np.ndarray]] | None = None,
+    ) -> Frame:
+        """The frame of the 2D people ``people`` (camera name -> ``[P, J, 3]`` x px, y px,
+        score) at ``number``: its views are the used cameras present in ``people``, in the
+        rig's order (a camera without data that frame is left out, so the frame may have
+        fewer than two views); joints outside their image are dropped (counted in
+        :attr:`dropped`).
+
+        ``candidates``: camera name -> per joint ``[n_j, 3]`` all the detector's candidates
+        (:attr:`~mvgnn.data.readers.DetectionFrame.candidates`), for the views that have them.
+
+        Raises ReaderError when every detected joint lies in ``[0, 1]^2`` (normalised
+        coordinates, not pixels)."""
+        detected = _normalised(people)
+        if detected >= 2:
+            raise ReaderError(
+                f"{self.source}: frame {number}: all {detected} detected joints have x, y in "
+                "[0, 1]: normalised coordinates? expected pixels (x right, y down in the "
+                "camera's image)"
+            )
+        present = [v for v, name in enumerate(self.names) if name in people]
+        candidates = candidates or {}
+        per_view, extra = [], []
+        for v in present:
+            pose = np.array(people[self.names[v]], dtype=np.float64, copy=True)
+            self._drop_outside(pose, v, number)
+            per_view.append(pose)
+            found = candidates.get(self.names[v])
+            if found is not None:  # outside the image: dropped, as the people's joints are
+                width, height = self._sizes[v]
+                found = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in found]
+                found = [
+                    c[(c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < width) & (c[:, 1] < height)]
+                    for c in found
+                ]
+            extra.append(found)
+        evidence = evidence_from_people(
+            per_view, self.skeleton, min_score=self.min_score,
+            source=f"{self.source}: frame {number}", dtype=self.dtype,
+            candidates=extra if candidates else None,
+        )  # fmt: skip
+        return Frame(
+            cameras=self.cameras[torch.as_tensor(present, dtype=torch.long)],
+            evidence=evidence,
+            poses=None,
+            space_center=self.space_center.clone(),
+            space_size=self.space_size.clone(),
+            view_names=[self.names[v] for v in present],
+            index=int(number),
+            source=self.source,
         )
+
+    def _drop_outside(self, pose: np.ndarray, v: int, number: int) -> None:
+        """Score 0 (so no midpoint is built from them either) for the detected joints of
+        ``pose [P, J, 3]`` outside camera ``v``'s image: a detector's or a calibration's
+        error."""
+        x, y, score = pose[..., 0], pose[..., 1], pose[..., 2]
+        width, height = self._sizes[v]
+        outside = (score >= self.min_score) & (score > 0)
+        outside &= (x < 0) | (y < 0) | (x >= width) | (y >= height)
+        if not outside.any():
+            return
+        if self.first_dropped is None:
+            p, j = (int(i[0]) for i in np.nonzero(outside))
+            self.first_dropped = (
+                f"frame {number}, view {self.names[v]!r}, person {p}, {self._joints[j]} at "
+                f"({x[p, j]:.1f}, {y[p, j]:.1f}) px in a {width:g} x {height:g} image"
+            )
+        self.dropped += int(outside.sum())
+        score[outside] = 0.0
+
+    @property
+    def view_names(self) -> list[str]:
+        """The used cameras' names (as a frame names its views)."""
+        return list(self.names)
+
+    def outside_warning(self) -> str | None:
+        """The warning for the joints dropped so far outside their image (``None`` if none)."""
+        if not self.dropped:
+            return None
+        return (
+            f"{self.source}: {self.dropped} detected joint(s) lie outside their camera's image "
+            f"and were dropped (first: {self.first_dropped}); check that the views are named as "
+            "the calibration's cameras and that the detections are in pixels"
+        )
+
+
+class UserFrames(UserRig):
+    """A user's sequence as :class:`~mvgnn.data.frame.Frame` s, read one frame at a time as
+    it is iterated (a recording of any length holds one frame in memory): the lazy twin of
+    :func:`load_user_frames`, which ``mvgnn-infer`` uses too.
+
+    It is also the rig for :meth:`mvgnn.PosePipeline.shipped` ``(rig=...)`` (its cameras,
+    capture space and view names). A view whose file cannot be read is left out of its frame
+    with a warning naming the file; a camera lacking frames is named in one warning when the
+    sequence is opened.
+
+    Args:
+        rig: a :class:`~mvgnn.geometry.Rig`, a calibration file or a shipped rig's name.
+        detections: a detections file or an OpenPose / MMPose folder
+            (:func:`~mvgnn.data.readers.open_detections`) or an opened
+            :class:`~mvgnn.data.readers.DetectionStream`.
+        rig_image_size: ``(w, h)`` px for a calibration format that does not store it.
+        skeleton: the detections' joint set (default: told from the files).
+        min_score, space_center, space_size, dtype: as for :class:`UserRig`.
+    """
+
+    def __init__(
+        self,
+        rig: Rig | str | os.PathLike,
+        detections: DetectionStream | str | os.PathLike,
+        *,
+        rig_image_size=None,
+        skeleton: str | None = None,
+        min_score: float = 0.05,
+        space_center=None,
+        space_size=None,
+        dtype: torch.dtype = torch.float32,
+    ):
+        rig_source = "the rig"
+        if not isinstance(rig, Rig):
+            rig_source = str(rig)
+            rig = read_rig_or_shipped(rig, image_size=rig_image_size, dtype=dtype)
+        if not isinstance(detections, DetectionStream):
+            detections = open_detections(detections, skeleton=skeleton)
+        self.detections = detections
+        super().__init__(
+            rig, detections.views, detections.skeleton, min_score=min_score,
+            space_center=space_center, space_size=space_size, source=detections.source,
+            rig_source=rig_source, dtype=dtype,
+        )  # fmt: skip
+        for line in detections.report():
+            if not line.split(": ", 1)[1].startswith("all "):
+                warnings.warn(f"{detections.source}: {line}; those frames have the other views",
+                              stacklevel=2)  # fmt: skip
+
+    def __len__(self) -> int:
+        return len(self.detections)
+
+    def __iter__(self):
+        for detected in self.detections:
+            for problem in detected.problems:
+                warnings.warn(f"{problem}; that view is left out of the frame", stacklevel=2)
+            yield self.frame(detected.number, detected.people, detected.candidates)
 
 
 def load_user_frames(
@@ -74,124 +299,49 @@ def load_user_frames(
     space_size=None,
     dtype: torch.dtype = torch.float32,
 ) -> list[Frame]:
-    """One :class:`~mvgnn.data.frame.Frame` per frame of a user's detections.
+    """One :class:`~mvgnn.data.frame.Frame` per frame of a user's detections, all in memory
+    (:class:`UserRig` over :func:`~mvgnn.data.readers.open_detections` builds them one at a
+    time, as ``mvgnn-infer`` does).
 
     Args:
         rig: a :class:`~mvgnn.geometry.Rig`, the path of a calibration file, or a shipped
             rig's name (``"shelf"``, ``"campus"``).
         detections: a :class:`~mvgnn.data.readers.DetectionSequence` or the path of a
-            detections file / OpenPose folder.
-        min_score: joints scoring below it are dropped (see
-            :func:`~mvgnn.data.real_evidence.evidence_from_people`).
-        space_center, space_size: the capture space ``[3]`` (mm, world); each defaults to
-            :func:`~mvgnn.data.synthetic.capture_space_from_cameras` of the used cameras.
-        dtype: float dtype of the cameras and pixel tables.
+            detections file / OpenPose or MMPose folder.
+        min_score, space_center, space_size, dtype: as for :class:`UserRig`.
 
-    Views are matched to the rig's cameras **by name**: the detections may name a subset of
-    the cameras, in any order; the frames hold the detected views in the rig's order. A
-    detected joint outside its camera's image (``x < 0``, ``y < 0``, ``x >= width`` or
-    ``y >= height`` px) is a detector's or a calibration's error: it is dropped (scored 0,
-    so no midpoint is built from it either), and one warning per call says how many were.
+    Views are matched to the rig's cameras **by name** (:class:`UserRig`); a camera with no
+    data in a frame is left out of that frame (one warning per such camera names the
+    frames). One warning per call says how many joints were dropped for lying outside their
+    image. A file that cannot be read raises its :class:`~mvgnn.data.readers.ReaderError`
+    (``mvgnn-infer`` leaves that view out of that frame instead, and goes on).
 
-    Returns frames with ``poses=None`` (no ground truth), ``view_names`` the used views,
-    ``index`` from the detections and ``source`` the detections' path.
-
-    Raises:
-        ReaderError: a detected view that the rig lacks (naming the rig's cameras), fewer
-            than 2 views, or detections whose every detected joint lies in ``[0, 1]^2``
-            (coordinates normalised by the image size, not pixels).
-        ValueError: ``min_score`` outside [0, 1], a bad ``space_center`` / ``space_size``.
+    Returns frames with ``poses=None`` (no ground truth), ``view_names`` the views present,
+    ``index`` the frame's number and ``source`` the detections' path.
     """
-    if not 0.0 <= float(min_score) <= 1.0:  # NaN fails too
-        raise ValueError(f"load_user_frames: min_score = {min_score}, expected in [0, 1]")
-    rig_source = "the rig"
-    if not isinstance(rig, Rig):
-        rig_source = str(rig)
-        rig = read_rig_or_shipped(rig, dtype=dtype)
     if not isinstance(detections, DetectionSequence):
-        detections = read_detections(detections)
-    source = detections.source
-    unknown = [name for name in detections.views if name not in rig.names]
-    if unknown:
-        raise ReaderError(
-            f"{source}: view {unknown[0]!r} is not a camera of {rig_source}; its cameras are "
-            f"{rig.names}"
-        )
-    used = [v for v, name in enumerate(rig.names) if name in detections.views]
-    if len(used) < MIN_VIEWS:
-        raise ReaderError(
-            f"{source}: {len(used)} view(s) {detections.views}, expected at least {MIN_VIEWS} "
-            "cameras to triangulate from"
-        )
-    names = [rig.names[v] for v in used]
-    order = [detections.views.index(name) for name in names]
-    cameras = rig.cameras[torch.as_tensor(used)].to(dtype)
-
-    if space_center is None or space_size is None:
-        from mvgnn.data.synthetic import capture_space_from_cameras
-
-        try:
-            center, size = capture_space_from_cameras(cameras)
-        except ValueError as err:
-            raise ValueError(
-                f"load_user_frames: cannot infer the capture space of {rig_source} ({err}); "
-                "pass space_center and space_size (mm)"
-            ) from None
-    if space_center is not None:
-        center = _space_vector(space_center, "space_center", positive=False)
-    if space_size is not None:
-        size = _space_vector(space_size, "space_size", positive=True)
-
-    sizes = cameras.image_size.cpu().double().numpy()  # [V, 2] (width, height) px
-    _check_pixels(detections, source)
-    joints = get_skeleton(detections.skeleton).joints
-    dropped, first = 0, None
-    frames = []
-    for index, people in zip(detections.indices, detections.frames, strict=True):
-        per_view = []
-        for v, k in enumerate(order):
-            pose = people[k].copy()
-            x, y, score = pose[..., 0], pose[..., 1], pose[..., 2]
-            width, height = sizes[v]
-            outside = (score >= min_score) & (score > 0)
-            outside &= (x < 0) | (y < 0) | (x >= width) | (y >= height)
-            if outside.any():
-                if first is None:
-                    p, j = (int(i[0]) for i in np.nonzero(outside))
-                    first = (
-                        f"frame {index}, view {names[v]!r}, person {p}, {joints[j]} at "
-                        f"({x[p, j]:.1f}, {y[p, j]:.1f}) px in a {width:g} x {height:g} image"
-                    )
-                dropped += int(outside.sum())
-                score[outside] = 0.0
-            per_view.append(pose)
-        evidence = evidence_from_people(
-            per_view,
-            detections.skeleton,
-            min_score=min_score,
-            source=f"{source}: frame {index}",
-            dtype=dtype,
-        )
-        frames.append(
-            Frame(
-                cameras=cameras,
-                evidence=evidence,
-                poses=None,
-                space_center=center.clone(),
-                space_size=size.clone(),
-                view_names=list(names),
-                index=int(index),
-                source=str(source),
-            )
-        )
-    if dropped:
-        warnings.warn(
-            f"{source}: {dropped} detected joint(s) lie outside their camera's image and were "
-            f"dropped (first: {first}); check that the views are named as the calibration's "
-            "cameras and that the detections are in pixels",
-            stacklevel=2,
-        )
-    return frames
+        user = UserFrames(
+            rig, open_detections(detections, strict=True), min_score=min_score,
+            space_center=space_center, space_size=space_size, dtype=dtype,
+        )  # fmt: skip
+        out = list(user)
+    else:
+        rig_source = "the rig"
+        if not isinstance(rig, Rig):
+            rig_source = str(rig)
+            rig = read_rig_or_shipped(rig, dtype=dtype)
+        user = UserRig(
+            rig, detections.views, detections.skeleton, min_score=min_score,
+            space_center=space_center, space_size=space_size, source=detections.source,
+            rig_source=rig_source, dtype=dtype,
+        )  # fmt: skip
+        out = [
+            user.frame(index, dict(zip(detections.views, people, strict=True)))
+            for index, people in zip(detections.indices, detections.frames, strict=True)
+        ]
+    if user.outside_warning():
+        warnings.warn(user.outside_warning(), stacklevel=2)
+    return out
 
 
 def frames_to_detections(

@@ -19,11 +19,11 @@ from mvgnn.data.readers import (
     write_detections,
     write_rig_yaml,
 )
-from mvgnn.data.real_evidence import evidence_from_coco, evidence_from_people
+from mvgnn.data.real_evidence import evidence_from_people
 from mvgnn.data.synthetic import capture_space_from_cameras
 from mvgnn.data.user_frames import frames_to_detections, load_user_frames
 from mvgnn.geometry import Rig
-from mvgnn.skeletons import get_mapping, get_skeleton
+from mvgnn.skeletons import get_skeleton
 
 CANONICAL = get_skeleton("canonical15")
 COCO = get_skeleton("coco17")
@@ -53,35 +53,100 @@ def candidates(evidence, v: int, joint: int) -> torch.Tensor:
 
 
 # --- evidence_from_people ---------------------------------------------------------------------
-def test_coco17_people_are_exactly_evidence_from_coco():
-    rng = np.random.default_rng(0)
-    views = [people(rng, 2, "coco17", low=0.0), people(rng, 0, "coco17"), people(rng, 3, "coco17")]
-    ours = evidence_from_people(views, "coco17", min_score=0.2)
-    theirs = evidence_from_coco(views, min_score=0.2)
-    for field in ("keypoints", "keypoint_view", "keypoint_joint", "centres", "centre_view"):
-        assert torch.equal(getattr(ours, field), getattr(theirs, field)), field
-    assert torch.equal(ours.keypoint_group, theirs.keypoint_group)
-    assert ours.keypoints.shape[0] < 5 * 15  # min_score dropped some
-    assert ours.num_views == 3
+def person(skeleton: str, **joints) -> np.ndarray:
+    """One ``[J, 3]`` person with the named joints at (x, y, score), the rest not found."""
+    skel = get_skeleton(skeleton)
+    pose = np.zeros((skel.num_joints, 3))
+    for name, row in joints.items():
+        pose[skel.index(name)] = row
+    return pose
 
 
-def test_body25_people_go_through_coco17_by_joint_name():
-    rng = np.random.default_rng(1)
-    views = [people(rng, 2, "body25"), people(rng, 1, "body25")]
-    ours = evidence_from_people(views, "body25", min_score=0.05)
-    as_coco = [get_mapping("body25_to_coco17")(v) for v in views]
-    theirs = evidence_from_coco(as_coco, min_score=0.05)
-    assert torch.equal(ours.keypoints, theirs.keypoints)
-    assert torch.equal(ours.keypoint_joint, theirs.keypoint_joint)
-    # By name, not by position: canonical left_elbow is BODY_25 joint 6, COCO joint 7.
-    elbow = candidates(ours, 0, CANONICAL.index("left_elbow"))
-    want = torch.as_tensor(views[0][:, BODY25.index("left_elbow")], dtype=torch.float32)
-    torch.testing.assert_close(elbow, want[want[:, 0].argsort()])
-    # hip_centre is the midpoint of the two hips (BODY_25's own mid_hip is not used).
-    hips = views[1][0, list(BODY25.indices(("left_hip", "right_hip")))]
-    centre = candidates(ours, 1, HIP_CENTRE)[0]
-    torch.testing.assert_close(centre[:2], torch.tensor(hips[:, :2].mean(0), dtype=torch.float32))
-    assert centre[2].item() == pytest.approx(hips[:, 2].min())
+LIMBS = {f"{side}_{part}": (100.0 + 40 * k + (0 if side == "left" else 300), 200.0 + 30 * k, 0.8)
+         for k, part in enumerate(("shoulder", "elbow", "wrist", "hip", "knee", "ankle"))
+         for side in ("left", "right")}  # fmt: skip
+
+
+def only(evidence, v: int, joint: str) -> list:
+    return candidates(evidence, v, CANONICAL.index(joint)).tolist()
+
+
+@pytest.mark.parametrize("skeleton", ["body25", "coco18", "halpe26"])
+def test_a_detectors_neck_and_mid_hip_are_the_shoulder_and_hip_centres(skeleton):
+    has_mid_hip = "mid_hip" in get_skeleton(skeleton).joints  # COCO-18 has only a neck
+    mid_hip = {"mid_hip": (300.0, 400.0, 0.6)} if has_mid_hip else {}
+    pose = person(skeleton, neck=(310.0, 190.0, 0.7), **mid_hip, **LIMBS)
+    evidence = evidence_from_people([pose[None], pose[None, :0]], skeleton, min_score=0.05)
+    assert only(evidence, 0, "shoulder_centre") == [pytest.approx([310.0, 190.0, 0.7])]
+    hips = [LIMBS["left_hip"], LIMBS["right_hip"]]
+    midpoint = [(hips[0][0] + hips[1][0]) / 2, (hips[0][1] + hips[1][1]) / 2, 0.8]
+    want = [300.0, 400.0, 0.6] if has_mid_hip else midpoint
+    assert only(evidence, 0, "hip_centre") == [pytest.approx(want)]
+    assert evidence.centres.tolist() == [pytest.approx(want)]  # the person's centre
+    for joint, row in LIMBS.items():  # limbs by name, not by position
+        assert only(evidence, 0, joint) == [pytest.approx(row)]
+    assert only(evidence, 0, "head_centre") == []  # no ears: no head centre
+    assert evidence.keypoint_group.tolist() == [0] * evidence.keypoints.shape[0]
+
+
+@pytest.mark.parametrize("skeleton", ["coco17", "coco_wholebody133"])
+def test_without_a_neck_the_shoulder_and_hip_centres_are_midpoints(skeleton):
+    pose = person(skeleton, **LIMBS)
+    evidence = evidence_from_people([pose[None]], skeleton, min_score=0.05)
+    for centre, pair in (("shoulder_centre", "shoulder"), ("hip_centre", "hip")):
+        a, b = LIMBS[f"left_{pair}"], LIMBS[f"right_{pair}"]
+        assert only(evidence, 0, centre) == [pytest.approx([(a[0] + b[0]) / 2, (a[1] + b[1]) / 2,
+                                                              0.8])]  # fmt: skip
+
+
+def test_the_head_centre_is_the_ears_midpoint_or_one_ear_at_half_its_score():
+    both = person("body25", left_ear=(100.0, 50.0, 0.9), right_ear=(140.0, 54.0, 0.6))
+    one = person("body25", left_ear=(100.0, 50.0, 0.9))
+    evidence = evidence_from_people([np.stack([both, one])], "body25", min_score=0.05)
+    heads = only(evidence, 0, "head_centre")
+    assert heads == [pytest.approx([100.0, 50.0, 0.45]), pytest.approx([120.0, 52.0, 0.6])]
+
+
+def test_a_person_without_hips_is_centred_one_torso_below_the_neck():
+    pose = person("body25", neck=(500.0, 300.0, 0.8), right_shoulder=(463.0, 300.0, 0.9))
+    evidence = evidence_from_people([pose[None]], "body25", min_score=0.05)
+    # The neck-shoulder length, 37 px, at 500 / 185 torso lengths a neck-shoulder length.
+    assert evidence.centres.tolist() == [pytest.approx([500.0, 300.0 + 37 * 500 / 185, 0.4])]
+    assert only(evidence, 0, "hip_centre") == []
+
+
+def test_top_down_body25_people_are_the_shelf_evaluation_paths_parse(data_dir):
+    """The evaluator's PAF-parsed people and a user's OpenPose JSON of the same people
+    (--part_candidates: every candidate) give the same evidence, bit for bit; without the
+    candidates, the same minus the candidates no person took."""
+    from mvgnn.data.datamodules import ShelfDataModule
+    from mvgnn.data.paf_parse import openpose_frames
+    from mvgnn.data.readers import read_4dassoc_detection_views
+
+    shelf = ShelfDataModule(root=str(data_dir))
+    views = read_4dassoc_detection_views(shelf.folder / "detection", shelf.rig)
+    numbers = range(0, 301, 30)
+    subset = [[view[f] for f in numbers] for view in views]
+    fields = ("keypoints", "keypoint_view", "keypoint_joint", "keypoint_group", "centres",
+              "centre_view", "centre_group")  # fmt: skip
+    for k, frame in enumerate(openpose_frames(subset, numbers, shelf.rig.names,
+                                              part_candidates=True)):  # fmt: skip
+        theirs = shelf.dataset[numbers[k]].evidence
+        people = [frame.people[name] for name in shelf.rig.names]
+        cands = [frame.candidates[name] for name in shelf.rig.names]
+        ours = evidence_from_people(people, "body25", min_score=0.0, candidates=cands)
+        for field in fields:
+            assert torch.equal(getattr(ours, field), getattr(theirs, field)), (k, field)
+        alone = evidence_from_people(people, "body25", min_score=0.0)
+        grouped = theirs.keypoint_group >= 0
+
+        def rows(evidence, keep):
+            table = torch.cat([evidence.keypoints, evidence.keypoint_view[:, None].float(),
+                               evidence.keypoint_joint[:, None].float()], 1)[keep]  # fmt: skip
+            return sorted(map(tuple, table.tolist()))
+
+        assert rows(alone, slice(None)) == rows(theirs, grouped), k
+        assert torch.equal(alone.centres, theirs.centres), k
 
 
 def test_canonical15_people_are_the_candidates_grouped_by_person():
@@ -103,7 +168,7 @@ def test_canonical15_people_are_the_candidates_grouped_by_person():
     assert torch.equal(evidence.extras["keypoint_group"], evidence.keypoint_group)
 
 
-@pytest.mark.parametrize("skeleton", ["coco17", "body25"])
+@pytest.mark.parametrize("skeleton", ["coco17", "coco_wholebody133"])  # no mid-hip of their own
 @pytest.mark.parametrize("min_score", [0.05, 0.0])
 def test_a_missing_hip_gives_no_hip_centre_halfway_to_the_origin(skeleton, min_score):
     skel = get_skeleton(skeleton)
@@ -114,8 +179,9 @@ def test_a_missing_hip_gives_no_hip_centre_halfway_to_the_origin(skeleton, min_s
     hip_centres = candidates(evidence, 0, HIP_CENTRE)
     # Only the second person has both hips; its centre lies between them.
     torch.testing.assert_close(hip_centres, torch.tensor([[510.0, 405.0, 0.9]]))
-    assert torch.equal(evidence.centres, hip_centres)
+    assert hip_centres.tolist()[0] in evidence.centres.tolist()
     assert (evidence.keypoints[:, :2] > 100).all()  # nothing near (0, 0) survived
+    assert (evidence.centres[:, :2] > 100).all()
     assert candidates(evidence, 0, CANONICAL.index("left_hip")).shape[0] == 1
 
 
@@ -184,8 +250,15 @@ def test_joints_outside_the_image_are_dropped_with_one_warning(rig):
         size = frame.cameras.image_size[frame.evidence.keypoint_view]
         xy = frame.evidence.keypoints[:, :2]
         assert ((xy >= 0) & (xy < size)).all()
-    # The hip_centre of person 0 in frame 0, view a, was built from the outside hip: gone.
-    assert (frames[0].evidence.centre_view == 0).sum() == 0
+    # The hip_centre of person 0 in frame 0, view a, was built from the outside hip: gone;
+    # its centre is a point below its shoulders' midpoint instead (at half the score).
+    hips = frames[0].evidence.keypoint_joint == HIP_CENTRE
+    assert ((frames[0].evidence.keypoint_view == 0) & hips).sum() == 0
+    shoulders = detections.frames[0][0][0, list(COCO.indices(("left_shoulder", "right_shoulder")))]
+    centre = frames[0].evidence.centres[frames[0].evidence.centre_view == 0]
+    assert centre.shape[0] == 1
+    assert centre[0, 0].item() == pytest.approx(shoulders[:, 0].mean(), abs=1e-3)
+    assert centre[0, 2].item() == pytest.approx(shoulders[:, 2].min() / 2, abs=1e-6)
     assert detections.frames[0][0][0, left_hip, 2] > 0  # the input is left as it was
 
 
