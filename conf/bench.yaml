@@ -9,17 +9,19 @@
 defaults:
   - _self_
   - pipeline_defaults
-  - pipeline: realtime     # the paper's chain, shipped modules, the cheaper CRG search
-  - paths: default
+  - pipeline: default      # the default chain (conf/pipeline/default.yaml); pipeline=realtime:
+                           # without the ray-pair seeds
+  - paths: default         # where a run writes (conf/paths/)
   - hydra: default
 
-task_name: bench
+task_name: bench         # names the run directory: outputs/<task_name>/<date>/<time>
 rig: shelf               # a shipped rig name or a calibration file (5 views: the Shelf rig)
-people: [1, 2, 4, 8, 16, 30]
+rig_image_size: null     # [width, height] px of every camera, for calibrations that lack it (VoxelPose)
+people: [1, 2, 4, 8, 16, 30]   # people per synthetic scene: the chain is timed at each count
 scenes: 3                # synthetic scenes per people count (different layouts)
 repeats: 10              # timed runs of each stage per scene, after the warm-up
-warmup: 2
-seed: 0
+warmup: 2                # untimed runs of each stage per scene, before the timed ones
+seed: 0                  # seeds torch and the synthetic scenes
 space_people: 4          # the people of the space-size scaling
 space_sizes: [8000, 16000, 32000, 64000, 100000]   # mm on a side (x and y; z stays 2000)
 voxel_mm: 100.0          # the detector's voxel there (VoxelPose: 80 x 80 x 20 over 8 x 8 x 2 m)
@@ -34,4 +36,4 @@ real_accuracy: true      # also on the 301 real Shelf test frames ($MVGNN_DATA; 
 real_frames: null        # the first N of those frames (null: all 301)
 matmul_size: 2048        # the square fp32 torch.mm that measures the machine's rate
 flops: true              # count each stage's FLOPs (torch.utils.flop_counter)
-torch_threads: 1
+torch_threads: 1         # intra-op threads (null: torch's default)

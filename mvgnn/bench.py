@@ -206,16 +206,14 @@ def bench(cfg: DictConfig) -> dict:
     torch.manual_seed(int(cfg.seed))
     from mvgnn.data.readers import read_rig_or_shipped
 
-    rig = read_rig_or_shipped(str(cfg.rig))
+    size = cfg.get("rig_image_size")
+    rig = read_rig_or_shipped(str(cfg.rig), image_size=None if size is None else tuple(size))
     frames = {n: scenes_with(rig, n, int(cfg.scenes), int(cfg.seed) + n) for n in people}
     first = frames[people[0]][0]
-    from mvgnn.data.synthetic import validation_scenes
+    from mvgnn.pipeline import ValidationScenes
 
     pipeline = build_pipeline(
-        pipeline_settings(cfg),
-        validation_frames=lambda: validation_scenes(
-            first.cameras, first.space_center, first.space_size, view_names=first.view_names
-        ),
+        pipeline_settings(cfg), validation_frames=ValidationScenes.of_rig(first)
     )
     device = pipeline_device(cfg.get("device"))
     detector = _detector(cfg.get("volumetric_detector"))
@@ -554,13 +552,9 @@ def _plot_scaling(report: dict, path: Path) -> None:
 
 
 def main() -> None:
-    import hydra
+    from mvgnn.cli import run_app
 
-    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="bench")
-    def _run(cfg: DictConfig) -> None:
-        bench(cfg)
-
-    _run()
+    run_app("bench", bench)
 
 
 if __name__ == "__main__":

@@ -5,17 +5,19 @@
    projected through its 5 real cameras with pixel noise and outlier views, then triangulated
    back (weighted DLT and the robust variant); MPJPE and PCP3D against the known truth (on
    Shelf-14 joints, 4D-Association's head mapping) are printed.
-2. The whole chain with the shipped trained modules (``mvgnn/assets/checkpoints``): MMG,
-   CRG, the triangulation estimator and PRG on synthetic Shelf-rig test scenes (noise-model
-   detections), pose AP / MPJPE before and after PRG.
+2. The default chain (``conf/pipeline/default.yaml``; any ``pipeline=...`` and chain key as
+   in ``mvgnn-eval``) with the shipped trained modules (``mvgnn/assets/checkpoints``) on
+   synthetic Shelf-rig test scenes (noise-model detections): pose AP / MPJPE before and after
+   PRG.
 3. When the real data is found (``$MVGNN_DATA``, default ``../shared/data``): the projected
    Shelf ground truth against the real OpenPose candidates, the reference check of the
-   Shelf scorer on 4D-Association's own output (PCP 96.3 expected), and the shipped PRG's
-   chain (Epi + triangulation of the PAF-parsed people + PRG) on the 301 real frames.
+   Shelf scorer on 4D-Association's own output (PCP 96.3 expected), and the same chain on the
+   301 real frames (PCP3D).
 
 Pictures of one synthetic scene and one real frame go to ``<run dir>/pictures``. With
-``train=true`` the MMG, CRG and PRG are first retrained (``mvgnn-train
-experiment=shipped_modules``, into ``<run dir>/train``) and used in place of the shipped ones.
+``train=true`` the chain's modules are first retrained (``mvgnn-train
+experiment=<train_experiment>``, into ``<run dir>/train``) and used in place of the shipped
+ones (its ``checkpoints.yaml`` as the chain's ``checkpoints``).
 ``demo(cfg)`` is a plain function (tests call it on a composed config); ``main`` the
 ``@hydra.main`` console script.
 """
@@ -78,28 +80,44 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     print(f"  (both triangulations: {elapsed_ms:.1f} ms)")
 
 
-def chain_demo(num_scenes: int, modules: dict, pictures: Path | None) -> None:
+def chain_demo(num_scenes: int, settings: dict, label: str, pictures: Path | None) -> None:
     from mvgnn.data.datamodules import SyntheticDataModule
     from mvgnn.evaluation import pose_metrics
-    from mvgnn.pipeline import build_pipeline
+    from mvgnn.pipeline import ValidationScenes, build_pipeline
 
     data = SyntheticDataModule("shelf", test_size=num_scenes)
     frames = [data.dataset("test").frame(i) for i in range(num_scenes)]
-    settings = {
-        "matcher": "learned", "mmg_checkpoint": modules["mmg"], "threshold": "auto",
-        "refiner_checkpoint": modules["crg"], "prg_checkpoint": modules["prg"],
-    }  # fmt: skip
-    pipeline = build_pipeline(settings, validation_frames=data.validation_scenes)
+    pipeline = build_pipeline(settings, validation_frames=ValidationScenes.of_data(data))
     result = pose_metrics(frames, pipeline)
     m = result.metrics
     print(
-        f"{modules['label']} MMG + CRG + triangulation + PRG on {num_scenes} synthetic "
-        f"Shelf-rig scenes (noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
+        f"{label} {_describe(pipeline)} on {num_scenes} synthetic Shelf-rig scenes "
+        f"(noise-model detections): pose mAP {m['pose/mAP']:.1f} (before PRG "
         f"{m['initial/mAP']:.1f}), MPJPE {m['pose/MPJPE']:.1f} mm (before PRG "
         f"{m['initial/MPJPE']:.1f}), {m['ms_per_frame']:.0f} ms per frame"
     )
     if pictures is not None:
         _draw(pictures / "synthetic", frames[0], pipeline(frames[0]))
+
+
+def _describe(pipeline) -> str:
+    """``MMG + CRG + triangulation + PRG`` and the like: the stages of ``pipeline``."""
+    matcher = {"learned": "MMG", "epipolar": "Epi", "ground_truth": "GT matching"}
+    stages = [matcher.get(pipeline.matcher.hparams.matcher, pipeline.matcher.hparams.matcher)]
+    if pipeline.refiner is not None:
+        stages.append("CRG" if type(pipeline.refiner).__name__ == "CRGModule" else "MLP-Baseline")
+    if pipeline.estimator is not None:
+        owner = getattr(pipeline.estimator, "__self__", pipeline.estimator)
+        stages.append(
+            {
+                "TriangulationPoseEstimator": "triangulation",
+                "HeatmapFusionPoseEstimator": "heatmap fusion",
+                "VolumetricPoseModule": "volumetric",
+            }.get(type(owner).__name__, type(owner).__name__)
+        )
+    if pipeline.prg is not None:
+        stages.append("PRG")
+    return " + ".join(stages)
 
 
 def _draw(stem: Path, frame, found) -> None:
@@ -110,20 +128,19 @@ def _draw(stem: Path, frame, found) -> None:
     print(f"  pictures: {scene}, {views}")
 
 
-def real_chain_demo(root, modules: dict, pictures: Path | None) -> None:
+def real_chain_demo(root, settings: dict, label: str, pictures: Path | None) -> None:
     from mvgnn.data.datamodules import ShelfDataModule
     from mvgnn.evaluation import pose_metrics
-    from mvgnn.pipeline import build_pipeline
+    from mvgnn.pipeline import ValidationScenes, build_pipeline
 
     data = ShelfDataModule(root=str(root))
     frames = list(data.dataset)
-    settings = {"matcher": "epipolar", "threshold": "auto", "prg_checkpoint": modules["prg"]}
-    pipeline = build_pipeline(settings, validation_frames=data.validation_scenes)
+    pipeline = build_pipeline(settings, validation_frames=ValidationScenes.of_data(data))
     result = pose_metrics(frames, pipeline, mapping="canonical15_to_shelf14_4da")
     print(
-        f"{modules['label']} chain on the real Shelf detections (Epi + triangulation of the "
-        f"PAF-parsed people + PRG; {result.metrics['ms_per_frame']:.0f} ms per frame; before "
-        f"PRG {result.metrics['initial_pcp/average']:.1f}):"
+        f"{label} chain on the real Shelf detections ({_describe(pipeline)}; "
+        f"{result.metrics['ms_per_frame']:.0f} ms per frame; before PRG "
+        f"{result.metrics['initial_pcp/average']:.1f}):"
     )
     print(result.pcp)
     if pictures is not None:
@@ -187,28 +204,38 @@ def real_shelf_demo(root) -> None:
     print(result)
 
 
-def trained_modules(cfg: DictConfig) -> dict:
-    """The checkpoints the demo runs: the shipped ones, or (``train=true``) the ones it
-    trains first with ``mvgnn-train experiment=shipped_modules`` + ``train_overrides``."""
+def trained_modules(cfg: DictConfig) -> tuple[dict, str]:
+    """The chain settings the demo runs (:func:`mvgnn.pipeline.pipeline_settings` of ``cfg``)
+    and their label: the shipped modules, or (``train=true``) the ones it trains first with
+    ``mvgnn-train experiment=<train_experiment>`` + ``train_overrides``, put in through the
+    ``checkpoints.yaml`` that run writes."""
+    from mvgnn.pipeline import pipeline_settings
+
     if not cfg.get("train", False):
-        return {"mmg": "shipped", "crg": "shipped", "prg": "shipped", "label": "Shipped"}
+        return pipeline_settings(cfg), "Shipped"
     from hydra import compose
+    from omegaconf import OmegaConf
 
     from mvgnn.train import train_stages
 
-    overrides = ["experiment=shipped_modules", *list(cfg.get("train_overrides") or [])]
+    experiment = str(cfg.get("train_experiment") or "realtime_modules")
+    overrides = [f"experiment={experiment}", *list(cfg.get("train_overrides") or [])]
     plan = compose(config_name="train", overrides=overrides)
     start = time.perf_counter()
+    run = Path(cfg.paths.output_dir) / "train"
     checkpoints, _ = train_stages(
-        list(plan.stages), overrides, str(Path(cfg.paths.output_dir) / "train"),
-        {k: list(v) for k, v in plan.stage_overrides.items()}, int(plan.get("stage_jobs") or 1),
+        list(plan.stages), overrides, str(run),
+        {k: list(v) for k, v in (plan.stage_overrides or {}).items()},
+        int(plan.get("stage_jobs") or 1),
     )  # fmt: skip
     minutes = (time.perf_counter() - start) / 60
     missing = [stage for stage, path in checkpoints.items() if path is None]
     if missing:
         raise RuntimeError(f"train=true: stages {missing} wrote no checkpoint")
     print(f"Retrained {', '.join(checkpoints)} in {minutes:.1f} min: {checkpoints}")
-    return checkpoints | {"label": "Retrained"}
+    # As checkpoints=<file> on the command line: a chain key given there still wins.
+    trained = OmegaConf.merge(cfg, {"checkpoints": str(run / "checkpoints.yaml")})
+    return pipeline_settings(trained), "Retrained"
 
 
 def demo(cfg: DictConfig) -> None:
@@ -222,28 +249,24 @@ def demo(cfg: DictConfig) -> None:
     if int(cfg.scenes) < 1 or int(cfg.people) < 1:
         raise ValueError(f"scenes, people: {cfg.scenes}, {cfg.people}; expected >= 1 each")
     pictures = Path(cfg.paths.output_dir) / "pictures" if cfg.pictures else None
-    modules = trained_modules(cfg)
+    settings, label = trained_modules(cfg)
     synthetic_demo(int(cfg.people), float(cfg.noise_px), float(cfg.outliers), int(cfg.seed))
     print()
-    chain_demo(int(cfg.scenes), modules, pictures)
+    chain_demo(int(cfg.scenes), settings, label, pictures)
     root = data_root(cfg.get("data_root"))
     if (root / "shelf" / "4d_association" / "gt.txt").exists():
         print()
         real_shelf_demo(root)
         print()
-        real_chain_demo(root, modules, pictures)
+        real_chain_demo(root, settings, label, pictures)
     else:
         print(f"\nReal Shelf data not found at {root} (set {ENV_VAR}): skipping the real part.")
 
 
 def main() -> None:
-    import hydra
+    from mvgnn.cli import run_app
 
-    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="demo")
-    def _run(cfg: DictConfig) -> None:
-        demo(cfg)
-
-    _run()
+    run_app("demo", demo)
 
 
 if __name__ == "__main__":

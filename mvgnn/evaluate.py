@@ -32,15 +32,15 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
 
     from mvgnn.data.predictions import write_predictions
     from mvgnn.evaluation import localization_metrics, pose_metrics, with_centre_labels
-    from mvgnn.pipeline import build_pipeline, pipeline_settings
+    from mvgnn.pipeline import ValidationScenes, build_pipeline, pipeline_settings
 
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     if cfg.get("seed") is not None:
         torch.manual_seed(int(cfg.seed))
     datamodule = instantiate(cfg.data)
-    settings = pipeline_settings(cfg)
-    pipeline = build_pipeline(settings, validation_frames=lambda: datamodule.validation_scenes())
+    settings = pipeline_settings(cfg)  # a checkpoints file is put in here
+    pipeline = build_pipeline(settings, validation_frames=ValidationScenes.of_data(datamodule))
     matcher, refiner, estimator = pipeline.matcher, pipeline.refiner, pipeline.estimator
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
@@ -65,14 +65,18 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         write_predictions(out / "predictions.json", poses.predictions, joints=joints)
         if poses.pcp is not None:
             log.info("Shelf PCP3D:\n%s", poses.pcp)
+    learned = matcher.hparams.matcher == "learned"
     report = {
         "frames": len(frames),
         "matcher": matcher.hparams.matcher,
         "threshold": float(matcher.hparams.threshold),
         "search": None if refiner is None else dict(refiner.search_settings),
         "estimator": None if estimator is None else settings["estimator"],
-        "refiner": None if refiner is None else cfg.get("refiner"),
-        "prg_checkpoint": cfg.get("prg_checkpoint"),
+        "mmg_checkpoint": settings.get("mmg_checkpoint") if learned else None,
+        "refiner": None if refiner is None else settings.get("refiner"),
+        "refiner_checkpoint": None if refiner is None else settings.get("refiner_checkpoint"),
+        "prg_checkpoint": settings.get("prg_checkpoint"),
+        "checkpoints": cfg.get("checkpoints"),
         "oracle_centres": bool(cfg.get("oracle_centres", False)),
         "pose_mapping": cfg.get("pose_mapping"),
         "views": None if cfg.get("views") is None else [str(v) for v in cfg.views],
@@ -107,13 +111,12 @@ def _subset_views(frame, views: list):
 
 
 def main() -> None:
-    import hydra
+    from mvgnn.cli import run_app
 
-    @hydra.main(version_base="1.3", config_path="pkg://mvgnn.conf", config_name="eval")
     def _run(cfg: DictConfig) -> float:
         return evaluate(cfg)["mAP"]
 
-    _run()
+    run_app("eval", _run)
 
 
 if __name__ == "__main__":

@@ -19,3 +19,10 @@ def data_dir():
     if not (root / "README.md").exists():
         pytest.skip(f"real data not found at {root} (set {ENV_VAR}); CI has it")
     return root
+
+
+@pytest.fixture(autouse=True)
+def _threshold_cache(tmp_path_factory, monkeypatch):
+    """The chosen-threshold cache (mvgnn.pipeline.threshold_cache_dir) in a folder of the
+    test session's own: tests neither read a user's cache nor write into it."""
+    monkeypatch.setenv("MVGNN_CACHE", str(tmp_path_factory.getbasetemp() / "mvgnn_cache"))

@@ -40,8 +40,16 @@ def _checkpoint(module, path):
     return str(path)
 
 
-# The shipped Shelf rig: these tests need nothing outside the repo.
-TINY = ["data=synthetic_shelf", "data.test_size=3", "frames=3", "progress=false"]
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    """Chosen thresholds go to the test's own folder, never the user's cache."""
+    monkeypatch.setenv("MVGNN_CACHE", str(tmp_path / "cache"))
+
+
+# The shipped Shelf rig: these tests need nothing outside the repo. No preset (~pipeline):
+# these tests set the chain's keys one by one over conf/pipeline_defaults.yaml.
+BARE = ["data=synthetic_shelf", "data.test_size=3", "frames=3", "progress=false"]
+TINY = [*BARE, "~pipeline"]
 
 
 def test_baseline_matchers_score_and_write_metrics(tmp_path):
@@ -160,3 +168,57 @@ def test_sweep_presets_compose_as_multiruns(preset):
     else:
         assert all(key.startswith("search.") for key in params)
     assert cfg.data._target_.endswith("SyntheticDataModule")
+
+
+def test_without_a_pipeline_the_default_chain_runs(tmp_path):
+    from mvgnn.pipeline import default_settings
+
+    metrics = evaluate(_compose([*BARE, "compile=false"], tmp_path))
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    chain = default_settings()
+    assert report["matcher"] == "learned" and report["mmg_checkpoint"] == chain["mmg_checkpoint"]
+    assert (
+        report["refiner"] == "crg" and report["refiner_checkpoint"] == chain["refiner_checkpoint"]
+    )
+    assert report["search"]["pair_seed_gap"] == chain["search"]["pair_seed_gap"] == 200.0
+    assert report["prg_checkpoint"] == "shipped" and 0.0 <= metrics["pose/mAP"] <= 100.0
+
+
+def test_bare_eval_on_the_real_shelf_frames_runs(tmp_path, data_dir):
+    # mvgnn-eval data=shelf failed with "mmg_checkpoint: required" before the default chain.
+    overrides = ["data=shelf", f"data.root={data_dir}", "frames=3", "progress=false",
+                 "compile=false"]  # fmt: skip
+    metrics = evaluate(_compose(overrides, tmp_path))
+    assert (
+        "pcp/average" in metrics
+        and json.loads((tmp_path / "metrics.json").read_text())["refiner_checkpoint"]
+        == "shipped:crg_fused_seeds"
+    )
+
+
+def test_a_checkpoints_file_of_a_training_run_is_evaluated(tmp_path):
+    import yaml
+
+    from mvgnn.assets import checkpoint_path
+
+    run = tmp_path / "train"
+    run.mkdir()
+    listed = {"mmg": str(checkpoint_path("mmg")), "prg": str(checkpoint_path("prg"))}
+    (run / "checkpoints.yaml").write_text(yaml.safe_dump(listed))
+    overrides = [
+        *TINY,
+        "matcher=epipolar",
+        "threshold=0.5",
+        f"checkpoints={run / 'checkpoints.yaml'}",
+    ]
+    evaluate(_compose(overrides, tmp_path))
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    # matcher=epipolar was given on the command line: it wins over the file's MMG.
+    assert report["matcher"] == "epipolar" and report["mmg_checkpoint"] is None
+    assert report["prg_checkpoint"] == listed["prg"]
+    assert report["checkpoints"] == str(run / "checkpoints.yaml")
+    evaluate(
+        _compose([*TINY, "threshold=0.5", f"checkpoints={run / 'checkpoints.yaml'}"], tmp_path)
+    )
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["matcher"] == "learned" and report["mmg_checkpoint"] == listed["mmg"]

@@ -5,6 +5,8 @@
 # centres (threshold auto), on real Shelf (301 frames) and synthetic Panoptic scenes (300).
 #   mvgnn-eval -m experiment=table4
 #   python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/table4_sweep.md
+defaults:
+  - override /pipeline: null   # the keys below, not the default chain's (which sets MMG, CRG, compile)
 matcher: epipolar
 threshold: auto
 refiner_checkpoint: null

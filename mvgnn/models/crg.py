@@ -160,6 +160,21 @@ def _cpp_compiler() -> str | None:
     return shutil.which(os.environ.get("CXX") or "g++")
 
 
+class _CompiledOnFirstCall:
+    """``torch.compile(fn, dynamic=True)``, made at the first call: ``torch.compile`` itself
+    imports inductor, which costs more than loading the module and belongs with the
+    compiling of the first frames. Where dynamo does not run (an unsupported Python or
+    platform) that first call raises, as a failed compile does."""
+
+    def __init__(self, fn: Callable):
+        self.fn, self.compiled = fn, None
+
+    def __call__(self, *args):
+        if self.compiled is None:
+            self.compiled = torch.compile(self.fn, dynamic=True)
+        return self.compiled(*args)
+
+
 def _masked_logits(logits: Tensor, seen: Tensor) -> Tensor:
     """``-inf`` for a query no view sees (no evidence: confidence 0)."""
     return logits.masked_fill(~seen, -math.inf)
@@ -633,19 +648,30 @@ class CentreScorerModule(FrameGraphModule):
 
         source = frame_features(frame) if source is None else source  # once for all levels
         offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
-        network = self._compiled_dense or self.net.forward_dense
-        compiled = self._compiled_dense is not None
+
+        def logits(points: Tensor, network) -> Tensor:
+            inputs = query_tensors(
+                frame, points, offsets, source, body, compiled=network is not None
+            )
+            network = network or self.net.forward_dense
+            return network(*(self.on_module_device(t) for t in inputs))
 
         @torch.inference_mode()
         def score(points: Tensor) -> Tensor:
             out = []
             for start in range(0, points.shape[0], chunk):
-                inputs = query_tensors(
-                    frame, points[start : start + chunk], offsets, source, body,
-                    compiled=compiled,
-                )  # fmt: skip
-                logits = network(*(self.on_module_device(t) for t in inputs))
-                out.append(torch.sigmoid(logits).to(points.device))
+                part = points[start : start + chunk]
+                # Read at each chunk: a compile that failed has fallen back to eager.
+                compiled = self._compiled_dense
+                if compiled is None:
+                    value = logits(part, None)
+                else:
+                    try:
+                        value = logits(part, compiled)
+                    except Exception as error:  # inductor's failures have no common type
+                        value = logits(part, None)  # raises too if the fault is not compile's
+                        self._compile_failed(error)
+                out.append(torch.sigmoid(value).to(points.device))
             return torch.cat(out) if out else points.new_zeros(0)
 
         return score
@@ -661,7 +687,9 @@ class CentreScorerModule(FrameGraphModule):
         people on a 2-core CPU (``experiments/results/bench.md``), centres within ~1e-2 mm
         of the eager ones. The first frames compile (37 s on that CPU from a cold cache, 10 s
         from inductor's on-disk cache; two shape changes compile once more each); inductor
-        needs a C++ compiler on the machine. Count FLOPs of a compiled scorer under
+        needs a C++ compiler on the machine: without one, or where ``torch.compile`` raises
+        (at the first compiled call, where it compiles), the scorer runs eagerly after one
+        ``RuntimeWarning``. Count FLOPs of a compiled scorer under
         ``torch.compiler.set_stance("force_eager")`` (as ``mvgnn-bench`` does): a
         ``FlopCounterMode`` over the compiled code left it as slow as the eager one from
         then on (measured).
@@ -674,8 +702,22 @@ class CentreScorerModule(FrameGraphModule):
                 stacklevel=2,
             )
             return self
-        self._compiled_dense = torch.compile(self.net.forward_dense, dynamic=True)
+        self._compiled_dense = _CompiledOnFirstCall(self.net.forward_dense)
         return self
+
+    def _compile_failed(self, error: Exception, stacklevel: int = 4) -> None:
+        """Scores eagerly from now on, with one warning naming ``error``: compiling is an
+        optimisation, so a platform or compiler it does not work on must not stop the chain.
+        Compilation is lazy (the first call compiles), so this runs when a compiled call
+        raises (:meth:`scorer` then scores that chunk eagerly)."""
+        self._compiled_dense = None
+        first_line = (str(error).strip().splitlines() or [""])[0][:300]
+        warnings.warn(
+            f"compile: torch.compile failed ({type(error).__name__}: {first_line}); "
+            f"{type(self).__name__} scores eagerly",
+            RuntimeWarning,
+            stacklevel=stacklevel,
+        )
 
     def refine(
         self,
