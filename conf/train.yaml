@@ -7,16 +7,16 @@
 #   mvgnn-train experiment=realtime_modules           (retrain the realtime chains', 2 at once)
 defaults:
   - _self_
-  - data: synthetic_shelf
-  - model: mmg
-  - callbacks: default
-  - logger: csv
-  - trainer: cpu
-  - paths: default
+  - data: synthetic_shelf   # the training scenes (conf/data/)
+  - model: mmg              # the module trained (conf/model/)
+  - callbacks: default      # checkpoints and progress (conf/callbacks/)
+  - logger: csv             # where the metrics go (conf/logger/)
+  - trainer: cpu            # Lightning's Trainer settings (conf/trainer/)
+  - paths: default          # where a run writes (conf/paths/)
   - hydra: default
-  - experiment: null
+  - experiment: null        # a named setting of several keys (conf/experiment/)
 
-task_name: train
+task_name: train   # names the run directory: outputs/<task_name>/<date>/<time>
 torch_threads: 1   # intra-op threads; the graphs are small, so one is fastest (null: torch's default)
 seed: 0            # seeds torch, numpy and python (Lightning's seed_everything); null: unseeded
 train: true        # run Trainer.fit

@@ -7,18 +7,27 @@ them (the CRG's query points, the PRG's root and pose jitter, the MMG's centre n
 it, the epochs after a resume see other draws and end elsewhere (``tests/test_train.py``).
 The synthetic scenes need nothing: they are a function of (seed, epoch, index)
 (:class:`~mvgnn.data.datamodules.FrameLoader`).
+
+:func:`training_progress` gives Lightning's bar on a terminal and :class:`LoggedProgress`'s
+log lines elsewhere (a bar's redraws would flood a log file or a pipe).
 """
 
 from __future__ import annotations
 
+import logging
 import random
+import sys
+import time
 from typing import Any
 
 import lightning as L
 import numpy as np
 import torch
+from lightning.pytorch.callbacks import ProgressBar
 
-__all__ = ["RandomStateCheckpoint"]
+__all__ = ["LoggedProgress", "RandomStateCheckpoint", "training_progress"]
+
+log = logging.getLogger(__name__)
 
 _KEYS = ("torch", "numpy", "python")
 
@@ -62,3 +71,110 @@ class RandomStateCheckpoint(L.Callback):
         )
         version, python_state, gauss = state_dict["python"]
         random.setstate((int(version), tuple(python_state), gauss))
+
+
+def _seconds(value: float) -> str:
+    return f"{value:.1f} s" if value < 10 else f"{value:.0f} s"
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # closed or replaced by something without isatty
+        return False
+
+
+def training_progress(enabled: bool = True, every: float = 10.0) -> L.Callback:
+    """The progress of a Lightning run (``conf/callbacks/default.yaml``): on a terminal,
+    Lightning's own bar (this returns a callback that does nothing); otherwise (a log file,
+    a pipe: the bar's redraws would flood it) a :class:`LoggedProgress` that logs a line
+    every ``every`` percent. ``enabled``: the trainer's ``enable_progress_bar`` (false: no
+    progress at all)."""
+    if not enabled or _is_terminal(sys.stdout):  # where Lightning's bar writes
+        return L.Callback()
+    return LoggedProgress(every=every)
+
+
+class LoggedProgress(ProgressBar):
+    """Lightning's progress as log lines: one every ``every`` percent of the fit (of its
+    epochs, or of ``max_steps``) with the progress-bar metrics, the time spent and left, one
+    at its end; the same for testing."""
+
+    def __init__(self, every: float = 10.0):
+        super().__init__()
+        if not 0 < every <= 100:
+            raise ValueError(f"every: {every}; expected a percentage in (0, 100]")
+        self.every = float(every)
+        self._enabled = True
+        self._start: float | None = None
+        self._first = 0.0
+        self._logged = -1
+
+    def disable(self) -> None:
+        self._enabled = False
+
+    def enable(self) -> None:
+        self._enabled = True
+
+    def _metrics(self, trainer, module) -> str:
+        items = self.get_metrics(trainer, module)
+        items.pop("v_num", None)
+        shown = []
+        for name, value in items.items():
+            value = value.item() if hasattr(value, "item") else value
+            shown.append(f"{name} {value:.4g}" if isinstance(value, float) else f"{name} {value}")
+        return ", ".join(shown)
+
+    def _fraction(self, trainer, batch: int) -> float | None:
+        per_epoch = self.total_train_batches
+        if trainer.max_steps and trainer.max_steps > 0 and (trainer.max_epochs or -1) < 0:
+            return min(1.0, trainer.global_step / trainer.max_steps)
+        if not trainer.max_epochs or trainer.max_epochs < 0 or per_epoch in (0, float("inf")):
+            return None
+        return min(1.0, (trainer.current_epoch + batch / per_epoch) / trainer.max_epochs)
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self._start = time.perf_counter()
+        self._first = self._fraction(trainer, 0) or 0.0
+        self._logged = int(self._first * 100 // self.every)
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        fraction = self._fraction(trainer, batch_idx + 1)
+        if not self._enabled or fraction is None or self._start is None:
+            return
+        step = int(fraction * 100 // self.every)
+        if step <= self._logged:
+            return
+        self._logged = step
+        spent = time.perf_counter() - self._start
+        done = fraction - self._first
+        left = f", ~{_seconds(spent * (1 - fraction) / done)} left" if done > 0 else ""
+        epochs = f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}"
+        batches = f"batch {batch_idx + 1}/{self.total_train_batches}"
+        metrics = self._metrics(trainer, pl_module)
+        log.info("training: %d%% (%s, %s), %s%s%s", round(100 * fraction), epochs,
+                 batches, _seconds(spent), left, f"; {metrics}" if metrics else "")  # fmt: skip
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        if not self._enabled or self._start is None:
+            return
+        metrics = self._metrics(trainer, pl_module)
+        spent = time.perf_counter() - self._start
+        log.info("training: done, %d epoch(s) in %s%s", trainer.current_epoch, _seconds(spent),
+                 f"; {metrics}" if metrics else "")  # fmt: skip
+
+    def on_test_start(self, trainer, pl_module) -> None:
+        self._test_logged = 0
+
+    def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx,
+                          dataloader_idx=0) -> None:  # fmt: skip
+        if self.has_dataloader_changed(dataloader_idx):
+            self._test_logged = 0
+        total = self.total_test_batches_current_dataloader
+        if not self._enabled or not total or total == float("inf"):
+            return
+        step = int((batch_idx + 1) * 100 / total // self.every)
+        if step > getattr(self, "_test_logged", 0):
+            self._test_logged = step
+            log.info("testing: %d%% (batch %d/%d)", round(100 * (batch_idx + 1) / total),
+                     batch_idx + 1, total)  # fmt: skip

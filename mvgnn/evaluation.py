@@ -58,14 +58,41 @@ def with_centre_labels(frame: Frame, max_px: float = 50.0) -> Frame:
     return replace(frame, evidence=replace(frame.evidence, centre_person=labels))
 
 
-def progress(frames, desc: str, enabled: bool):
-    """``frames`` under a console progress bar (tqdm, as Lightning's) when ``enabled`` and
-    the console is a terminal (a log file gets no bar)."""
+def progress(frames, desc: str, enabled: bool, *, every: float = 10.0):
+    """``frames`` with their progress shown when ``enabled``: a progress bar (tqdm, as
+    Lightning's) where stderr is a terminal; otherwise (a log file, a pipe: a bar's redraws
+    would flood it) a log line (``mvgnn.evaluation``, INFO) every ``every`` percent of the
+    frames, with the time spent and left."""
     if not enabled:
         return frames
-    from tqdm.auto import tqdm
+    import sys
 
-    return tqdm(frames, desc=desc, unit="frame", leave=False, disable=None)
+    try:
+        terminal = sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced by something without one, or closed
+        terminal = False
+    if terminal:
+        from tqdm.auto import tqdm
+
+        return tqdm(frames, desc=desc, unit="frame", leave=False)
+    if not 0 < every <= 100:
+        raise ValueError(f"progress: every={every}; expected a percentage in (0, 100]")
+    import logging
+
+    def logged():
+        log = logging.getLogger(__name__)
+        total = len(frames) if hasattr(frames, "__len__") else None
+        start, shown = time.perf_counter(), 0
+        for done, frame in enumerate(frames, 1):
+            yield frame
+            step = int(done * 100 / every // total) if total else 0
+            if step > shown:
+                shown, spent = step, time.perf_counter() - start
+                left = spent / done * (total - done)
+                log.info("%s: %d/%d frames (%d%%), %.1f s, ~%.0f s left", desc, done, total,
+                         100 * done // total, spent, left)  # fmt: skip
+
+    return logged()
 
 
 def localization_metrics(

@@ -254,15 +254,14 @@ STAGE_KEYS = ("stages", "stage_overrides", "stage_jobs", "model", "paths.output_
 
 
 def main() -> None:
-    import hydra
+    from mvgnn.cli import run_app
 
-    @hydra.main(version_base="1.3", config_path=CONFIG_MODULE, config_name="train")
     def _run(cfg: DictConfig) -> float | None:
         metrics = train(cfg)
         # A sweeper (e.g. Optuna) reads the returned value; report the validation loss.
         return metrics.get("val/loss")
 
-    _run()
+    run_app("train", _run)
 
 
 if __name__ == "__main__":

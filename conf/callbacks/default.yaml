@@ -16,3 +16,7 @@ latest:                # last.ckpt after every epoch, whether it was the best or
   enable_version_counter: false   # a resumed run overwrites last.ckpt, not last-v1.ckpt
 random_state:          # the global random states in each checkpoint: a resumed run draws as if never stopped
   _target_: mvgnn.callbacks.RandomStateCheckpoint
+progress:              # Lightning's progress bar on a terminal; else (a log file, a pipe) a log line every 10 %
+  _target_: mvgnn.callbacks.training_progress
+  enabled: ${oc.select:trainer.enable_progress_bar,true}   # trainer.enable_progress_bar=false: none
+  every: 10            # percent of the fit between two log lines
