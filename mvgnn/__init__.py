@@ -6,9 +6,10 @@ the user-facing names below load their modules on first use::
 
     import mvgnn
 
-    frames = mvgnn.load_user_frames("rig.yaml", "detections.json")
-    pipeline = mvgnn.PosePipeline.shipped("epipolar", rig=frames[0])
-    found = [pipeline(frame) for frame in frames]  # poses [P, 15, 3] mm, scores [P], ...
+    frames = mvgnn.UserFrames("rig.yaml", "openpose_json/")  # read one frame at a time
+    pipeline = mvgnn.PosePipeline.shipped(rig=frames)         # the default chain, this rig
+    for found in pipeline.stream(frames):                     # poses [P, 15, 3] mm, ...
+        ...
 """
 
 __version__ = "0.1.0"
@@ -18,8 +19,11 @@ _LAZY = {
     "PosePipeline": "mvgnn.pipeline",
     "FramePoses": "mvgnn.pipeline",
     "build_pipeline": "mvgnn.pipeline",
+    "UserFrames": "mvgnn.data.user_frames",
     "load_user_frames": "mvgnn.data.user_frames",
+    "open_detections": "mvgnn.data.readers",
     "read_detections": "mvgnn.data.readers",
+    "read_poses": "mvgnn.io",
     "read_rig": "mvgnn.data.readers",
 }
 

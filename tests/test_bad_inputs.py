@@ -383,10 +383,7 @@ def openpose_case(values_per_person: int = 75, drop: tuple[str, int] | None = No
                 (root / view / name).write_text(json.dumps({"version": 1.3, "people": people}))
         rig_file = rig_case_file("mvgnn", "rig.yaml")(folder)["file"]
         # What an error must name: the bad file, the view lacking a frame, or the folder.
-        if values_per_person != 75:
-            named = root / "0" / "cam0_000000000000_keypoints.json"
-        else:
-            named = root if drop is None else root / drop[0]
+        named = root if values_per_person == 75 else root / "0" / "cam0_000000000000_keypoints.json"
         return {"file": root, "named": named, "rig": rig_file, "load_kwargs": {}}
 
     return make
@@ -422,6 +419,15 @@ def check_view_left_out(frames, made: Made) -> None:
     assert not (frames[1].evidence.keypoint_view == view).any()
     assert (frames[0].evidence.keypoint_view == view).any()  # only frame 1 lost it
     assert [f.num_views for f in frames] == [5, 5]
+
+
+def check_coco18(sequence: DetectionSequence, made: Made) -> None:
+    assert sequence.skeleton == "coco18" and len(sequence.frames) == 3
+    assert sequence.frames[0][0].shape == (1, 18, 3)
+
+
+def check_frame_without_view(frames, made: Made) -> None:
+    assert [f.view_names for f in frames] == [["0", "1", "2"], ["0", "2"], ["0", "1", "2"]]
 
 
 def check_score_clamped(sequence: DetectionSequence, made: Made) -> None:
@@ -568,17 +574,51 @@ def after_nothing_created(made: Made) -> None:
     assert not any(made["folder"].iterdir())
 
 
+def _rename_view(data: dict) -> None:
+    data["views"][2] = "7"
+    for frame in data["frames"]:
+        if "2" in frame:
+            frame["7"] = frame.pop("2")
+
+
 def make_infer_bad_detections(folder: Path) -> Made:
-    made = detections_case(_set_value(1, "2", 0, math.nan))(folder)
+    made = detections_case(_rename_view)(folder)
     made["output"] = folder / "run"
     return made
+
+
+def make_infer_truncated_file(folder: Path) -> Made:
+    """The valid scenes as an OpenPose BODY_25 folder, frame 1 of camera '2' truncated."""
+    import mvgnn.pipeline  # noqa: F401 - PyG's import-time warnings are not the case's
+    from mvgnn.data.readers import DetectionFrame, write_openpose_folder
+    from tests._people import canonical_as_body25
+
+    sequence = _sequence()
+    frames = [
+        DetectionFrame(f, {v: canonical_as_body25(p) for v, p in zip(sequence.views, people)})
+        for f, people in enumerate(sequence.frames + sequence.frames[:1])
+    ]  # fmt: skip
+    root = write_openpose_folder(folder / "openpose", frames, sequence.views, prefix="cam")
+    bad = root / "2" / "cam_000000000001_keypoints.json"
+    bad.write_text(bad.read_text()[:40])
+    rig_file = rig_case_file("mvgnn", "rig.yaml")(folder)["file"]
+    return {"file": root, "rig": rig_file, "named": bad, "output": folder / "run"}
+
+
+def check_infer_went_on(summary: dict, made: Made) -> None:
+    from mvgnn.io import read_poses
+
+    assert summary["frames"] == 3 and summary["problems"] == 1
+    frames = read_poses(made["output"] / "poses.json").frames
+    five = ("0", "1", "2", "3", "4")
+    assert [f.views for f in frames] == [five, ("0", "1", "3", "4"), five]
 
 
 def run_infer(made: Made):
     from mvgnn.infer import infer
 
     cfg = compose("infer", [f"rig={made['rig']}", f"detections={made['file']}", "pictures=0",
-                            "progress=false"])  # fmt: skip
+                            "progress=false", "pipeline=epi_tri", "threshold=0.8"])  # fmt: skip
     cfg.paths.output_dir = str(made["output"])
     return infer(cfg)
 
@@ -658,7 +698,8 @@ CASES: list[Case] = [
          lambda folder: detections_case()(folder) | {"rig": rig_path("shelf"),
                                                      "named": rig_path("shelf")},
          run_load_user_frames,
-         Raises(ReaderError, r"has no image size; .*convert it once: write_rig_yaml")),
+         Raises(ReaderError, r"has no image size; give it: rig_image_size=\[W,H\] "
+                             r"\(mvgnn-infer, mvgnn-bench\)")),
     # --- calibration files: bad values ----------------------------------------------------
     Case("calibration: non-rotation R (scaled by 2)", "read_rig",
          rig_case_file("mvgnn", "rig.yaml", edit=_scale_R(2.0)), run_read_rig,
@@ -743,15 +784,25 @@ CASES: list[Case] = [
          detections_case(_declare("coco17")), run_load_user_frames,
          Raises(ReaderError, r"frames\[0\]\['0'\]\[0\]: 15 joints, expected 17 \(coco17\)")),
     Case("detections: unknown skeleton", "load_user_frames",
-         detections_case(_declare("halpe26")), run_load_user_frames,
-         Raises(ReaderError, r"'skeleton': \"halpe26\" is not known, expected one of coco17")),
+         detections_case(_declare("smpl24")), run_load_user_frames,
+         Raises(ReaderError, r"'skeleton': \"smpl24\" is not known, expected one of coco17")),
     Case("detections openpose: COCO-18 people (54 values)", "read_detections",
          openpose_case(values_per_person=54), run_read_detections,
-         Raises(ReaderError, r"has 54 values: OpenPose's COCO-18 model, which is not supported")),
+         Fallback(None, check_coco18, "read as OpenPose's COCO-18 model (coco18)")),
+    Case("detections openpose: 20 joints a person (60 values)", "read_detections",
+         openpose_case(values_per_person=60), run_read_detections,
+         Raises(ReaderError, r"people of 60 values, which is no skeleton known here \(51 coco17, "
+                             r"54 coco18, 75 body25")),
     Case("detections openpose: a frame missing in one view", "load_user_frames",
          openpose_case(drop=("1", 1)), run_load_openpose,
-         Raises(ReaderError, r"2 \*_keypoints\.json files, but .*openpose/0 has 3; every view "
-                             r"needs one file per frame \('1' lacks frame number\(s\) 1\)")),
+         Fallback(r"camera '1': no file for frames 1 \(1 of 3\); those frames have the other "
+                  r"views", check_frame_without_view,
+                  "frames are matched by number: that frame has the other views, one warning")),
+    Case("detections openpose: a truncated frame file (mvgnn-infer)", "mvgnn.infer.infer",
+         make_infer_truncated_file, run_infer,
+         Fallback(r"not valid JSON.*; that view is left out of the frame", check_infer_went_on,
+                  "that view is left out of that frame with a warning naming the file; the "
+                  "other frames and views run and poses.json is written")),
     Case("detections: a frame leaves one view out", "load_user_frames",
          detections_case(_leave_out_view), run_load_user_frames,
          Fallback(None, check_view_left_out,
@@ -918,9 +969,9 @@ CASES: list[Case] = [
     Case("output: write_detections that fails leaves no temporary file", "write_detections",
          make_detections_over_folder, run_write_detections,
          Raises(IsADirectoryError, r"Is a directory", after=after_no_temporary_file)),
-    Case("output: mvgnn-infer on bad detections writes nothing", "mvgnn.infer.infer",
-         make_infer_bad_detections, run_infer,
-         Raises(ReaderError, r"frames\[1\]\['2'\].*a NaN or infinite value",
+    Case("output: mvgnn-infer on detections of a camera the rig lacks writes nothing",
+         "mvgnn.infer.infer", make_infer_bad_detections, run_infer,
+         Raises(ReaderError, r"view '7' is not a camera of .*rig\.yaml; its cameras are",
                 after=after_no_output)),
 ]  # fmt: skip
 

@@ -12,6 +12,7 @@ import yaml
 from hydra.core.global_hydra import GlobalHydra
 
 from mvgnn.data.predictions import read_predictions
+from mvgnn.io import read_poses
 from mvgnn.paths import data_root
 
 TINY_DATA = ["data.train_size=4", "data.val_size=2", "data.test_size=2", "data.batch_size=2"]
@@ -76,10 +77,10 @@ def test_mvgnn_infer_turns_a_users_files_into_poses_and_pictures(monkeypatch, tm
     run = tmp_path / "run"
     _run(monkeypatch, main, f"rig={tmp_path / 'rig.yaml'}",
          f"detections={tmp_path / 'detections.json'}", "pictures=2", "progress=false",
-         f"hydra.run.dir={run}")  # fmt: skip
-    poses = read_predictions(run / "poses.json")
-    assert poses.joints == "canonical15" and len(poses.frames) == 3
-    assert all(f.joint_confidence is not None for f in poses.frames)
+         "pipeline=epi_tri", f"hydra.run.dir={run}")  # fmt: skip
+    poses = read_poses(run / "poses.json")
+    assert poses.skeleton == "canonical15" and len(poses.frames) == 3
+    assert poses.chain["pipeline"] == "epi_tri"
     assert sum(len(f.poses) for f in poses.frames) >= 1
     assert sorted(p.name for p in (run / "pictures").glob("*.png")) == [
         "frame_000000_scene.png", "frame_000000_views.png",
@@ -95,6 +96,7 @@ def test_mvgnn_infer_bad_settings_name_the_key(tmp_path):
     GlobalHydra.instance().clear()
     with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("infer", ["rig=shelf", "detections=x.json", "evidence=photo"])
+        cfg.paths.output_dir = str(tmp_path / "out")
         with pytest.raises(ValueError, match="evidence: 'photo' is not one of"):
             infer(cfg)
         cfg = compose("infer", ["rig=shelf", f"detections={tmp_path / 'none.json'}"])
@@ -210,8 +212,9 @@ def test_the_launcher_configs_compose():
 def test_a_sweep_runs_its_jobs_in_parallel_processes(monkeypatch, tmp_path):
     from mvgnn.evaluate import main
 
-    _run(monkeypatch, main, "-m", "hydra/launcher=local_parallel", "data=synthetic_shelf",
-         "data.test_size=2", "matcher=epipolar,ground_truth", "estimator=null",
+    _run(monkeypatch, main, "-m", "hydra/launcher=local_parallel", "~pipeline",
+         "data=synthetic_shelf", "data.test_size=2", "matcher=epipolar,ground_truth",
+         "estimator=null",
          "progress=false", f"hydra.sweep.dir={tmp_path}")  # fmt: skip
     reports = [json.loads((tmp_path / job / "metrics.json").read_text()) for job in ("0", "1")]
     assert [r["matcher"] for r in reports] == ["epipolar", "ground_truth"]

@@ -4,7 +4,7 @@
 # poses at jittered ground-truth centres, e.g.
 #   mvgnn-train model=prg data=synthetic_shelf
 #   mvgnn-train model=prg model.initial_estimator.name=heatmap_fusion
-#   mvgnn-train model=prg model.initial_estimator="{name: volumetric, checkpoint: V.ckpt}"
+#   mvgnn-train model=prg model.initial_estimator.name=volumetric +model.initial_estimator.checkpoint=V.ckpt
 _target_: mvgnn.models.prg.PRGModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
 hidden_channels: 64            # EdgeConv-E width
