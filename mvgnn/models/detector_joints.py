@@ -106,10 +106,9 @@ class DetectorJoints:
         count = used.sum(1)
         confidence = np.where(count > 0, (weights * used).sum(1) / np.maximum(count, 1), 0.0)
         body = np.asarray(poses, dtype=np.float64)  # [P, 15, 3]
-        with np.errstate(invalid="ignore"):
-            nearest = np.nanmin(
-                np.linalg.norm(joints[:, :, None] - body[:, None], axis=-1), axis=-1
-            ) if np.isfinite(body).any() else np.full(joints.shape[:2], np.inf)  # fmt: skip
+        distance = np.linalg.norm(joints[:, :, None] - body[:, None], axis=-1)  # [P, J, 15]
+        distance = np.where(np.isnan(distance), np.inf, distance)  # a joint not found: far
+        nearest = distance.min(-1)
         valid = found.valid.numpy() & (nearest <= self.reach_mm)
         joints[~valid] = np.nan
         return joints, np.where(valid, confidence, 0.0)
