@@ -99,10 +99,11 @@ def main() -> None:
     from hydra import compose, initialize_config_module
 
     from mvgnn.bench import machine, validation_scenes_of
+    from mvgnn.checkpoints import load_module
     from mvgnn.data.readers import read_rig_or_shipped
     from mvgnn.data.synthetic import validation_scenes
     from mvgnn.models.volumetric_detector import VolumetricPersonDetector
-    from mvgnn.pipeline import build_pipeline, pipeline_settings, shipped_checkpoint
+    from mvgnn.pipeline import build_pipeline, pipeline_settings
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pipeline", default="realtime_seeded")
@@ -123,10 +124,10 @@ def main() -> None:
     )
     if pipeline.refiner is None:
         raise SystemExit(f"--pipeline {args.pipeline}: has no CRG to look into")
-    detector = VolumetricPersonDetector.load_from_checkpoint(
-        shipped_checkpoint("shipped", "volumetric_detector", "volumetric_detector"),
-        map_location="cpu",
-    ).eval()
+    detector = load_module(
+        "shipped", VolumetricPersonDetector, "volumetric_detector",
+        shipped_default="volumetric_detector",
+    ).eval()  # fmt: skip
     with torch.inference_mode():
         rows = _per_person(frames, pipeline, detector)
     missed = [r for r in rows if r["chain"] > FOUND_MM]

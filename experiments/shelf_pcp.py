@@ -19,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from mvgnn.checkpoints import load_module
 from mvgnn.evaluation import pose_metrics
 from mvgnn.models.crg import CRGModule
 from mvgnn.models.initial_pose import TriangulationPoseEstimator
@@ -42,10 +43,10 @@ def main() -> None:
     torch.set_num_threads(1)
     epi = MMGModule(matcher="epipolar")
     epi.hparams.threshold = choose_threshold(epi, "synthetic_shelf")
-    mmg = MMGModule.load_from_checkpoint(args.mmg).eval()
+    mmg = load_module(args.mmg, MMGModule, "--mmg").eval()
     mmg.hparams.threshold = choose_threshold(mmg, "synthetic_shelf")
-    crg = CRGModule.load_from_checkpoint(args.crg).eval()
-    prg = PRGModule.load_from_checkpoint(args.prg, map_location="cpu").eval()
+    crg = load_module(args.crg, CRGModule, "--crg").eval()
+    prg = load_module(args.prg, PRGModule, "--prg").eval()
     estimator = TriangulationPoseEstimator()
     chains = {
         "Epi + triangulation estimator (learning-free)": PosePipeline(epi, estimator),

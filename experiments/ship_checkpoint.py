@@ -20,8 +20,9 @@ import torch
 
 from mvgnn.assets import SHIPPED_CHECKPOINTS, checkpoint_path
 
+# mvgnn_module: the class the checkpoint holds (mvgnn.checkpoints tells it from there first).
 KEEP = ("state_dict", "hyper_parameters", "hparams_name", "pytorch-lightning_version", "epoch",
-        "global_step")  # fmt: skip
+        "global_step", "mvgnn_module")  # fmt: skip
 
 
 def main() -> None:
@@ -30,8 +31,8 @@ def main() -> None:
     parser.add_argument("name", choices=sorted(SHIPPED_CHECKPOINTS))
     parser.add_argument("--estimator-checkpoint", default=None)
     args = parser.parse_args()
-    # Our own training output: full unpickling is needed for Lightning's loop state.
-    source = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
+    # Our own training output: weights_only reads it whole (its loop and callback states too).
+    source = torch.load(args.checkpoint, map_location="cpu", weights_only=True)
     shipped = {k: source[k] for k in KEEP if k in source}
     if args.estimator_checkpoint is not None:
         estimator = shipped["hyper_parameters"].get("initial_estimator")

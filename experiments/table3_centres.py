@@ -29,6 +29,7 @@ from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 
+from mvgnn.checkpoints import load_module
 from mvgnn.evaluation import localization_metrics
 from mvgnn.models.mmg import MMGModule
 
@@ -91,16 +92,16 @@ def table3_rows(dataset: str, mmg: MMGModule, crg=None, mlp=None) -> tuple[MMGMo
 
 def load_modules(args) -> tuple[MMGModule, object, object]:
     """The trained MMG and, where given, CRG and MLP-Baseline of ``args``."""
-    mmg = MMGModule.load_from_checkpoint(args.mmg).eval()
+    mmg = load_module(args.mmg, MMGModule, "--mmg").eval()
     crg = mlp = None
     if args.crg:
         from mvgnn.models.crg import CRGModule
 
-        crg = CRGModule.load_from_checkpoint(args.crg).eval()
+        crg = load_module(args.crg, CRGModule, "--crg").eval()
     if args.mlp:
         from mvgnn.models.mlp_baseline import MLPBaselineModule
 
-        mlp = MLPBaselineModule.load_from_checkpoint(args.mlp).eval()
+        mlp = load_module(args.mlp, MLPBaselineModule, "--mlp").eval()
     return mmg, crg, mlp
 
 

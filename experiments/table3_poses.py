@@ -21,6 +21,7 @@ from pathlib import Path
 
 import torch
 
+from mvgnn.checkpoints import load_module
 from mvgnn.evaluation import pose_metrics
 from mvgnn.models.estimators import build_estimator
 from mvgnn.pipeline import PosePipeline
@@ -61,7 +62,7 @@ def main() -> None:
     if args.prg:
         from mvgnn.models.prg import PRGModule
 
-        prg = PRGModule.load_from_checkpoint(args.prg, map_location="cpu").eval()
+        prg = load_module(args.prg, PRGModule, "--prg").eval()
     report = {"command": command_line("table3_poses.py", args), "datasets": {}}
     for dataset in args.datasets:
         epi, rows = table3_rows(dataset, mmg, crg, mlp)

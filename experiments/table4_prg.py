@@ -27,6 +27,7 @@ from pathlib import Path
 
 import torch
 
+from mvgnn.checkpoints import load_module
 from mvgnn.evaluation import pose_metrics
 from mvgnn.models.estimators import build_estimator
 from mvgnn.models.mmg import MMGModule
@@ -67,7 +68,7 @@ def main() -> None:
             if name == "volumetric":
                 spec["checkpoint"] = args.volumetric
             estimator = build_estimator(spec)
-            prg = PRGModule.load_from_checkpoint(checkpoint, map_location="cpu").eval()
+            prg = load_module(checkpoint, PRGModule, "checkpoint").eval()
             pipeline = PosePipeline(epi, estimator, prg=prg)
             for localisation, oracle in (("ground-truth roots", True), ("Epi+Tri", False)):
                 m = pose_metrics(frames, pipeline, mapping=MAPPING, oracle_centres=oracle).metrics

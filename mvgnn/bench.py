@@ -201,13 +201,22 @@ def bench(cfg: DictConfig) -> dict:
             f"people, scenes, repeats: {list(cfg.people)}, {cfg.scenes}, {cfg.repeats}; "
             "expected people >= 1 each, scenes >= 1, repeats >= 1"
         )
+    detector_value = cfg.get("volumetric_detector")
+    if detector_value not in (None, "untrained"):  # refused now, not after the chain's build
+        from mvgnn.checkpoints import checkpoint_file
+
+        checkpoint_file(
+            detector_value, "volumetric_detector", shipped_default="volumetric_detector"
+        )
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     torch.manual_seed(int(cfg.seed))
+    from mvgnn.data.datamodules import checked_rig
     from mvgnn.data.readers import read_rig_or_shipped
 
     size = cfg.get("rig_image_size")
     rig = read_rig_or_shipped(str(cfg.rig), image_size=None if size is None else tuple(size))
+    rig = checked_rig(rig, str(cfg.rig))  # in mm, the cameras' problems warned
     frames = {n: scenes_with(rig, n, int(cfg.scenes), int(cfg.seed) + n) for n in people}
     first = frames[people[0]][0]
     from mvgnn.pipeline import ValidationScenes
@@ -216,7 +225,8 @@ def bench(cfg: DictConfig) -> dict:
         pipeline_settings(cfg), validation_frames=ValidationScenes.of_rig(first)
     )
     device = pipeline_device(cfg.get("device"))
-    detector = _detector(cfg.get("volumetric_detector"))
+    detector = _detector(detector_value)
+    _check_space_sizes(cfg, rig, detector)  # refused now, not after the timed runs
     if detector is not None:
         detector.to(device)
     stages = _Stages(pipeline)
@@ -308,13 +318,47 @@ def _detector(value):
     ``untrained`` (the default config's network: the same cost, no accuracy) or a path."""
     if value is None:
         return None
+    from mvgnn.checkpoints import load_module
     from mvgnn.models.volumetric_detector import VolumetricPersonDetector
-    from mvgnn.pipeline import shipped_checkpoint
 
     if value == "untrained":
         return VolumetricPersonDetector().eval()
-    path = shipped_checkpoint(value, "volumetric_detector", "volumetric_detector")
-    return VolumetricPersonDetector.load_from_checkpoint(path, map_location="cpu").eval()
+    return load_module(
+        value, VolumetricPersonDetector, "volumetric_detector",
+        shipped_default="volumetric_detector",
+    ).eval()  # fmt: skip
+
+
+def _check_space_sizes(cfg, rig, detector) -> None:
+    """``space_sizes`` and ``voxel_mm`` in range, and every volumetric grid the space scaling
+    will run (those within ``volumetric_max_voxels``) within the memory budget
+    (:func:`~mvgnn.models.volumetric_detector.check_grid_budget`): a ``ValueError`` naming
+    the key and the number."""
+    import math
+
+    sides = list(cfg.get("space_sizes") or [])
+    if not sides:
+        return
+    bad = [v for v in sides if not (math.isfinite(float(v)) and float(v) > 0)]
+    if bad:
+        raise ValueError(f"space_sizes: {bad} in {sides}, expected positive lengths (mm)")
+    voxel = float(cfg.voxel_mm)
+    if not (math.isfinite(voxel) and voxel > 0):
+        raise ValueError(f"voxel_mm: {cfg.voxel_mm}, expected a positive length (mm)")
+    if detector is None:
+        return
+    from mvgnn.data.synthetic import capture_space_from_cameras
+    from mvgnn.models.volumetric_detector import check_grid_budget, grid_bins
+
+    height = float(capture_space_from_cameras(rig.cameras)[1][2])
+    limit = int(cfg.volumetric_max_voxels)
+    for side in sides:
+        bins = grid_bins([float(side), float(side), height], voxel, detector.net.pooling_factor)
+        if math.prod(bins) <= limit:  # larger ones are skipped (and reported so)
+            check_grid_budget(
+                bins, len(rig), f"space_sizes: {float(side):g} mm at voxel_mm {voxel:g} mm",
+                f"lower volumetric_max_voxels ({limit}), raise voxel_mm or drop that size",
+            )  # fmt: skip
 
 
 def _space_scaling(cfg, rig, detector, stages, device) -> dict:

@@ -8,6 +8,7 @@ line answers quickly (``import lightning`` alone takes seconds).
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 
 from omegaconf import DictConfig
 
@@ -65,9 +66,10 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
     import torch
     from hydra.utils import instantiate
 
+    resume = _checked_inputs(cfg)
     for message in _BY_DESIGN:
         warnings.filterwarnings("ignore", message=message)
-    if cfg.get("ckpt_path"):
+    if resume:
         # Resuming writes into the interrupted run's checkpoint directory on purpose: there
         # ModelCheckpoint also gets back its best-k record (another directory loses it).
         warnings.filterwarnings("ignore", message=_RESUMING_INTO_OWN_DIRECTORY)
@@ -85,7 +87,9 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
     )
     metrics: dict[str, float] = {}
     if cfg.get("train", True):
-        trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+        # weights_only=True given, not left to torch's default (an environment variable,
+        # TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD, turns that off): Lightning's own load is safe too.
+        trainer.fit(model, datamodule=datamodule, ckpt_path=resume, weights_only=True)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
         checkpoint = getattr(trainer, "checkpoint_callback", None)
         if checkpoint is not None and checkpoint.best_model_path and trainer.is_global_zero:
@@ -94,9 +98,30 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
             _draw_curves(trainer, cfg.paths.output_dir)
     if cfg.get("test", False):
         ckpt = "best" if cfg.get("train", True) and trainer.checkpoint_callback else None
-        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
+        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     return metrics
+
+
+def _checked_inputs(cfg: DictConfig) -> str | None:
+    """The checkpoints a run reads, checked before anything is built
+    (:mod:`mvgnn.checkpoints`: a local file, no URL, loadable with ``weights_only=True``):
+    ``ckpt_path`` (returned, as the absolute path Lightning resumes from; None: no resume)
+    must hold a training state of the model's class; ``model.initial_estimator.checkpoint``
+    (a PRG's volumetric estimator, loaded on its first use) must be a local file."""
+    from hydra.utils import get_class
+
+    from mvgnn.checkpoints import checkpoint_file, resume_checkpoint
+
+    model = cfg.get("model") or {}
+    estimator = model.get("initial_estimator")
+    if isinstance(estimator, Mapping) and estimator.get("checkpoint"):
+        key = "model.initial_estimator.checkpoint"
+        checkpoint_file(estimator["checkpoint"], key, shipped_default="volumetric")
+    if not cfg.get("ckpt_path"):
+        return None
+    target = model.get("_target_")
+    return resume_checkpoint(cfg.ckpt_path, get_class(target) if target else None, "ckpt_path")
 
 
 def _draw_curves(trainer, output_dir: str) -> None:

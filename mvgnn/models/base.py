@@ -74,6 +74,13 @@ class FrameGraphModule(L.LightningModule):
             kwargs.setdefault("sync_dist", True)
         super().log(name, value, *args, **kwargs)
 
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """Records the module's class in the checkpoint (``mvgnn_module``), so that loading
+        it as another module is refused by name (:func:`mvgnn.checkpoints.load_module`)."""
+        from mvgnn.checkpoints import record_module
+
+        record_module(self, checkpoint)
+
     def on_before_batch_transfer(self, batch, dataloader_idx: int):
         """A list of frames -> one PyG batch (anything else passes through)."""
         if isinstance(batch, list) and batch and isinstance(batch[0], Frame):

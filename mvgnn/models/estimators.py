@@ -9,7 +9,8 @@ Every estimator is a callable ``(frame, centres [P, 3] mm) -> InitialPoses`` (po
 * ``heatmap_fusion``: :class:`~mvgnn.models.heatmap_fusion.HeatmapFusionPoseEstimator`
   (learning-free; settings are its arguments).
 * ``volumetric``: a trained :class:`~mvgnn.models.volumetric.VolumetricPoseModule`
-  (``checkpoint``: its file, or ``shipped`` for the packaged one).
+  (``checkpoint``: its local file, or ``shipped`` / ``shipped:NAME`` for a packaged one;
+  loaded by :func:`mvgnn.checkpoints.load_module`).
 * ``ground_truth``: the ground-truth pose of the person whose root is nearest each centre
   (training and oracle rows only: it needs the frame's ground truth).
 """
@@ -83,15 +84,13 @@ def _build_estimator(spec: dict) -> Callable[[Frame, Tensor], InitialPoses]:
             raise ValueError("initial_estimator: name volumetric needs a checkpoint")
         if spec:
             raise ValueError(f"initial_estimator: volumetric takes no settings {sorted(spec)}")
-        if checkpoint == "shipped":
-            from mvgnn.assets import checkpoint_path
+        from mvgnn.checkpoints import load_module
 
-            checkpoint = checkpoint_path("volumetric")
-        return (
-            VolumetricPoseModule.load_from_checkpoint(checkpoint, map_location="cpu")
-            .eval()
-            .estimate
-        )
+        module = load_module(
+            checkpoint, VolumetricPoseModule, "initial_estimator.checkpoint",
+            shipped_default="volumetric",
+        )  # fmt: skip
+        return module.eval().estimate
     if name == "ground_truth":
         if spec:
             raise ValueError(f"initial_estimator: ground_truth takes no settings {sorted(spec)}")

@@ -70,6 +70,7 @@ from torch import Tensor
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.geometry import BudgetError, check_budget
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg import centre_target
 from mvgnn.models.volumetric import fused_evidence
@@ -79,6 +80,8 @@ from mvgnn.skeletons import mid_hip
 __all__ = [
     "INPUT_CHANNELS",
     "VolumetricPersonDetector",
+    "check_grid_budget",
+    "grid_bins",
     "volume_peaks",
 ]
 
@@ -91,6 +94,39 @@ CENTRE_ERROR_CAP_MM = 500.0
 
 #: A crop of a voxel grid: its first voxel's indices and its voxel counts, ``[x, y, z]`` each.
 Crop = tuple[Sequence[int], Sequence[int]]
+
+#: Peak memory of :meth:`VolumetricPersonDetector.detect` per voxel: this much, plus
+#: :data:`GRID_BYTES_PER_VIEW` per view (measured: ~1.1-1.2 KB a voxel with 5 views, the
+#: grid's coordinates, the per-view reads, the fused volume and the V2V activations).
+GRID_BYTES_PER_VOXEL = 200
+GRID_BYTES_PER_VIEW = 200
+
+
+def grid_bins(space_size: Sequence[float], voxel_mm: float, factor: int) -> list[int]:
+    """Voxel centres per axis for a box of ``space_size [3]`` (mm) at a fixed ``voxel_mm``:
+    ``ceil(size / voxel_mm)`` (at least 2), rounded up to a multiple of ``factor``."""
+    ratios = [float(s) / voxel_mm for s in space_size]
+    if not all(math.isfinite(r) for r in ratios):  # e.g. a denormal voxel_mm
+        raise BudgetError(
+            f"voxel_mm {voxel_mm:g} mm over space_size {list(space_size)} mm: more voxels than "
+            "can be counted; raise voxel_mm"
+        )
+    counts = [max(2, math.ceil(r - 1e-9)) for r in ratios]
+    return [factor * math.ceil(c / factor) for c in counts]
+
+
+def check_grid_budget(bins: Sequence[int], views: int, what: str, fix: str) -> None:
+    """Raise :class:`~mvgnn.geometry.sanity.BudgetError` when a grid of ``bins`` voxel
+    centres per axis, read through ``views`` cameras, would need more than the memory budget
+    (:data:`~mvgnn.geometry.sanity.MEMORY_BUDGET_BYTES`); ``what`` and ``fix`` go into the
+    message with the voxel count."""
+    voxels = math.prod(int(b) for b in bins)
+    check_budget(
+        voxels * (GRID_BYTES_PER_VOXEL + GRID_BYTES_PER_VIEW * max(1, int(views))),
+        f"{what}: a volumetric grid of {' x '.join(str(int(b)) for b in bins)} = {voxels:.3g} "
+        "voxels",
+        fix,
+    )
 
 
 def _crop_slices(crop: Crop) -> tuple[slice, slice, slice]:
@@ -285,10 +321,8 @@ class VolumetricPersonDetector(FrameGraphModule):
         voxel = self.hparams.voxel_mm
         if voxel is None:
             return list(self.hparams.bins)
-        factor = self.net.pooling_factor
         sizes = torch.as_tensor(frame.space_size, dtype=torch.float64).reshape(3).tolist()
-        counts = [max(2, math.ceil(s / voxel - 1e-9)) for s in sizes]
-        return [factor * math.ceil(c / factor) for c in counts]
+        return grid_bins(sizes, voxel, self.net.pooling_factor)
 
     def num_voxels(self, frame: Frame) -> int:
         """How many voxels the detector evaluates for ``frame`` (``Bx By Bz``)."""
@@ -297,8 +331,19 @@ class VolumetricPersonDetector(FrameGraphModule):
     def voxel_centres(self, frame: Frame, crop: Crop | None = None) -> Tensor:
         """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest; with
         ``crop = (start, size)`` (voxel indices ``[3]``, voxel counts ``[3]``) those of the
-        crop's ``[cx cy cz, 3]`` voxels, the very same points as the full grid's there."""
+        crop's ``[cx cy cz, 3]`` voxels, the very same points as the full grid's there.
+        A grid whose detection would need more than the memory budget is refused
+        (:func:`check_grid_budget`), naming ``voxel_mm`` and the voxel count."""
         bins = self.bins_for(frame)
+        voxel = self.hparams.voxel_mm
+        check_grid_budget(
+            bins, frame.num_views, f"{type(self).__name__}: " + (
+                f"voxel_mm {voxel:g} mm over space_size "
+                f"{[round(float(v), 1) for v in frame.space_size]} mm" if voxel is not None
+                else f"bins {list(bins)}"
+            ),
+            "raise voxel_mm or give a smaller capture space",
+        )  # fmt: skip
         grid = cube_grid(bins, frame.space_size, frame.space_center, dtype=torch.float64)
         if crop is None:
             return grid
