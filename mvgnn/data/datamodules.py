@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -45,7 +46,8 @@ from mvgnn.data.synthetic import (
     capture_space_from_cameras,
     validation_scenes,
 )
-from mvgnn.geometry import Rig
+from mvgnn.geometry import Rig, RigWarning, check_rig
+from mvgnn.geometry.sanity import check_space, unseen_space_warnings
 from mvgnn.paths import require_data
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "ShelfDataModule",
     "ShelfFrames",
     "SyntheticDataModule",
+    "checked_rig",
     "collate_frames",
     "load_rig",
     "noise_model_from_config",
@@ -123,6 +126,11 @@ def load_rig(
             camera names to read (default its 5 standard HD cameras).
         image_size: VoxelPose files only (they do not store it): ``[w, h]`` or a dataset name.
         z_up: Panoptic files only: remap its y-down world to z-up.
+
+    The rig is checked before it is returned (:func:`~mvgnn.geometry.sanity.check_rig`): one
+    whose scale says metres is converted to mm with a warning (a format whose reader
+    converts, as 4D-Association's, is in mm already and stays as it is), and identical, far
+    or absurdly distorted cameras are named in warnings.
     """
     from mvgnn.assets import SHIPPED_RIGS
     from mvgnn.data.readers import detect_rig_format, load_shipped_rig, read_rig
@@ -142,9 +150,21 @@ def load_rig(
         ) else image_size  # fmt: skip
         if detect_rig_format(path) == "panoptic":
             names = None if keys is None else [str(k) for k in keys]
-            return read_rig(path, cameras=names, z_up=z_up)
+            return checked_rig(read_rig(path, cameras=names, z_up=z_up), str(rig))
         loaded = read_rig(path, image_size=size, z_up=z_up)
-    return loaded if keys is None else loaded.subset(keys)
+    return checked_rig(loaded if keys is None else loaded.subset(keys), str(rig))
+
+
+def checked_rig(rig: Rig, source: str) -> Rig:
+    """``rig`` in millimetres (a rig whose scale says metres converted, with a warning) after
+    the camera checks of :func:`~mvgnn.geometry.sanity.check_rig`, each problem one
+    :class:`~mvgnn.geometry.sanity.RigWarning` naming the camera."""
+    checked = check_rig(rig.cameras, rig.names, source=source)
+    for message in checked.warnings:
+        warnings.warn(message, RigWarning, stacklevel=3)
+    if checked.scale == 1.0:
+        return rig
+    return Rig([checked.cameras[v] for v in range(len(rig))], rig.names)
 
 
 def noise_model_from_config(noise=None, base: str = "default"):
@@ -198,6 +218,7 @@ class _RigData(L.LightningDataModule):
                 f"{type(self).__name__}: give both space_center and space_size, or neither "
                 "(to derive the capture space from the cameras)"
             )
+        name = type(self).__name__
         if space_center is None:
             center, size = capture_space_from_cameras(self.rig.cameras, **(_plain(space) or {}))
         else:
@@ -205,9 +226,16 @@ class _RigData(L.LightningDataModule):
             size = torch.as_tensor(_plain(space_size), dtype=torch.float32)
             if center.shape != (3,) or size.shape != (3,) or (size <= 0).any():
                 raise ValueError(
-                    f"{type(self).__name__}: space_center = {space_center}, space_size = "
+                    f"{name}: space_center = {space_center}, space_size = "
                     f"{space_size}; expected 3 values each (mm), sizes > 0"
                 )
+        # Human scale, and cameras that see none of the box: before any frame is made.
+        derived = space_center is None
+        found = check_space(size, where=name, derived=derived)
+        found += unseen_space_warnings(self.rig.cameras, self.rig.names, center, size,
+                                       source=name, derived=derived)  # fmt: skip
+        for message in found:
+            warnings.warn(message, RigWarning, stacklevel=3)
         self.space_center, self.space_size = center, size
 
     @property

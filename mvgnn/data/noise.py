@@ -294,12 +294,17 @@ class DetectionNoiseModel:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> DetectionNoiseModel:
-        """A model from a YAML file of :meth:`to_dict`'s schema."""
+        """A model from a YAML file of :meth:`to_dict`'s schema (read through the readers'
+        checks: a regular file of at most ``FILE_LIMITS["noise model"]``, aliases and
+        nesting bounded; see :mod:`mvgnn.data.readers._common`)."""
+        from mvgnn.data.readers._common import load_yaml
+        from mvgnn.data.readers.errors import ReaderError
+
         path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as err:
-            raise NoiseModelError(f"{path}: not valid YAML ({err})") from None
+            data = load_yaml(path, "noise model")
+        except ReaderError as err:
+            raise NoiseModelError(str(err)) from None
         return cls.from_dict(data if data is not None else {}, source=str(path))
 
     def save(self, path: str | os.PathLike, header: str = "") -> None:

@@ -393,6 +393,35 @@ def save_pose_bank(bank: PoseBank, path: str | os.PathLike) -> Path:
     return path
 
 
+def _check_unpacked_size(f, path) -> None:
+    """Raise ``ReaderError`` if the members of the ``.npz`` ``f`` unpack to more than
+    ``FILE_LIMITS["pose bank"]`` bytes, or one's ``.npy`` header declares an array larger
+    than the member (numpy allocates the declared shape first). A file that is no zip is
+    left to ``np.load``."""
+    from mvgnn.data.readers._common import FILE_LIMITS, read_npy_header, size_text
+    from mvgnn.data.readers.errors import ReaderError
+
+    try:
+        archive = zipfile.ZipFile(f)
+    except zipfile.BadZipFile:
+        return
+    with archive:
+        members = archive.infolist()
+        unpacked = sum(m.file_size for m in members)
+        limit = FILE_LIMITS["pose bank"]
+        if unpacked > limit:
+            raise ReaderError(
+                f"{path}: unpacks to {size_text(unpacked)}, over the "
+                f"{size_text(limit)} limit for a pose bank (FILE_LIMITS['pose bank'] "
+                "in mvgnn.data.readers._common)"
+            )
+        for member in members:
+            if member.filename.endswith(".npy"):
+                with archive.open(member) as entry:
+                    where = f"{path}: {member.filename}"
+                    read_npy_header(entry, where, member.file_size, unreadable_ok=True)
+
+
 def _scalar_string(value: np.ndarray, path, key: str) -> str:
     if value.ndim != 0 or value.dtype.kind != "U":
         raise PoseBankError(f"{path}: {key} is {value.dtype} {value.shape}, expected one string")
@@ -413,16 +442,24 @@ def load_pose_bank(path: str | os.PathLike | None = None) -> PoseBank:
             f"{path}: no pose bank there (rebuild the shipped one with "
             f"experiments/build_pose_bank.py)"
         )
+    from mvgnn.data.readers import _common  # here: the readers import torch
+    from mvgnn.data.readers.errors import ReaderError
+
     try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in ("poses", "sources", "joints", "metadata") if k not in data]
-            if missing:
-                raise PoseBankError(f"{path}: keys {missing} missing, expected a pose bank")
-            poses = data["poses"]
-            sources = data["sources"].tolist()
-            joints = _scalar_string(data["joints"], path, "joints")
-            metadata = json.loads(_scalar_string(data["metadata"], path, "metadata"))
-    except (OSError, zipfile.BadZipFile, ValueError) as err:
+        with _common.open_user_file(path, "pose bank") as f:
+            _check_unpacked_size(f, path)
+            f.seek(0)
+            with np.load(f, allow_pickle=False) as data:
+                missing = [k for k in ("poses", "sources", "joints", "metadata") if k not in data]
+                if missing:
+                    raise PoseBankError(f"{path}: keys {missing} missing, expected a pose bank")
+                poses = data["poses"]
+                sources = data["sources"].tolist()
+                joints = _scalar_string(data["joints"], path, "joints")
+                metadata = json.loads(_scalar_string(data["metadata"], path, "metadata"))
+    except ReaderError as err:
+        raise PoseBankError(str(err)) from None
+    except (OSError, zipfile.BadZipFile, ValueError, MemoryError, RecursionError) as err:
         if isinstance(err, PoseBankError):
             raise
         raise PoseBankError(f"{path}: not a readable pose bank ({err})") from None

@@ -214,20 +214,7 @@ def read_predictions(path: str | os.PathLike, *, num_frames: int | None = None) 
     raises :class:`PredictionsError` naming the file, the frame entry and the field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise PredictionsError(f"{path}: cannot be read ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise PredictionsError(f"{path}: byte {err.start}: not UTF-8 text") from None
-    try:
-        document = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        raise PredictionsError(
-            f"{path}: line {err.lineno}, column {err.colno}: not valid JSON ({err.msg})"
-        ) from None
-    except ValueError as err:
-        raise PredictionsError(f"{path}: {err}") from None
+    document = load_poses_json(path, _reject_constant)
     if not isinstance(document, dict):
         raise PredictionsError(f"{path}: top level is {type(document).__name__}, expected object")
     for key in ("joints", "units", "frames"):
@@ -256,6 +243,19 @@ def read_predictions(path: str | os.PathLike, *, num_frames: int | None = None) 
         )
     frames = _checked_frames(entries, num_joints, str(path), num_frames)
     return Predictions(document["joints"], UNITS, frames)
+
+
+def load_poses_json(path: Path, parse_constant):
+    """The parsed JSON of a poses / predictions file, through the readers' checks (a regular
+    file within ``FILE_LIMITS["poses"]``, at most ``MAX_NESTING`` levels deep: see
+    :mod:`mvgnn.data.readers._common`); their faults as :class:`PredictionsError`."""
+    from mvgnn.data.readers._common import load_json  # here: the readers import torch
+    from mvgnn.data.readers.errors import ReaderError
+
+    try:
+        return load_json(path, "poses", parse_constant=parse_constant)
+    except ReaderError as err:
+        raise PredictionsError(str(err)) from None
 
 
 def _reject_non_numbers(value, where: str) -> None:

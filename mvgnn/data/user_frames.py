@@ -27,7 +27,7 @@ from mvgnn.data.readers import (
     read_rig_or_shipped,
 )
 from mvgnn.data.real_evidence import evidence_from_people
-from mvgnn.geometry import Rig
+from mvgnn.geometry import Rig, RigWarning, check_rig
 from mvgnn.skeletons import get_skeleton
 
 __all__ = ["UserFrames", "UserRig", "frames_to_detections", "load_user_frames"]
@@ -79,6 +79,12 @@ class UserRig:
         source, rig_source: named in messages.
         dtype: float dtype of the cameras and pixel tables.
 
+    Before any frame the rig is checked (:func:`~mvgnn.geometry.sanity.check_rig`): a rig
+    whose scale says metres is converted to mm, with a warning; a camera of the rig that no
+    view of the detections names, cameras that are identical, far from the others, absurdly
+    distorted or blind to the capture space, and a capture space beyond human scale each get
+    one :class:`~mvgnn.geometry.sanity.RigWarning` naming the camera or the key.
+
     Attributes:
         names: the used cameras, in the rig's order; ``cameras`` their
             :class:`~mvgnn.geometry.Camera` ``[V]``; ``space_center``, ``space_size``.
@@ -87,7 +93,9 @@ class UserRig:
 
     Raises:
         ReaderError: a view that the rig lacks (naming the rig's cameras) or fewer than 2.
-        ValueError: a bad ``min_score``, ``space_center`` or ``space_size``.
+        ValueError: a bad ``min_score``, ``space_center`` or ``space_size`` (a
+            :class:`~mvgnn.geometry.sanity.RigScaleError` for a box that cannot hold a
+            person); a derived capture space whose search would exceed the memory budget.
     """
 
     def __init__(
@@ -118,24 +126,43 @@ class UserRig:
                 "cameras to triangulate from"
             )
         self.names = [rig.names[v] for v in used]
-        self.cameras = rig.cameras[torch.as_tensor(used)].to(dtype)
+        missing = [name for name in rig.names if name not in views]
+        if missing:
+            warnings.warn(
+                f"{source}: no detections for camera(s) {missing} of {rig_source} (the "
+                f"detections' views are {list(views)}); those cameras are left out: name the "
+                "views (folders, files) as the calibration's cameras to use them",
+                RigWarning,
+                stacklevel=3,
+            )
         self.skeleton, self.min_score = skeleton, float(min_score)
         self.source, self.dtype = str(source), dtype
-        if space_center is None or space_size is None:
+        if space_center is not None:
+            space_center = _space_vector(space_center, "space_center", positive=False)
+        if space_size is not None:
+            space_size = _space_vector(space_size, "space_size", positive=True)
+
+        def derive(cameras):
             from mvgnn.data.synthetic import capture_space_from_cameras
 
             try:
-                center, size = capture_space_from_cameras(self.cameras)
+                return capture_space_from_cameras(cameras)
             except ValueError as err:
                 raise ValueError(
                     f"load_user_frames: cannot infer the capture space of {rig_source} ({err}); "
                     "pass space_center and space_size (mm)"
                 ) from None
-        if space_center is not None:
-            center = _space_vector(space_center, "space_center", positive=False)
-        if space_size is not None:
-            size = _space_vector(space_size, "space_size", positive=True)
-        self.space_center, self.space_size = center, size
+
+        # Units (a rig in metres is converted), cameras, the capture box: before any frame.
+        checked = check_rig(
+            rig.cameras[torch.as_tensor(used)].to(dtype), self.names, source=rig_source,
+            space_center=space_center, space_size=space_size, derive_space=derive,
+            where="load_user_frames",
+        )  # fmt: skip
+        for message in checked.warnings:
+            warnings.warn(message, RigWarning, stacklevel=3)
+        self.cameras = checked.cameras
+        self.space_center, self.space_size = checked.space_center, checked.space_size
         self._sizes = self.cameras.image_size.cpu().double().numpy()  # [V, 2] (width, height)
         self._joints = get_skeleton(skeleton).joints
         self.dropped, self.first_dropped = 0, None

@@ -22,7 +22,7 @@ from mvgnn.data.readers import (
 from mvgnn.data.real_evidence import evidence_from_people
 from mvgnn.data.synthetic import capture_space_from_cameras
 from mvgnn.data.user_frames import frames_to_detections, load_user_frames
-from mvgnn.geometry import Rig
+from mvgnn.geometry import Rig, RigWarning
 from mvgnn.skeletons import get_skeleton
 
 CANONICAL = get_skeleton("canonical15")
@@ -203,7 +203,8 @@ def sequence_of(views, skeleton="coco17", frames=2, seed=3) -> DetectionSequence
 
 def test_views_are_matched_to_the_rig_by_name(rig):
     detections = sequence_of(["d", "b"])  # a subset of the rig, in another order
-    frames = load_user_frames(rig, detections, **SPACE)
+    with pytest.warns(RigWarning, match=re.escape("no detections for camera(s) ['a', 'c', 'e']")):
+        frames = load_user_frames(rig, detections, **SPACE)
     assert len(frames) == 2
     for frame, people_f in zip(frames, detections.frames, strict=True):
         assert frame.view_names == ["b", "d"] and frame.num_views == 2
@@ -233,7 +234,7 @@ def test_one_view_is_not_enough(rig):
 
 
 def test_joints_outside_the_image_are_dropped_with_one_warning(rig):
-    detections = sequence_of(["a", "b"], frames=3)
+    detections = sequence_of(NAMES, frames=3)
     left_hip, wrist = COCO.index("left_hip"), COCO.index("left_wrist")
     outside = [(0, 0, 0, left_hip, (-3.0, 100.0)), (1, 1, 1, 2, (1032.0, 100.0)),
                (2, 1, 0, wrist, (100.0, 776.0))]  # fmt: skip
@@ -242,9 +243,9 @@ def test_joints_outside_the_image_are_dropped_with_one_warning(rig):
     detections.frames[2][0][0, 3, :2] = [1031.5, 775.5]  # the last pixel: inside
     with pytest.warns(UserWarning, match=r"dets.json: 3 detected joint\(s\) lie outside") as info:
         frames = load_user_frames(rig, detections, **SPACE)
-    assert len([w for w in info if "outside" in str(w.message)]) == 1
+    assert len(info) == 1
     assert "frame 5, view 'a', person 0, left_hip at (-3.0, 100.0) px" in str(info[0].message)
-    inside = evidence_from_people([detections.frames[2][0], detections.frames[2][1]], "coco17")
+    inside = evidence_from_people(detections.frames[2], "coco17")
     assert frames[2].evidence.keypoints.shape[0] == inside.keypoints.shape[0] - 1
     for frame in frames:
         size = frame.cameras.image_size[frame.evidence.keypoint_view]
@@ -265,22 +266,24 @@ def test_joints_outside_the_image_are_dropped_with_one_warning(rig):
 def test_no_warning_when_every_joint_is_inside(rig):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        load_user_frames(rig, sequence_of(["a", "b"]), **SPACE)
+        load_user_frames(rig, sequence_of(NAMES), **SPACE)
 
 
+@pytest.mark.filterwarnings("ignore:.*no detections for camera:mvgnn.geometry.sanity.RigWarning")
 def test_the_capture_space_defaults_to_the_cameras_cover(rig):
     frames = load_user_frames(rig, sequence_of(["a", "c", "e"], frames=1))
     center, size = capture_space_from_cameras(rig.cameras[torch.tensor([0, 2, 4])])
     assert torch.equal(frames[0].space_center, center)
     assert torch.equal(frames[0].space_size, size)
-    frames = load_user_frames(rig, sequence_of(["a", "c"], frames=1), space_size=[1, 2, 3])
-    assert frames[0].space_size.tolist() == [1.0, 2.0, 3.0]
+    frames = load_user_frames(rig, sequence_of(NAMES, frames=1), space_size=[1000, 2000, 3000])
+    assert frames[0].space_size.tolist() == [1000.0, 2000.0, 3000.0]
     with pytest.raises(ValueError, match="space_size"):
-        load_user_frames(rig, sequence_of(["a", "c"]), space_center=[0, 0, 0], space_size=[1, 0, 1])
+        load_user_frames(rig, sequence_of(NAMES), space_center=[0, 0, 0], space_size=[1, 0, 1])
     with pytest.raises(ValueError, match="space_center"):
-        load_user_frames(rig, sequence_of(["a", "c"]), space_center=[0, 0], space_size=[1, 1, 1])
+        load_user_frames(rig, sequence_of(NAMES), space_center=[0, 0], space_size=[1, 1, 1])
 
 
+@pytest.mark.filterwarnings("ignore:.*no detections for camera:mvgnn.geometry.sanity.RigWarning")
 def test_paths_read_like_objects(rig, tmp_path):
     detections = sequence_of(["e", "a"])
     rig_file = write_rig_yaml(rig, tmp_path / "rig.yaml")

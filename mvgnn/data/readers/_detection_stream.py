@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from mvgnn.data.readers._common import refuse_special_file
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.skeletons import get_skeleton
 
@@ -55,6 +56,8 @@ TOOL_MAX_SCORE = 2.0
 #: How many files of each camera are opened up front to tell the skeleton (before the first
 #: frame is read); more only if none of them holds a person.
 SNIFF_FILES = 10
+#: The largest frame number (int64's): a file may number its frames from 0 to this.
+MAX_FRAME_NUMBER = 2**63 - 1
 _DIGITS = re.compile(r"\d+")
 _SPLIT_DIGITS = re.compile(r"(\d+)")
 _SHOWN_NUMBERS = 8
@@ -247,25 +250,46 @@ def sub_folders(folder: Path) -> list[Path]:
     return sorted(found, key=lambda p: natural_key(p.name))
 
 
-def files_ending(folder: Path, suffix: str) -> list[Path]:
-    """The non-hidden files of ``folder`` whose name ends with ``suffix``."""
+def _special_mode(entry: os.DirEntry) -> int | None:
+    """The ``st_mode`` of an entry that is neither a regular file nor a folder (a FIFO, a
+    device, a socket; a link followed), ``None`` for others and for a broken link."""
+    if entry.is_file() or entry.is_dir():
+        return None
+    try:
+        return entry.stat().st_mode
+    except OSError:
+        return None
+
+
+def files_ending(folder: Path, suffix: str, kind: str = "frame") -> list[Path]:
+    """The non-hidden files of ``folder`` whose name ends with ``suffix``; such a name on a
+    FIFO, a device or a socket raises :class:`ReaderError` naming it (it is never opened: a
+    FIFO would wait for a writer forever), as a file of ``kind`` (of
+    :data:`~mvgnn.data.readers._common.FILE_LIMITS`)."""
     try:
         entries = list(os.scandir(folder))
     except OSError as err:
         raise ReaderError(f"{folder}: cannot be read ({err.strerror})") from None
-    return [
-        Path(e.path)
-        for e in entries
-        if e.name.endswith(suffix) and not e.name.startswith(".") and e.is_file()
-    ]
+    found = []
+    for e in entries:
+        if not e.name.endswith(suffix) or e.name.startswith("."):
+            continue
+        if e.is_file():
+            found.append(Path(e.path))
+        elif (mode := _special_mode(e)) is not None:
+            refuse_special_file(e.path, mode, kind)
+    return found
 
 
 def has_file_ending(folder: Path, suffix: str) -> bool:
-    """Whether ``folder`` holds a non-hidden file ending with ``suffix`` (stops at the first)."""
+    """Whether ``folder`` holds a non-hidden file ending with ``suffix`` (stops at the first;
+    a FIFO, device or socket of such a name counts, for :func:`files_ending` to refuse)."""
     try:
         with os.scandir(folder) as entries:
             return any(
-                e.name.endswith(suffix) and not e.name.startswith(".") and e.is_file()
+                e.name.endswith(suffix)
+                and not e.name.startswith(".")
+                and (e.is_file() or _special_mode(e) is not None)
                 for e in entries
             )
     except OSError:
@@ -287,6 +311,11 @@ def number_files(folder: Path, files: Sequence[Path], suffix: str) -> dict[int, 
             plain.append(path)
             continue
         number = int(digits[-1])
+        if number > MAX_FRAME_NUMBER:
+            raise ReaderError(
+                f"{path}: frame number {digits[-1]} (the last digits of the name) is over "
+                f"{MAX_FRAME_NUMBER}, the largest frame number"
+            )
         if number in numbered:
             raise ReaderError(
                 f"{folder}: {numbered[number].name} and {path.name} both hold frame number "
@@ -302,6 +331,15 @@ def number_files(folder: Path, files: Sequence[Path], suffix: str) -> dict[int, 
     if plain:
         return dict(enumerate(plain))
     return dict(sorted(numbered.items()))
+
+
+def check_frame_number(number: int, where: str) -> None:
+    """Raise :class:`ReaderError` (``where``: the file and the field) unless ``number`` is a
+    frame number: an integer from 0 to :data:`MAX_FRAME_NUMBER`."""
+    if not 0 <= number <= MAX_FRAME_NUMBER:
+        raise ReaderError(
+            f"{where}: {number}, expected a frame number from 0 to {MAX_FRAME_NUMBER}"
+        )
 
 
 def select_views(available: Sequence[str], views: Sequence[str] | None, source) -> list[str]:

@@ -13,6 +13,7 @@ import re
 
 import numpy as np
 
+from mvgnn.data.readers._common import read_user_bytes
 from mvgnn.data.readers.errors import ReaderError
 
 __all__ = ["NumberStream"]
@@ -29,11 +30,7 @@ class NumberStream:
 
     def __init__(self, path: str | os.PathLike):
         self.path = os.fspath(path)
-        try:
-            with open(self.path, "rb") as f:
-                self._data = f.read()
-        except OSError as err:
-            raise ReaderError(f"{self.path}: cannot be read ({err.strerror})") from None
+        self._data = read_user_bytes(self.path, "text")
         tokens = self._data.split()
         try:
             values = np.array(tokens, dtype=np.float64)

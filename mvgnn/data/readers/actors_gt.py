@@ -14,9 +14,13 @@ so position ``i`` is the ``i``-th actor *present* in the ``.mat``.
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 
 import numpy as np
 
+from mvgnn.data.readers import _common
+from mvgnn.data.readers._common import open_user_file, read_npy_header, size_text
 from mvgnn.data.readers._safe_pickle import safe_load
 from mvgnn.data.readers.errors import ReaderError
 
@@ -74,13 +78,13 @@ def _joints(value, path, actor: int, frame: int) -> np.ndarray | None:
 def _mat_cells(path) -> list[list]:
     import scipy.io  # here, not at module level: scipy.io costs ~0.2 s to import
 
-    try:
-        f = open(path, "rb")
-    except OSError as err:
-        raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
-    with f:
+    with open_user_file(path, "ground truth") as f:
         try:
+            _check_unpacked_size(f, path)
+            f.seek(0)
             mat = scipy.io.loadmat(f)
+        except ReaderError:
+            raise
         except Exception as err:  # scipy raises many types (OSError, ValueError, struct.error)
             raise ReaderError(
                 f"{path}: not a readable MATLAB file ({type(err).__name__}: {err}); truncated?"
@@ -104,17 +108,46 @@ def _mat_cells(path) -> list[list]:
     return cells
 
 
+def _check_unpacked_size(f, path) -> None:
+    """Raise :class:`ReaderError` if the compressed variables of a MATLAB v5 file ``f``
+    unpack to more than ``FILE_LIMITS["ground truth"]`` bytes (scipy unpacks each whole):
+    the unpacked data are counted, never kept. Other versions are left to scipy."""
+    limit = _common.FILE_LIMITS["ground truth"]
+    header = f.read(128)
+    order = {b"IM": "<", b"MI": ">"}.get(header[126:128])
+    if len(header) < 128 or order is None:
+        return
+    total = 0
+    while len(tag := f.read(8)) == 8:
+        kind, count = struct.unpack(order + "II", tag)
+        if kind >> 16:  # small data element: the data sit in the tag
+            continue
+        if kind != 15:  # not miCOMPRESSED
+            f.seek(count, os.SEEK_CUR)
+            continue
+        unpack = zlib.decompressobj()
+        left = count
+        while left > 0 and not unpack.eof:
+            chunk = f.read(min(left, 1 << 20))
+            if not chunk:
+                break
+            left -= len(chunk)
+            while chunk and not unpack.eof:
+                total += len(unpack.decompress(chunk, 1 << 22))
+                chunk = unpack.unconsumed_tail
+                if total > limit:
+                    raise ReaderError(
+                        f"{path}: its compressed variables unpack to more than "
+                        f"{size_text(limit)}, over the limit for a ground-truth file "
+                        "(FILE_LIMITS['ground truth'] in mvgnn.data.readers._common)"
+                    )
+        f.seek(left, os.SEEK_CUR)
+
+
 def _npy_cells(path) -> list[list]:
     try:
-        with open(path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            read_header = {
-                (1, 0): np.lib.format.read_array_header_1_0,
-                (2, 0): np.lib.format.read_array_header_2_0,
-            }.get(version)
-            if read_header is None:
-                raise ReaderError(f"{path}: .npy format version {version} is not supported")
-            _, _, dtype = read_header(f)
+        with open_user_file(path, "ground truth") as f:
+            dtype = read_npy_header(f, path, os.fstat(f.fileno()).st_size)
             if dtype.hasobject:
                 # numpy stores object arrays as a pickle after the header; unpickle it with
                 # the restricted unpickler rather than np.load(allow_pickle=True).
@@ -122,6 +155,8 @@ def _npy_cells(path) -> list[list]:
             else:
                 f.seek(0)
                 array = np.load(f, allow_pickle=False)
+    except ReaderError:
+        raise
     except OSError as err:
         raise ReaderError(f"{path}: cannot be read ({err})") from None
     except ValueError as err:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from mvgnn.data.readers._common import read_user_text
 from mvgnn.data.readers.errors import ReaderError
 
 __all__ = ["Y_UP_TO_Z_UP", "AsfBone", "AsfSkeleton", "MotionClip", "read_amc", "read_asf"]
@@ -154,11 +155,7 @@ class MotionClip:
 
 # --- ASF ------------------------------------------------------------------------------------
 def _read_lines(path) -> list[str]:
-    try:
-        with open(path, encoding="latin-1") as f:
-            return f.read().splitlines()
-    except OSError as err:
-        raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
+    return read_user_text(path, "mocap", encoding="latin-1").splitlines()
 
 
 def _floats(tokens: list[str], n: int, path, lineno: int, what: str) -> np.ndarray:

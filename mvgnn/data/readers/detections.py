@@ -53,7 +53,8 @@ read whole when opened; a fault in one view of one frame is a problem of that fr
   person a list of ``J`` rows ``[x, y, score]``. A view where no one was detected holds
   ``[]`` or is left out (either way it is an empty ``[0, J, 3]`` in the frame, not absent).
   ``"index"`` (an integer, optional) is the frame's number in the
-  user's sequence (default: its position in the list); numbers must be unique.
+  user's sequence (default: its position in the list); numbers must be unique, from 0 to
+  :data:`~mvgnn.data.readers._detection_stream.MAX_FRAME_NUMBER`.
 
 Scores slightly above 1 are read as 1 up to ``max_score``: by default
 :data:`MAX_CLAMPED_SCORE` in the mvgnn JSON (OpenPose writes up to about 1.02),
@@ -83,6 +84,7 @@ from mvgnn.data.readers._detection_stream import (
     DetectionFrame,
     DetectionStream,
     FrameProblem,
+    check_frame_number,
     check_max_score,
     check_skeleton_argument,
     checked_joints,
@@ -332,6 +334,7 @@ def _open_mvgnn_json(
         number = entry.get(_INDEX_KEY, f)
         if not isinstance(number, int) or isinstance(number, bool):
             raise ReaderError(f"{where}['index']: expected an integer, got {short(number)}")
+        check_frame_number(number, f"{where}['index']")
         if number in seen:
             raise ReaderError(
                 f"{where}['index']: {number} repeats frames[{seen[number]}], expected unique "
@@ -390,7 +393,7 @@ def open_detections(
         else:
             raise _unknown_folder(path)
     else:
-        stream = _open_mvgnn_json(path, load_json(path), skeleton, views, max_score)
+        stream = _open_mvgnn_json(path, load_json(path, "detections"), skeleton, views, max_score)
     stream.strict = bool(strict)
     return stream
 

@@ -61,7 +61,7 @@ def read_4dassoc_calibration(path: str | os.PathLike, *, dtype: torch.dtype = to
     ``RT`` is world -> camera in metres; ``t`` is converted to mm. The cameras keep the
     file's order and names. ``distCoeff`` (OpenCV order, optional) defaults to zeros.
     """
-    data = load_json(path)
+    data = load_json(path, "calibration")
     if not isinstance(data, Mapping) or not data:
         raise ReaderError(f"{path}: expected a JSON object of cameras {{name: {{K, RT, ...}}}}")
     cameras, names = [], []

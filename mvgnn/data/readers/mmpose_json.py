@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from mvgnn.data.readers._common import load_json
+from mvgnn.data.readers import _common
 from mvgnn.data.readers._detection_stream import (
     DETECTION_SKELETONS,
     TOOL_MAX_SCORE,
@@ -42,6 +42,7 @@ from mvgnn.data.readers._detection_stream import (
     FrameProblem,
     SkeletonChoice,
     camera_files_stream,
+    check_frame_number,
     check_max_score,
     check_skeleton_argument,
     checked_joints,
@@ -72,6 +73,11 @@ MMPOSE_JOINTS = {
     get_skeleton(name).num_joints: name for name in ("coco17", "halpe26", "coco_wholebody133")
 }
 _VIDEO = 'a list of frames {"frame_id", "instances"}'
+
+
+def load_json(path: Path):
+    """One image's predictions, parsed (within the limit of a per-frame file)."""
+    return _common.load_json(path, "frame")
 
 
 def _unwrapped(data):
@@ -197,7 +203,7 @@ def _first_count(instances) -> int | None:
 
 # --- videos -----------------------------------------------------------------------------------
 def _open_videos(folder: Path, skeleton, views, max_score: float) -> DetectionStream:
-    files = sorted(files_ending(folder, _SUFFIX), key=lambda p: natural_key(p.name))
+    files = sorted(files_ending(folder, _SUFFIX, "detections"), key=lambda p: natural_key(p.name))
     cameras = {p.name[: -len(_SUFFIX)]: p for p in files}
     names = select_views(list(cameras), views, folder)
     choice = SkeletonChoice(skeleton, True) if skeleton is not None else None
@@ -227,7 +233,7 @@ def _open_videos(folder: Path, skeleton, views, max_score: float) -> DetectionSt
 def _video_frames(path: Path) -> dict[int, Any]:
     """``frame_id`` -> the raw instances of one video's predictions, checked for the
     layout (a :class:`ReaderError` for a file that is not one video's predictions)."""
-    data = load_json(path)
+    data = _common.load_json(path, "detections")
     frames = _unwrapped(data)
     if not isinstance(frames, list) or not frames:
         if isinstance(data, Mapping) and "skeleton" in data and "frames" in data:
@@ -250,6 +256,7 @@ def _video_frames(path: Path) -> dict[int, Any]:
         number = entry["frame_id"]
         if not isinstance(number, int) or isinstance(number, bool):
             raise ReaderError(f"{where}['frame_id']: expected an integer, got {short(number)}")
+        check_frame_number(number, f"{where}['frame_id']")
         if number in out:
             raise ReaderError(f"{where}['frame_id']: {number} repeats, expected unique frame ids")
         out[number] = entry["instances"]

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mvgnn.data.readers._common import load_json
+from mvgnn.data.readers import _common
 from mvgnn.data.readers._detection_stream import (
     TOOL_MAX_SCORE,
     DetectionFrame,
@@ -104,6 +104,11 @@ def open_openpose_folder(
         skeleton, _first_count, OPENPOSE_VALUES, "values",
         lambda path, choice: read_openpose_file(path, choice, max_score),
     )  # fmt: skip
+
+
+def load_json(path: Path):
+    """One frame's file, parsed (within the limit of a per-frame file)."""
+    return _common.load_json(path, "frame")
 
 
 def _first_count(path: Path) -> int | None:

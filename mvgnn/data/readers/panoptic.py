@@ -62,7 +62,7 @@ def read_panoptic_calibration(
 
     ``t`` is converted from cm to mm; ``image_size`` is the camera's ``resolution``.
     """
-    data = load_json(path)
+    data = load_json(path, "calibration")
     if not isinstance(data, Mapping) or not isinstance(data.get("cameras"), list):
         raise ReaderError(f"{path}: expected a JSON object with a list 'cameras'")
     entries = {}
@@ -108,7 +108,7 @@ class PanopticBodies:
 
 def read_panoptic_poses(path: str | os.PathLike, *, z_up: bool = False) -> PanopticBodies:
     """The bodies of a ``body3DScene_<frame>.json`` file, in mm."""
-    data = load_json(path)
+    data = load_json(path, "frame")
     if not isinstance(data, Mapping) or not isinstance(data.get("bodies"), list):
         raise ReaderError(f"{path}: expected a JSON object with a list 'bodies'")
     ids, joints, conf = [], [], []

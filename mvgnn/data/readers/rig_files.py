@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 
 from mvgnn.assets import SHIPPED_RIGS, rig_path
-from mvgnn.data.readers._common import load_json, write_text_atomically
+from mvgnn.data.readers._common import load_json, load_yaml, write_text_atomically
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.data.readers.four_d_association import read_4dassoc_calibration
 from mvgnn.data.readers.panoptic import PANOPTIC_HD_CAMERAS, read_panoptic_calibration
@@ -46,18 +46,8 @@ _YAML_SUFFIXES = (".yaml", ".yml")
 
 def _load(path) -> object:
     if Path(path).suffix.lower() in _YAML_SUFFIXES:
-        import yaml  # here: only YAML rigs need it
-
-        try:
-            with open(path, encoding="utf-8") as f:
-                return yaml.safe_load(f)
-        except OSError as err:
-            raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
-        except yaml.YAMLError as err:
-            mark = getattr(err, "problem_mark", None)
-            where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-            raise ReaderError(f"{path}: {where}not valid YAML ({err})") from None
-    return load_json(path)
+        return load_yaml(path, "calibration")
+    return load_json(path, "calibration")
 
 
 def read_rig_file(path: str | os.PathLike, *, dtype: torch.dtype = torch.float32) -> Rig:
@@ -72,7 +62,7 @@ def detect_rig_format(path: str | os.PathLike) -> str:
     """Which of :data:`RIG_FORMATS` the file is (by its keys, not its name)."""
     if Path(path).suffix.lower() in _YAML_SUFFIXES:
         return "mvgnn"
-    return _format_of(load_json(path), path)
+    return _format_of(load_json(path, "calibration"), path)
 
 
 def _format_of(data, path) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from mvgnn.assets import SHIPPED_RIGS
-from mvgnn.data.readers._common import load_json, make_camera, numeric_field
+from mvgnn.data.readers._common import load_json, make_camera, numeric_field, open_user_file
 from mvgnn.data.readers._safe_pickle import safe_load
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.geometry import Rig
@@ -50,7 +50,7 @@ def read_voxelpose_calibration(
     The camera centre ``T`` becomes ``t = -R T``; ``k`` and ``p`` become OpenCV's
     ``dist = (k1, k2, p1, p2, k3)`` (VoxelPose's projection uses the same model).
     """
-    data = load_json(path)
+    data = load_json(path, "calibration")
     if not isinstance(data, Mapping) or not data:
         raise ReaderError(f"{path}: expected a JSON object of cameras {{name: {{R, T, fx, ...}}}}")
     sizes = _image_sizes(image_size, list(data), path)
@@ -114,7 +114,7 @@ def read_voxelpose_predictions(path: str | os.PathLike) -> dict[tuple[int, int],
     hostile file cannot run code.
     """
     try:
-        with open(path, "rb") as f:
+        with open_user_file(path, "pickle") as f:
             data = safe_load(f, str(path))
     except OSError as err:
         raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
