@@ -31,6 +31,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvgnn.checkpoints import checkpoint_file, load_module, shipped_checkpoint
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.models.descriptors import frame_features
@@ -54,6 +55,18 @@ __all__ = [
     "shipped_checkpoint",
     "threshold_cache_dir",
 ]
+
+#: How far outside its frame's capture space a person's centre may lie (mm) and be kept:
+#: a margin for a person at the box's edge whose centre the triangulation places beyond it.
+OUTSIDE_SPACE_MM = 500.0
+
+
+def _in_space(centres: Tensor, space_center, space_size, margin: float) -> Tensor:
+    """``[P]`` bool: ``centres [P, 3]`` (mm) within ``margin`` of the box."""
+    center = torch.as_tensor(space_center, dtype=centres.dtype).reshape(3)
+    half = torch.as_tensor(space_size, dtype=centres.dtype).reshape(3) / 2 + margin
+    return ((centres - center).abs() <= half).all(-1)
+
 
 #: The pipeline preset every app and :meth:`PosePipeline.shipped` run by default: the file
 #: ``conf/pipeline/default.yaml``, which names the chain (its ``defaults`` list).
@@ -199,6 +212,11 @@ class PosePipeline:
         milliseconds of each localisation stage; ``source``: the frame's evidence features
         where the caller has them (default: built here, timed as ``evidence``).
 
+        A centre more than :data:`OUTSIDE_SPACE_MM` outside the frame's capture space is
+        dropped: the space is where people are (given, or what two cameras see), and a
+        centre far outside it comes of candidates that do not belong together (a camera
+        whose calibration is off puts its rays' crossings hundreds of metres away).
+
         Raises:
             ValueError: when ``frame`` has fewer than two views: a centre is triangulated
                 from two views or more, so nobody could ever be found (an empty answer
@@ -223,7 +241,9 @@ class PosePipeline:
                 centres, scores = refined.centres, refined.scores
                 ms["refine_centres"] = 1e3 * (time.perf_counter() - start)
         dtype = frame.cameras.dtype
-        return centres.to(dtype).reshape(-1, 3), scores.to(dtype).reshape(-1), ms
+        centres, scores = centres.to(dtype).reshape(-1, 3), scores.to(dtype).reshape(-1)
+        inside = _in_space(centres, frame.space_center, frame.space_size, OUTSIDE_SPACE_MM)
+        return centres[inside], scores[inside], ms
 
     def poses_at(
         self,
@@ -334,21 +354,6 @@ REFINERS = {
     "crg": "mvgnn.models.crg.CRGModule",
     "mlp_baseline": "mvgnn.models.mlp_baseline.MLPBaselineModule",
 }
-
-
-def shipped_checkpoint(value: str, default: str, key: str = "checkpoint") -> str:
-    """``value`` (the setting ``key``) as a checkpoint path: ``"shipped"`` is the packaged
-    ``default`` module, ``"shipped:NAME"`` the packaged module NAME
-    (:data:`mvgnn.assets.SHIPPED_CHECKPOINTS`), anything else a path."""
-    value = str(value)
-    if value == "shipped" or value.startswith("shipped:"):
-        from mvgnn.assets import checkpoint_path
-
-        try:
-            return str(checkpoint_path(default if value == "shipped" else value[8:]))
-        except KeyError as err:
-            raise ValueError(f"{key}: {err.args[0]}") from None
-    return value
 
 
 # --- presets ---------------------------------------------------------------------------------
@@ -871,7 +876,9 @@ def build_pipeline(
     * ``torch_threads``: the intra-op threads each frame runs with (default 1; None: the
       caller's), see :class:`PosePipeline`; the build runs with them too.
 
-    A checkpoint may be ``shipped`` / ``shipped:NAME`` (:func:`shipped_checkpoint`).
+    A checkpoint is a local file or ``shipped`` / ``shipped:NAME``
+    (:func:`~mvgnn.checkpoints.shipped_checkpoint`), loaded by
+    :func:`~mvgnn.checkpoints.load_module` (a URL is refused unread).
     Errors name the key that is wrong.
     """
     unknown = set(settings) - set(PIPELINE_KEYS)
@@ -911,8 +918,9 @@ def _build(settings: dict, validation_frames, threads: int | None) -> PosePipeli
             raise ValueError("prg_checkpoint: PRG refines initial poses; set an estimator")
         from mvgnn.models.prg import PRGModule
 
-        path = shipped_checkpoint(get("prg_checkpoint"), "prg", "prg_checkpoint")
-        prg = PRGModule.load_from_checkpoint(path, map_location="cpu").eval()
+        prg = load_module(
+            get("prg_checkpoint"), PRGModule, "prg_checkpoint", shipped_default="prg"
+        ).eval()
         if get("person_threshold") is not None:
             value = get("person_threshold")
             if isinstance(value, str) or not 0.0 <= float(value) <= 1.0:
@@ -967,8 +975,8 @@ def _matcher(name: str, checkpoint: str | None):
     if name == "learned":
         if not checkpoint:
             raise ValueError("mmg_checkpoint: required with matcher=learned (or pick a baseline)")
-        path = shipped_checkpoint(checkpoint, "mmg", "mmg_checkpoint")
-        module = MMGModule.load_from_checkpoint(path)
+        path = str(checkpoint_file(checkpoint, "mmg_checkpoint", shipped_default="mmg"))
+        module = load_module(path, MMGModule, "mmg_checkpoint")
     else:
         module = MMGModule(matcher=name)
     return module.eval(), path
@@ -983,8 +991,9 @@ def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
         return None
     if name not in REFINERS:
         raise ValueError(f"refiner: {name!r} is not one of {sorted(REFINERS)}")
-    path = shipped_checkpoint(checkpoint, name, "refiner_checkpoint")
-    module = get_class(REFINERS[name]).load_from_checkpoint(path).eval()
+    module = load_module(
+        checkpoint, get_class(REFINERS[name]), "refiner_checkpoint", shipped_default=name
+    ).eval()
     overrides = {k: v for k, v in (search or {}).items() if v is not None}
     unknown = set(overrides) - set(SEARCH_DEFAULTS)
     if unknown:

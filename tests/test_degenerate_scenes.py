@@ -230,10 +230,10 @@ def test_people_outside_the_capture_space_give_defined_outputs(chains, two_peopl
     half = frame.space_size / 2
     assert ((roots - frame.space_center).abs() > half).any(-1).all()
     _defined(chains[chain](frame))
-    if chain == "epipolar":  # no refiner: localising never reads the box
-        moved, _, _ = chains[chain].centres(frame)
-        inside, _, _ = chains[chain].centres(two_people)
-        torch.testing.assert_close(moved, inside)
+    # A centre more than OUTSIDE_SPACE_MM outside the box is dropped: nobody is reported.
+    moved, scores, _ = chains[chain].centres(frame)
+    inside, _, _ = chains[chain].centres(two_people)
+    assert moved.shape == (0, 3) and scores.shape == (0,) and len(inside) >= 1
 
 
 @pytest.mark.parametrize("chain", CHAINS)

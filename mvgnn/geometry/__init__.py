@@ -1,5 +1,6 @@
 """Batched multi-view geometry in torch: camera model, projection, epipolar geometry,
-triangulation. Imports nothing else of mvgnn."""
+triangulation, and the checks that a rig is at human scale and in millimetres
+(:mod:`mvgnn.geometry.sanity`). Imports nothing else of mvgnn."""
 
 from mvgnn.geometry.camera import Camera, CameraError, Rig, look_at_rotation
 from mvgnn.geometry.epipolar import (
@@ -19,6 +20,14 @@ from mvgnn.geometry.projection import (
     undistort_points,
     world_to_camera,
 )
+from mvgnn.geometry.sanity import (
+    BudgetError,
+    RigCheck,
+    RigScaleError,
+    RigWarning,
+    check_budget,
+    check_rig,
+)
 from mvgnn.geometry.triangulation import (
     MidpointTriangulation,
     RobustTriangulation,
@@ -30,13 +39,19 @@ from mvgnn.geometry.triangulation import (
 )
 
 __all__ = [
+    "BudgetError",
     "Camera",
     "CameraError",
     "MidpointTriangulation",
     "Rays",
     "Rig",
+    "RigCheck",
+    "RigScaleError",
+    "RigWarning",
     "RobustTriangulation",
     "Triangulation",
+    "check_budget",
+    "check_rig",
     "distort_normalized",
     "epipolar_distance",
     "epipolar_distance_from_matrix",

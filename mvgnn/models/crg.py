@@ -39,21 +39,26 @@ from mvgnn.data.features import FeatureSource, sample_reads
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
-from mvgnn.geometry import in_image, pixel_rays, project
+from mvgnn.geometry import BudgetError, in_image, pixel_rays, project
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets
 from mvgnn.models.search import (
+    MAX_SEARCH_LEVELS,
     SearchResult,
+    ball_lattice_size,
     coarse_to_fine_search,
     cube_search,
     ray_pair_seeds,
+    search_level_count,
+    search_levels,
     weighted_mean_refinement,
 )
 from mvgnn.nn import EdgeConvE
 from mvgnn.skeletons import mid_hip
 
 __all__ = [
+    "MAX_QUERIES_PER_PROPOSAL",
     "SEARCH_DEFAULTS",
     "CRGModule",
     "CRGNet",
@@ -61,6 +66,7 @@ __all__ = [
     "candidate_rays",
     "centre_target",
     "check_search_settings",
+    "check_search_size",
     "query_batch",
     "query_tensors",
     "sample_training_queries",
@@ -97,6 +103,14 @@ MEAN_CANDIDATE_FRACTION = 0.5
 #: Whose rays pair into seeds: the 2D centre candidates the matcher left unmatched, or all.
 SEED_RAYS = ("unmatched", "all")
 _NON_NUMERIC_KEYS = ("mode", "pair_seed_rays", "pair_seed_refine")
+#: A search that would score more 3D points than this per proposal (all its levels, or its
+#: cube, or the weighted mean's ball) is refused: the paper's search scores 198 per
+#: proposal, the official cube 512, the realtime chain's 19 + 81; at ~10-20 us a query on one
+#: CPU core, 100,000 is 1-2 s a person a frame.
+MAX_QUERIES_PER_PROPOSAL = 100_000
+#: The longest capture space (mm) a ray of the official search crosses, for its budget: the
+#: diagonal of the largest human-scale box (100 m, :data:`mvgnn.geometry.sanity.MAX_SPACE_MM`).
+RAY_LENGTH_MM = 100_000.0
 
 
 def check_search_settings(settings: Mapping, where: str = "model.search") -> None:
@@ -110,7 +124,9 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
     ``pair_seed_gap`` >= 0 mm (0: no seeds), ``pair_seed_rays`` one of :data:`SEED_RAYS`,
     ``pair_seed_refine`` a bool,
     ``mean_radius`` >= 0 mm (0: no :func:`~mvgnn.models.search.weighted_mean_refinement`),
-    ``mean_step`` > 0 mm and ``mean_power`` > 0.
+    ``mean_step`` > 0 mm and ``mean_power`` > 0; every number finite. Then the search's size
+    (:func:`check_search_size`): at most :data:`MAX_QUERIES_PER_PROPOSAL` queries per
+    proposal, a :class:`~mvgnn.geometry.sanity.BudgetError` (a ``ValueError``) otherwise.
     """
     s = settings
     if s["mode"] not in SEARCH_MODES:
@@ -127,6 +143,8 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
         value = s[key]
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value):
             raise ValueError(f"{where}.{key}: {value!r} is not a number")
+        if not math.isfinite(value):
+            raise ValueError(f"{where}.{key}: {value!r} is not a finite number")
     rules = [
         ("tau0", s["tau0"] > 0, "> 0 mm"),
         ("eps", s["eps"] > 0, "> 0 mm"),
@@ -153,6 +171,65 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
             f"{where}.eps: {s['eps']} mm is larger than {where}.tau0 ({s['tau0']} mm): the "
             "search would stop before its first refinement; expected eps <= tau0"
         )
+    check_search_size(s, where)
+
+
+def check_search_size(settings: Mapping, where: str = "model.search") -> None:
+    """Raise :class:`~mvgnn.geometry.sanity.BudgetError` naming ``where.<key>`` and the number
+    when the search of ``settings`` (ranges already checked) would score more than
+    :data:`MAX_QUERIES_PER_PROPOSAL` points per proposal, or make more than
+    :data:`~mvgnn.models.search.MAX_SEARCH_LEVELS` levels. Counted, never built: the paper's
+    levels (:func:`~mvgnn.models.search.ball_lattice_size` of each), the official cube and
+    the points of a ray through a 100 m box, the weighted mean's ball."""
+    s, budget = settings, MAX_QUERIES_PER_PROPOSAL
+    over = f"over the budget of {budget:,} queries per proposal"
+    if s["mode"] == "paper":
+        count = search_level_count(s["tau0"], s["step_factor"], s["eps"])
+        if count > MAX_SEARCH_LEVELS:
+            raise BudgetError(
+                f"{where}.eps: {s['eps']:g} mm from tau0 {s['tau0']:g} mm at step_factor "
+                f"{s['step_factor']:g} makes {count:.3g} levels, over the limit of "
+                f"{MAX_SEARCH_LEVELS}"
+            )
+        levels = search_levels(s["r0"], s["tau0"], s["radius_factor"], s["step_factor"], s["eps"])
+        sizes = [ball_lattice_size(radius, step) for radius, step in levels]
+        total = sum(sizes)
+        if sizes[0] > budget:  # the first ball alone: r0 against tau0
+            raise BudgetError(
+                f"{where}.r0: {s['r0']:g} mm at {where}.tau0 {s['tau0']:g} mm makes a first "
+                f"level of ~{sizes[0]:.3g} queries per proposal (~{total:.3g} over "
+                f"{len(levels)} level{'s' if len(levels) > 1 else ''}), {over}"
+            )
+        if total > budget:  # the later levels: the balls shrink slower than the steps
+            worst = max(range(len(sizes)), key=sizes.__getitem__)
+            radius, step = levels[worst]
+            raise BudgetError(
+                f"{where}.eps: {s['eps']:g} mm makes {len(levels)} levels and ~{total:.3g} "
+                f"queries per proposal, {over} (level {worst + 1}: a ball of radius "
+                f"{radius:.4g} mm at step {step:.4g} mm, ~{sizes[worst]:.3g} points; r0 "
+                f"{s['r0']:g} mm, tau0 {s['tau0']:g} mm, radius_factor {s['radius_factor']:g}, "
+                f"step_factor {s['step_factor']:g})"
+            )
+    else:
+        cube = float(s["cube_points"]) ** 3
+        if cube > budget:
+            raise BudgetError(
+                f"{where}.cube_points: {s['cube_points']:g} makes {s['cube_points']:g}^3 = "
+                f"{cube:.3g} queries per proposal, {over}"
+            )
+        along = RAY_LENGTH_MM / s["ray_step"]
+        if along > budget:
+            raise BudgetError(
+                f"{where}.ray_step: {s['ray_step']:g} mm puts up to ~{along:.3g} queries on each "
+                f"ray through a {RAY_LENGTH_MM / 1000:g} m capture space, {over}"
+            )
+    if s["mean_radius"] > 0:
+        ball = ball_lattice_size(s["mean_radius"], s["mean_step"])
+        if ball > budget:
+            raise BudgetError(
+                f"{where}.mean_radius: {s['mean_radius']:g} mm at mean_step {s['mean_step']:g} mm "
+                f"makes a ball of ~{ball:.3g} queries per centre, {over}"
+            )
 
 
 def _cpp_compiler() -> str | None:
