@@ -26,6 +26,7 @@ frames: null            # at most this many test frames (null: all)
 views: null             # evaluate with only these views of each frame (names or indices; null: all)
 oracle_centres: false   # poses at the ground-truth roots (the pose stage alone, Table 4)
 progress: true          # progress over the frames: bars on a terminal, else a log line every 10 %
+overwrite: false        # true: replace an earlier run's outputs in the same run directory (hydra.run.dir); false: refuse
 # From the estimators' canonical15 joints to the ground truth's where they differ; on Shelf
 # the head rule is fixed in advance: 4D-Association's, from the shoulders and head centre
 # (null: none, for ground truth in the estimators' joints).

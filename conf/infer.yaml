@@ -23,6 +23,7 @@ min_score: 0.05         # 2D joints scoring below it are dropped (OpenPose write
 space_center: null      # capture box (mm); null with space_size: derived from the cameras
 space_size: null        # its size (mm, 3 numbers; null with space_center: derived from the cameras)
 output: poses.json      # under the run directory
+overwrite: false        # true: replace an earlier run's outputs in the same run directory (hydra.run.dir); false: refuse
 output_skeleton: canonical15  # joints of the written poses: canonical15, shelf14, coco17, body25, panoptic15, h36m17
 fps: null               # frames per second, written into poses.json (null: the detections' own, if they say)
 pictures: 3             # frames drawn, evenly spaced over the sequence (0: none)

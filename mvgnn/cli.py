@@ -417,6 +417,8 @@ def _is_user_error(err: BaseException) -> bool:
             PermissionError, OmegaConfBaseException)  # fmt: skip
     if isinstance(err, user):
         return True
+    if isinstance(err, OSError) and err.filename is not None:
+        return True  # a file that cannot be read or written (a full disk, ulimit -f): named
     from hydra.errors import InstantiationException
 
     return isinstance(err, InstantiationException) and _is_user_error_cause(err)
@@ -666,10 +668,12 @@ def _usage_error(prog: str, message: str, err: BaseException | None = None):
     raise SystemExit(USAGE_ERROR)
 
 
-def _check_command_line(app: AppConfig, config_name: str, args) -> None:
+def _check_command_line(app: AppConfig, config_name: str, args, outputs=None) -> None:
     """Exit with status 2 (one line) on what is wrong with the command line, before Hydra
     makes a run directory: the override syntax; in a single run also the composition, the
-    required keys and the types (a sweep's jobs are checked each in its run)."""
+    required keys, the types and (``outputs``: ``cfg -> (files, folders)`` the run writes)
+    a run folder holding an earlier run's outputs without ``overwrite=true`` (a sweep's
+    jobs are checked each in its run)."""
     problem = _parse_problem(args.overrides)
     if problem:
         _usage_error(app.prog, problem)
@@ -691,6 +695,29 @@ def _check_command_line(app: AppConfig, config_name: str, args) -> None:
     problems = config_problems(cfg, app)
     if problems:
         _usage_error(app.prog, "; ".join(problems))
+    if outputs is not None and not cfg.get("overwrite", False):
+        earlier = _earlier_run(cfg, outputs)
+        if earlier:
+            _usage_error(app.prog, earlier)
+
+
+def _earlier_run(cfg, outputs: Callable) -> str | None:
+    """The refusal of a run into a folder that holds an earlier run's outputs, told before
+    Hydra writes its ``.hydra`` files there (which would then name this run beside the
+    earlier run's outputs); None where the folder is new or cannot be told yet."""
+    from pathlib import Path
+
+    from mvgnn.io.run_folder import earlier_outputs, refusal
+
+    try:
+        folder = Path(str(cfg.hydra.run.dir))
+    except Exception:  # an interpolation only the running job can resolve
+        return None
+    if not folder.is_dir():
+        return None
+    files, folders = outputs(cfg)
+    earlier = earlier_outputs(folder, files=files, folders=folders)
+    return refusal(folder, earlier) if earlier else None
 
 
 def _log_to_files(prog: str, message: str, err: BaseException) -> list[str]:
@@ -720,6 +747,7 @@ def _task(app: AppConfig, function: Callable, check: bool = True):
         except Exception as err:
             message = user_message(err)
             paths = _log_to_files(app.prog, message or f"{type(err).__name__}: {err}", err)
+            _mark_failed(cfg, app.prog, message or f"{type(err).__name__}: {err}", paths)
             if message is None or _full_error():
                 raise
             from hydra.core.hydra_config import HydraConfig
@@ -739,6 +767,18 @@ def _task(app: AppConfig, function: Callable, check: bool = True):
     return task
 
 
+def _mark_failed(cfg, prog: str, message: str, logs: list[str]) -> None:
+    """The run folder's ``FAILED`` marker (:func:`mvgnn.io.run_folder.mark_failed`): a run
+    that ended in an error says so where its outputs would be."""
+    from mvgnn.io.run_folder import mark_failed
+
+    try:
+        folder = cfg.paths.output_dir
+    except Exception:  # no run folder (a config without paths, or one Hydra did not resolve)
+        return
+    mark_failed(folder, f"{prog}: error: {message}" + (f"\nlog: {logs[0]}" if logs else ""))
+
+
 def _job_error_class():
     from hydra.errors import CompactHydraException
 
@@ -749,9 +789,12 @@ def _job_error_class():
     return JobError
 
 
-def run_app(config_name: str, function: Callable) -> None:
+def run_app(config_name: str, function: Callable, outputs: Callable | None = None) -> None:
     """``mvgnn-<config_name>``: ``function(cfg)`` as a ``@hydra.main`` app of
     ``conf/<config_name>.yaml``, with this module's ``--help``, checks and errors.
+
+    ``outputs``: ``cfg -> (files, folders)`` the app writes into its run folder, refused
+    (status 2) where the folder holds them from an earlier run and ``overwrite`` is not true.
 
     Exit statuses: 0 done; 2 a bad command line (a key unknown, required or of the wrong
     type, an option or an override Hydra cannot read), reported before anything runs; 1 an
@@ -769,7 +812,7 @@ def run_app(config_name: str, function: Callable) -> None:
     hydra_only = (other, args.hydra_help, args.cfg, args.info, args.shell_completion,
                   args.experimental_rerun)  # fmt: skip
     if not any(hydra_only):
-        _check_command_line(app, config_name, args)
+        _check_command_line(app, config_name, args, outputs)
     import hydra
 
     main = hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)

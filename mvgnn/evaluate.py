@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import logging
-from pathlib import Path
 
 from omegaconf import DictConfig
 
@@ -32,8 +31,11 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
 
     from mvgnn.data.predictions import write_predictions
     from mvgnn.evaluation import localization_metrics, pose_metrics, with_centre_labels
+    from mvgnn.io.run_folder import claim_outputs, writing
     from mvgnn.pipeline import ValidationScenes, build_pipeline, pipeline_settings
 
+    if cfg.get("frames") is not None and int(cfg.frames) < 1:
+        raise ValueError(f"frames: {cfg.frames}, expected at least 1 test frame (or null: all)")
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     if cfg.get("seed") is not None:
@@ -41,6 +43,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate(cfg.data)
     settings = pipeline_settings(cfg)  # a checkpoints file is put in here
     pipeline = build_pipeline(settings, validation_frames=ValidationScenes.of_data(datamodule))
+    out = claim_outputs(cfg.paths.output_dir, files=run_outputs(cfg)[0],
+                        overwrite=bool(cfg.get("overwrite", False)))  # fmt: skip
     matcher, refiner, estimator = pipeline.matcher, pipeline.refiner, pipeline.estimator
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
@@ -52,7 +56,6 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     frames = [with_centre_labels(f) if f.poses is not None else f for f in frames]
     bar = bool(cfg.get("progress", False))
     metrics = localization_metrics(frames, matcher, refiner, show_progress=bar)
-    out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     if estimator is not None:
         poses = pose_metrics(
@@ -62,7 +65,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         metrics |= {k: v for k, v in poses.metrics.items() if k != "ms_per_frame"}
         metrics["pose_ms_per_frame"] = poses.metrics["ms_per_frame"]
         joints = frames[0].pose_joints if frames else "canonical15"
-        write_predictions(out / "predictions.json", poses.predictions, joints=joints)
+        with writing(out / "predictions.json"):
+            write_predictions(out / "predictions.json", poses.predictions, joints=joints)
         if poses.pcp is not None:
             log.info("Shelf PCP3D:\n%s", poses.pcp)
     learned = matcher.hparams.matcher == "learned"
@@ -82,7 +86,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         "views": None if cfg.get("views") is None else [str(v) for v in cfg.views],
         "metrics": metrics,
     }
-    (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
+    with writing(out / "metrics.json"):
+        (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
     keys = ["AP@25", "AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1"]
     log.info("%d frames: %s", len(frames), ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
     if refiner is not None:
@@ -91,6 +96,11 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         keys = ["pose/mAP", "pose/mAR", "pose/MPJPE", "initial/MPJPE"]
         log.info("poses: %s", ", ".join(f"{k} {metrics[k]:.2f}" for k in keys))
     return metrics
+
+
+def run_outputs(cfg) -> tuple[list[str], list[str]]:
+    """The files and folders ``evaluate`` writes into its run folder."""
+    return ["metrics.json", "predictions.json"], []
 
 
 def _subset_views(frame, views: list):
@@ -116,7 +126,7 @@ def main() -> None:
     def _run(cfg: DictConfig) -> float:
         return evaluate(cfg)["mAP"]
 
-    run_app("eval", _run)
+    run_app("eval", _run, outputs=run_outputs)
 
 
 if __name__ == "__main__":

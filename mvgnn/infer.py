@@ -57,12 +57,16 @@ def infer(cfg: DictConfig) -> dict:
     from mvgnn.data.user_frames import UserFrames
     from mvgnn.evaluation import progress
     from mvgnn.io.poses import PosesWriter
+    from mvgnn.io.run_folder import claim_outputs
     from mvgnn.pipeline import ValidationScenes, build_pipeline, pipeline_settings
 
     started = time.perf_counter()
     count, image_size = _checked_settings(cfg)
     output_dir = Path(cfg.paths.output_dir)
     output, pictures_dir = _checked_outputs(cfg, output_dir, count)
+    files, folders = run_outputs(cfg)
+    claim_outputs(output_dir, files=files, folders=folders,
+                  overwrite=bool(cfg.get("overwrite", False)))  # fmt: skip
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     stream = open_detections(str(cfg.detections), skeleton=cfg.get("skeleton"))
@@ -362,14 +366,15 @@ def _warn_problems(problems, counts: dict) -> None:
 
 
 def _picture(folder: Path, frame, found, evidence) -> list[Path]:
+    from mvgnn.io.run_folder import writing
     from mvgnn.plots import plot_found
 
-    return list(
-        plot_found(
-            folder / f"frame_{frame.index:06d}", frame, found, evidence=evidence,
-            title=f"frame {frame.index}: {len(found.poses)} found",
-        )
-    )  # fmt: skip
+    stem = folder / f"frame_{frame.index:06d}"
+    with writing(f"{stem}_*.png"):
+        return list(
+            plot_found(stem, frame, found, evidence=evidence,
+                       title=f"frame {frame.index}: {len(found.poses)} found")
+        )  # fmt: skip
 
 
 def _publish_pictures(staging: Path, folder: Path, drawn: list[Path]) -> list[Path]:
@@ -424,10 +429,15 @@ def _report(summary: dict, stream, user, output: Path) -> None:
     )  # fmt: skip
 
 
+def run_outputs(cfg) -> tuple[list[str], list[str]]:
+    """The files and folders ``infer`` writes into its run folder."""
+    return [str(cfg.output)], ["pictures"]
+
+
 def main() -> None:
     from mvgnn.cli import run_app
 
-    run_app("infer", infer)
+    run_app("infer", infer, outputs=run_outputs)
 
 
 if __name__ == "__main__":

@@ -365,13 +365,14 @@ def _repeat_index(data: dict) -> None:
 
 
 def openpose_case(values_per_person: int = 75, drop: tuple[str, int] | None = None):
-    """``make`` of an OpenPose ``--write_json`` folder of 3 views x 3 frames (BODY_25, or
-    ``values_per_person`` numbers a person), without frame ``drop[1]`` of view ``drop[0]``."""
+    """``make`` of an OpenPose ``--write_json`` folder of the rig's 5 views x 3 frames
+    (BODY_25, or ``values_per_person`` numbers a person), without frame ``drop[1]`` of view
+    ``drop[0]``."""
 
     def make(folder: Path) -> Made:
         root = folder / "openpose"
         rng = np.random.default_rng(0)
-        for view in ("0", "1", "2"):
+        for view in ("0", "1", "2", "3", "4"):
             (root / view).mkdir(parents=True)
             for f in range(3):
                 if drop == (view, f):
@@ -427,7 +428,8 @@ def check_coco18(sequence: DetectionSequence, made: Made) -> None:
 
 
 def check_frame_without_view(frames, made: Made) -> None:
-    assert [f.view_names for f in frames] == [["0", "1", "2"], ["0", "2"], ["0", "1", "2"]]
+    five = ["0", "1", "2", "3", "4"]
+    assert [f.view_names for f in frames] == [five, ["0", "2", "3", "4"], five]
 
 
 def check_score_clamped(sequence: DetectionSequence, made: Made) -> None:

@@ -25,6 +25,7 @@ def _compose(overrides, tmp_path=None):
     if tmp_path is not None:
         with open_dict(cfg):
             cfg.paths.output_dir = str(tmp_path)
+            cfg.overwrite = True  # these tests evaluate into one folder, one run after another
     return cfg
 
 

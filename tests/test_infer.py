@@ -181,11 +181,14 @@ def test_nothing_is_half_written_when_a_run_fails(openpose_folder, tmp_path, mon
     monkeypatch.setattr(PosePipeline, "__call__", failing)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with pytest.raises(RuntimeError, match="went away"):
-            run(tmp_path, f"rig={rig}", f"detections={folder}", "pictures=6")
-    assert (tmp_path / "run" / "poses.json").read_bytes() == before
-    assert sorted((tmp_path / "run" / "pictures").iterdir()) == pictures
-    assert not list((tmp_path / "run").glob(".*"))
+        with pytest.raises(RuntimeError, match="went away"):  # in a folder of its own
+            run(tmp_path, f"rig={rig}", f"detections={folder}", "pictures=6", name="other")
+        calls.clear()
+        with pytest.raises(RuntimeError, match="went away"):  # over the earlier run
+            run(tmp_path, f"rig={rig}", f"detections={folder}", "pictures=6", "overwrite=true")
+    assert before and pictures  # the first run wrote both
+    for name in ("other", "run"):  # neither half a file nor an earlier run's outputs
+        assert sorted(p.name for p in (tmp_path / name).iterdir()) == [], name
 
 
 def test_a_sequence_where_no_one_is_found_says_so(shelf_people, tmp_path):

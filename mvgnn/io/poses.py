@@ -49,7 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvgnn.data.predictions import PredictionsError, read_predictions
+from mvgnn.data.predictions import PredictionsError, load_poses_json, read_predictions
+from mvgnn.io.run_folder import writing
 from mvgnn.skeletons import SkeletonError, get_skeleton
 
 __all__ = ["FORMAT", "VERSION", "PersonPoses", "PosesFile", "PosesWriter", "read_poses"]
@@ -165,16 +166,18 @@ class PosesWriter:
             for i, s, p, c, u in zip(ids, scores, poses, confidence, unseen, strict=True)
         ]  # fmt: skip
         entry = {"frame": int(frame), "views": [str(v) for v in views], "people": people}
-        self._file.write(("\n  " if self.frames == 0 else ",\n  ") + json.dumps(entry))
+        with writing(self.path):
+            self._file.write(("\n  " if self.frames == 0 else ",\n  ") + json.dumps(entry))
         self.frames += 1
         self._last = int(frame)
 
     def close(self, summary: Mapping | None = None) -> Path:
         """End the file with ``summary`` and move it into place; returns the path."""
-        self._file.write('\n ],\n "summary": ' + json.dumps(dict(summary or {})) + "}\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        with writing(self.path):
+            self._file.write('\n ],\n "summary": ' + json.dumps(dict(summary or {})) + "}\n")
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
         mask = os.umask(0o022)
         os.umask(mask)
         os.chmod(self._temp, 0o666 & ~mask)  # mkstemp's file is private (0600)
@@ -184,7 +187,10 @@ class PosesWriter:
     def abort(self) -> None:
         """Drop the temporary file; ``path`` stays as it was."""
         if not self._file.closed:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:  # flushing what the failed write left: the file goes anyway
+                pass
         self._temp.unlink(missing_ok=True)
 
     def __enter__(self) -> PosesWriter:
@@ -315,18 +321,7 @@ def read_poses(path: str | os.PathLike) -> PosesFile:
     :class:`~mvgnn.data.predictions.PredictionsError` naming the file, the entry and the
     field."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        _fail(path, f"cannot be read ({err.strerror})")
-    except UnicodeDecodeError as err:
-        _fail(path, f"byte {err.start}: not UTF-8 text")
-    try:
-        document = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        _fail(path, f"line {err.lineno}, column {err.colno}: not valid JSON ({err.msg})")
-    except ValueError as err:
-        _fail(path, str(err))
+    document = load_poses_json(path, _reject_constant)
     if not isinstance(document, dict):
         _fail(path, f"top level is {type(document).__name__}, expected an object")
     version = document.get("version", 1)
