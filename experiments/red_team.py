@@ -140,7 +140,12 @@ def hostile_server(folder: Path) -> tuple[str, Path, list, Callable[[], None]]:
 
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
-    return f"http://127.0.0.1:{server.server_address[1]}/x.ckpt", marker, requests, server.shutdown
+
+    def stop() -> None:
+        server.shutdown()
+        server.server_close()  # the listening socket too, or it is left to the collector
+
+    return f"http://127.0.0.1:{server.server_address[1]}/x.ckpt", marker, requests, stop
 
 
 # --- setups ------------------------------------------------------------------------------------

@@ -70,8 +70,9 @@ def shelf_openpose(data_dir, tmp_path_factory):
 
 
 def evaluator(data_dir: Path, cwd: Path, *overrides: str) -> dict:
-    shell(" ".join(["mvgnn-eval data=shelf progress=false hydra.run.dir=eval", *overrides]),
-          cwd, data_dir)  # fmt: skip
+    # Both tests evaluate into one folder: the second replaces the first's outputs.
+    command = "mvgnn-eval data=shelf progress=false hydra.run.dir=eval overwrite=true"
+    shell(" ".join([command, *overrides]), cwd, data_dir)
     report = json.loads((cwd / "eval" / "metrics.json").read_text())
     return report["metrics"]
 
