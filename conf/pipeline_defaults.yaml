@@ -14,13 +14,17 @@ threshold: null         # clustering threshold (null: the module's; auto: the be
                         # MVGNN_CACHE=off: chosen afresh each time)
 refiner: crg            # crg | mlp_baseline: the class of refiner_checkpoint
 refiner_checkpoint: null  # null: triangulation only; shipped: the packaged CRG / MLP-Baseline
-search:                 # CRG search settings to override (null: the checkpoint's)
+search:                 # CRG search settings to override (null: the checkpoint's); the keys of
+                        # mvgnn.models.search.SearchSettings, where each is documented
   mode: null
   r0: null
   tau0: null
   radius_factor: null
   step_factor: null
   eps: null
+  cube_half_width: null
+  cube_points: null
+  ray_step: null
   nms_distance: null
   score_threshold: null
   pair_seed_gap: null

@@ -28,6 +28,7 @@ import os
 import pickle
 import re
 import stat
+import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -236,6 +237,14 @@ def _checked(checkpoint: Any, path: Path, key: str) -> dict:
 
 
 def _name(cls: type) -> str:
+    """The shortest import path of ``cls``: its module's parents are tried first, so a class
+    re-exported by its package (``mvgnn.models.crg.CRGModule``, defined in
+    ``mvgnn.models.crg.module``) keeps one name when the package's files move."""
+    parts = cls.__module__.split(".")
+    for end in range(1, len(parts) + 1):
+        module = sys.modules.get(".".join(parts[:end]))
+        if module is not None and getattr(module, cls.__qualname__, None) is cls:
+            return f"{module.__name__}.{cls.__qualname__}"
     return f"{cls.__module__}.{cls.__qualname__}"
 
 

@@ -74,7 +74,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         "frames": len(frames),
         "matcher": matcher.hparams.matcher,
         "threshold": float(matcher.hparams.threshold),
-        "search": None if refiner is None else dict(refiner.search_settings),
+        "search": None if refiner is None else refiner.search_settings.to_dict(),
         "estimator": None if estimator is None else settings["estimator"],
         "mmg_checkpoint": settings.get("mmg_checkpoint") if learned else None,
         "refiner": None if refiner is None else settings.get("refiner"),

@@ -985,7 +985,7 @@ def _matcher(name: str, checkpoint: str | None):
 def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
     from hydra.utils import get_class
 
-    from mvgnn.models.crg import SEARCH_DEFAULTS, check_search_settings
+    from mvgnn.models.search import SearchSettings
 
     if not checkpoint:
         return None
@@ -995,12 +995,7 @@ def _refiner(name: str, checkpoint: str | None, search: Mapping | None):
         checkpoint, get_class(REFINERS[name]), "refiner_checkpoint", shipped_default=name
     ).eval()
     overrides = {k: v for k, v in (search or {}).items() if v is not None}
-    unknown = set(overrides) - set(SEARCH_DEFAULTS)
-    if unknown:
-        raise ValueError(
-            f"search: unknown keys {sorted(unknown)}; known: {sorted(SEARCH_DEFAULTS)}"
-        )
-    settings = {**module.search_settings, **overrides}
-    check_search_settings(settings, "search")
-    module.search_settings = settings
+    # The checkpoint's settings with the chain's overrides, checked as a whole.
+    merged = {**module.search_settings.to_dict(), **overrides}
+    module.search_settings = SearchSettings.from_mapping(merged, "search")
     return module

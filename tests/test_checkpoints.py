@@ -26,6 +26,7 @@ from mvgnn.checkpoints import (
     load_module,
     module_class,
     read_checkpoint,
+    record_module,
     resume_checkpoint,
 )
 from mvgnn.models.crg import CRGModule
@@ -369,10 +370,10 @@ def test_weights_that_do_not_fit_name_the_file(tmp_path):
 def test_every_shipped_checkpoint_loads_as_lightning_loads_it():
     assert set(SHIPPED_CLASSES) == set(SHIPPED_CHECKPOINTS) and SAFE_GLOBALS == ()
     for name, cls in SHIPPED_CLASSES.items():
-        assert module_class(read_checkpoint(f"shipped:{name}", name)) == (
-            f"{cls.__module__}.{cls.__qualname__}"
-        ), name
         ours = load_module(f"shipped:{name}", cls, name)
+        saved: dict = {}
+        record_module(ours, saved)  # the name a save records is the one a load tells
+        assert module_class(read_checkpoint(f"shipped:{name}", name)) == saved[MODULE_KEY], name
         theirs = cls.load_from_checkpoint(checkpoint_path(name), map_location="cpu")
         assert type(ours) is cls and ours.training == theirs.training
         assert dict(ours.hparams) == dict(theirs.hparams), name

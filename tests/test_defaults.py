@@ -114,7 +114,7 @@ def test_shipped_with_a_rig_builds_the_default_chain(monkeypatch):
     assert _same_weights(pipeline.matcher, "mmg_long")
     assert _same_weights(pipeline.refiner, "crg_fused_seeds")
     assert _same_weights(pipeline.prg, "prg")
-    assert pipeline.refiner.search_settings["pair_seed_rays"] == "all"
+    assert pipeline.refiner.search_settings.pair_seed_rays == "all"
     assert pipeline.torch_threads == 1 and pipeline.refiner._compiled_dense is None
     out = pipeline(frame)
     assert out.poses.shape[1:] == (15, 3) and torch.isfinite(out.poses).all()
@@ -127,7 +127,7 @@ def test_the_older_shipped_arguments_build_the_older_chains():
     mmg = PosePipeline.shipped("mmg")
     assert _same_weights(mmg.matcher, "mmg") and _same_weights(mmg.refiner, "crg")
     assert mmg.matcher.hparams.threshold == 0.4 and mmg.refiner._compiled_dense is None
-    assert mmg.refiner.search_settings["pair_seed_gap"] == 0  # the checkpoint's search
+    assert mmg.refiner.search_settings.pair_seed_gap == 0  # the checkpoint's search
     epi = PosePipeline.shipped("epipolar", prg=False)
     assert epi.matcher.hparams.matcher == "epipolar" and epi.matcher.hparams.threshold == 0.8
     assert epi.refiner is None and epi.prg is None

@@ -144,7 +144,8 @@ def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeyp
         built.append(f)
         return descriptors.frame_features(f)
 
-    for module in ("mvgnn.models.mmg", "mvgnn.models.crg", "mvgnn.models.prg"):
+    readers = ("mmg", "crg.module", "crg.inputs", "prg")
+    for module in (f"mvgnn.models.{name}" for name in readers):
         monkeypatch.setattr(f"{module}.frame_features", counted)
     monkeypatch.setattr(pipeline_module, "frame_features", counted)
     out = pipeline(frame)
@@ -216,11 +217,11 @@ def test_a_module_on_another_device_gets_a_moved_copy_of_the_graph(frames):
     "name", sorted(p.stem for p in (CONF / "pipeline").glob("*.yaml")), ids=str
 )
 def test_every_pipeline_config_composes_and_builds(frames, name):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
 
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("eval", overrides=[f"pipeline={name}", "threshold=0.5"])
     assert isinstance(cfg.compile, bool)
     # Eager here (compiling costs 10-40 s a chain; the slow test below compiles one).
@@ -230,21 +231,21 @@ def test_every_pipeline_config_composes_and_builds(frames, name):
     if cfg.refiner_checkpoint:  # the pipeline's search overrides reach the refiner
         for key, value in cfg.search.items():
             if value is not None:
-                assert pipeline.refiner.search_settings[key] == value
+                assert pipeline.refiner.search_settings.to_dict()[key] == value
 
 
 def _realtime_seeded(**overrides):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
 
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("eval", overrides=["pipeline=realtime_seeded", "threshold=0.5"])
     return build_pipeline({**pipeline_settings(cfg), **overrides})
 
 
 def test_compile_needs_a_bool_and_a_compiler(monkeypatch):
-    import mvgnn.models.crg as crg
+    import mvgnn.models.crg.module as crg
 
     with pytest.raises(ValueError, match="compile: 'yes' is not true or false"):
         _realtime_seeded(compile="yes")
@@ -451,7 +452,7 @@ def _assert_same_centres(pipeline, eager, frames):
 def test_without_a_compiler_the_chain_runs_eagerly_after_one_warning(frames, monkeypatch):
     import warnings
 
-    import mvgnn.models.crg as crg
+    import mvgnn.models.crg.module as crg
 
     eager = _realtime_seeded(compile=False)
     monkeypatch.setattr(crg, "_cpp_compiler", lambda: None)
@@ -651,12 +652,12 @@ def test_a_checkpoints_file_puts_its_modules_into_the_chain(frames, trained):
 
 
 def test_the_command_line_wins_over_the_checkpoints_file(trained):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
 
     from mvgnn.pipeline import pipeline_settings
 
     overrides = ["pipeline=epi_tri", f"checkpoints={trained}", "prg_checkpoint=shipped"]
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         told = compose("eval", overrides=overrides, return_hydra_config=True)
         unknown = compose("eval", overrides=overrides)  # no record of the command line
     settings = pipeline_settings(told)

@@ -320,13 +320,13 @@ def test_the_capture_space_search_is_budgeted(shelf):
     ],
 )  # fmt: skip
 def test_the_crg_search_is_budgeted(change, pattern):
-    from mvgnn.models.crg import SEARCH_DEFAULTS, check_search_settings
+    from mvgnn.models.search import SEARCH_DEFAULTS, check_search_settings
 
     refused(lambda: check_search_settings({**SEARCH_DEFAULTS, **change}, "search"), pattern)
 
 
 def test_the_shipped_search_settings_pass():
-    from mvgnn.models.crg import SEARCH_DEFAULTS, check_search_settings
+    from mvgnn.models.search import SEARCH_DEFAULTS, check_search_settings
 
     for change in ({}, {"eps": 200.0, "mean_radius": 250.0}, {"tau0": 100.0, "eps": 25.0},
                    {"mode": "official"}):  # fmt: skip

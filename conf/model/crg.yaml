@@ -1,6 +1,10 @@
 # CRG, the centre refinement graph (paper 3.3): scores 3D queries around MMG's coarse centres
 # and refines them coarse-to-fine (balls r0 = 300 mm, step 200 -> 50 mm, then 3D NMS).
 # search.mode=official gives the official code's one-level 8^3 cube (see crg_official.yaml).
+defaults:
+  - /search/settings@search    # the typed search settings (mvgnn.models.search.SearchSettings)
+  - _self_
+
 _target_: mvgnn.models.crg.CRGModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
 hidden_channels: 48            # EdgeConv width
@@ -22,28 +26,8 @@ seed_fraction: 0.0             # not in the paper: this share of the training qu
 seed_sigma: 100.0              # where two 2D candidates' rays pass within seed_gap mm (the
 seed_gap: 150.0                # search's pair seeds, mostly ghosts), jittered by seed_sigma mm
 val_proposal_noise: 150.0      # mm; > 0: validation also searches from jittered GT centres
-search:
-  mode: paper                  # paper (coarse-to-fine balls) | official (one cubic lattice)
-  r0: 300.0                    # mm, initial ball radius
-  tau0: 200.0                  # mm, initial lattice step
-  radius_factor: 0.6           # gamma
-  step_factor: 0.25            # gamma'
-  eps: 50.0                    # mm, stop once the step has reached it
-  cube_half_width: 200.0       # official: the cube spans +-this (mm) on each axis
-  cube_points: 8               # official: points per axis
-  ray_step: 200.0              # official: spacing of the queries seeded along unmatched rays
-  nms_distance: 300.0          # mm between refined centres of one person
-  score_threshold: 0.5
-  pair_seed_gap: 0.0           # mm; > 0: also seed where two unmatched candidates' rays pass
-                               # this close (not in the paper; 0: off)
-  pair_seed_threshold: 0.3     # a seed becomes a proposal at this confidence
-  pair_seed_rays: unmatched    # unmatched: the candidates the matcher left alone | all
-  pair_seed_refine: true       # false: the seeds kept skip the search levels (scored with the
-                               # first level's queries, one scorer call fewer)
-  mean_radius: 0.0             # mm; > 0: each centre found moves to the confidence-weighted
-                               # mean of a ball of this radius around it (not in the paper)
-  mean_step: 100.0             # mm, that ball's lattice step
-  mean_power: 3.0              # weights confidence ** power
+search: {}                     # the search settings: mvgnn.models.search.SearchSettings (its
+                               # defaults, from the defaults list); override e.g. model.search.r0=250
 lr_schedule: constant          # constant (the paper) | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam

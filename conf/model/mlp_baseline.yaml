@@ -1,5 +1,9 @@
 # The MLP-Baseline of the CRG ablation (paper table 4): CRG's inputs concatenated over a fixed
 # view order into an MLP of about CRG's parameter count; same training and search as CRG.
+defaults:
+  - /search/settings@search    # the typed search settings (mvgnn.models.search.SearchSettings)
+  - _self_
+
 _target_: mvgnn.models.mlp_baseline.MLPBaselineModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
 num_views: 5                   # the rig's view count (fixed: the MLP cannot take another)
@@ -13,18 +17,7 @@ positive_fraction: 0.8
 positive_sigma: 400.0
 target_sigma: 200.0
 val_proposal_noise: 150.0
-search:
-  mode: paper
-  r0: 300.0
-  tau0: 200.0
-  radius_factor: 0.6
-  step_factor: 0.25
-  eps: 50.0
-  cube_half_width: 200.0
-  cube_points: 8
-  ray_step: 200.0
-  nms_distance: 300.0
-  score_threshold: 0.5
+search: {}                     # the search settings, as CRG's (mvgnn.models.search.SearchSettings)
 lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam

@@ -374,7 +374,7 @@ def test_search_with_the_network_as_scorer(frames):
     assert nobody.centres.shape[0] > 0
     assert model.refine(frame, torch.zeros(0, 3), score_threshold=0.0).queries == 0
     # pair_seed_refine: false: the kept seeds skip the levels, so one query a seed in all.
-    seeded.search_settings["pair_seed_refine"] = False
+    seeded.search_settings.pair_seed_refine = False
     unrefined = seeded.refine(frame, torch.zeros(0, 3), score_threshold=0.0)
     assert unrefined.queries == count and unrefined.centres.shape[0] > 0
     # The weighted mean of a ball around each centre found: one more call, 81 queries each.
@@ -414,7 +414,7 @@ def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     trainer.save_checkpoint(path)
     again = type(model).load_from_checkpoint(path)
     assert again.search_settings == model.search_settings
-    assert again.search_settings["nms_distance"] == 250
+    assert again.search_settings.nms_distance == 250
     batch = model.training_batch(frames[:1], validation=True)
     model.eval()
     again.eval()
@@ -460,15 +460,15 @@ def test_body_offsets_read_the_evidence_where_they_point(frames):
     "name", ["crg", "crg_official", "crg_fused", "crg_fused_seeds", "mlp_baseline"]
 )
 def test_configs_compose_and_instantiate(name):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from hydra.utils import instantiate
 
-    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"model={name}"])
     model = instantiate(cfg.model)
     expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
     assert type(model) is expected
-    assert model.search_settings["mode"] == ("official" if name == "crg_official" else "paper")
+    assert model.search_settings.mode == ("official" if name == "crg_official" else "paper")
     if name.startswith("crg_fused"):  # as many reads a view as the paper's 17, so the same cost
         assert model.offsets.shape[0] + model.body_offsets.shape[0] == 18
         assert model.net.view_mean is not None

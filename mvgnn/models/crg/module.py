@@ -1,0 +1,397 @@
+"""CRG as a Lightning system: :class:`CRGModule`, and :class:`CentreScorerModule`, what it
+shares with the MLP-Baseline (:mod:`mvgnn.models.mlp_baseline`).
+
+The system draws the training queries (:mod:`~mvgnn.models.crg.queries`), reads their inputs
+(:mod:`~mvgnn.models.crg.inputs`), computes the L2 loss of the confidence against the
+Gaussian target, and runs the search of :mod:`mvgnn.models.search` with the trained network
+as its scorer (:meth:`CentreScorerModule.refine`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+
+import torch
+from torch import Tensor, nn
+from torch_geometric.data import Batch
+
+from mvgnn.data.features import FeatureSource
+from mvgnn.data.frame import Frame
+from mvgnn.data.heatmaps import NUM_CHANNELS
+from mvgnn.models.association import CentreProposals
+from mvgnn.models.base import FrameGraphModule
+from mvgnn.models.crg.inputs import _concat_queries, candidate_rays, query_batch, query_tensors
+from mvgnn.models.crg.network import CRGNet
+from mvgnn.models.crg.queries import centre_target, sample_training_queries
+from mvgnn.models.descriptors import frame_features, ring_offsets
+from mvgnn.models.search import SearchResult, SearchSettings, ray_pair_seeds
+from mvgnn.skeletons import mid_hip
+
+__all__ = ["CRGModule", "CentreScorerModule"]
+
+
+def _cpp_compiler() -> str | None:
+    """The C++ compiler inductor's CPU backend would use ($CXX, else g++), or None."""
+    return shutil.which(os.environ.get("CXX") or "g++")
+
+
+class _CompiledOnFirstCall:
+    """``torch.compile(fn, dynamic=True)``, made at the first call: ``torch.compile`` itself
+    imports inductor, which costs more than loading the module and belongs with the
+    compiling of the first frames. Where dynamo does not run (an unsupported Python or
+    platform) that first call raises, as a failed compile does."""
+
+    def __init__(self, fn: Callable):
+        self.fn, self.compiled = fn, None
+
+    def __call__(self, *args):
+        if self.compiled is None:
+            self.compiled = torch.compile(self.fn, dynamic=True)
+        return self.compiled(*args)
+
+
+# --- the Lightning systems ----------------------------------------------------------------
+class CentreScorerModule(FrameGraphModule):
+    """What CRG and the MLP-Baseline share: queries, targets, loss, optimiser and search.
+
+    A subclass builds ``self.net`` (with ``forward_dense(x, xyz, score, mask) -> [B]``
+    logits) after :meth:`_setup`; see :class:`CRGModule` for the arguments.
+    """
+
+    net: nn.Module
+
+    def _setup(
+        self,
+        descriptor_radii_px: Sequence[float],
+        descriptor_directions: int,
+        queries_per_frame: int,
+        positive_fraction: float,
+        positive_sigma: float,
+        target_sigma: float,
+        val_proposal_noise: float,
+        search: Mapping | None,
+        optimizer: Callable | None,
+        body_offsets_mm: Sequence[Sequence[float]] = (),
+        seed_fraction: float = 0.0,
+        seed_sigma: float = 100.0,
+        seed_gap: float = 150.0,
+    ) -> int:
+        """Checks and stores the shared settings; returns the visual input width."""
+        name = type(self).__name__
+        if not 0.0 <= positive_fraction <= 1.0:
+            raise ValueError(f"{name}: positive_fraction {positive_fraction} is outside [0, 1]")
+        if not 0.0 <= seed_fraction < 1.0 or seed_sigma < 0 or seed_gap <= 0:
+            raise ValueError(
+                f"{name}: need seed_fraction in [0, 1), seed_sigma >= 0 mm and seed_gap > 0 mm, "
+                f"got {seed_fraction}, {seed_sigma}, {seed_gap}"
+            )
+        self.seed_sampling = {"fraction": seed_fraction, "sigma": seed_sigma, "gap": seed_gap}
+        if queries_per_frame < 1 or positive_sigma <= 0 or target_sigma <= 0:
+            raise ValueError(
+                f"{name}: need queries_per_frame >= 1 and positive_sigma, target_sigma > 0 mm, "
+                f"got {queries_per_frame}, {positive_sigma}, {target_sigma}"
+            )
+        try:
+            self.search_settings = SearchSettings.from_mapping(search, "model.search")
+        except ValueError as err:
+            raise ValueError(f"{name}: {err}") from None
+        self.optimizer_factory = optimizer
+        self._compiled_dense = None  # compile_scorer
+        self.register_buffer(
+            "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
+        )
+        body = torch.as_tensor([list(o) for o in body_offsets_mm], dtype=torch.float64)
+        body = body.reshape(0, 3) if body.numel() == 0 else body
+        if (
+            body.dim() != 2
+            or body.shape[1] != 3
+            or not torch.isfinite(body).all()
+            or bool((body.abs().sum(1) == 0).any())
+        ):
+            raise ValueError(
+                f"{name}: body_offsets_mm must be finite [dx, dy, dz] triples (mm), none of "
+                "them the origin (the descriptor already reads the query point itself)"
+            )
+        self.register_buffer("body_offsets", body, persistent=False)
+        return NUM_CHANNELS * int(self.offsets.shape[0] + body.shape[0])
+
+    # --- batches -----------------------------------------------------------------------------
+    def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
+        """The query graphs of the training queries of ``frames``, with their ``target``.
+
+        Validation queries are drawn from a generator seeded by the frame's index, so that
+        the validation loss of two epochs compares like with like.
+        """
+        parts, targets = [], []
+        hp = self.hparams
+        for frame in frames:
+            if frame.poses is None:
+                raise ValueError(
+                    f"{type(self).__name__}: frame {frame.index} of {frame.source!r} has no "
+                    "ground-truth poses to train on"
+                )
+            generator = torch.Generator().manual_seed(int(frame.index)) if validation else None
+            centres = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+            seeding = self.seed_sampling
+            seeds = None
+            if seeding["fraction"] > 0:
+                seeds = ray_pair_seeds(
+                    *candidate_rays(frame), frame.space_center, frame.space_size, seeding["gap"]
+                )
+            points = sample_training_queries(
+                centres, frame.space_center, frame.space_size, hp.queries_per_frame,
+                hp.positive_fraction, hp.positive_sigma, generator, seeds, seeding["fraction"],
+                seeding["sigma"],
+            )  # fmt: skip
+            parts.append(
+                query_batch(frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu())
+            )
+            targets.append(centre_target(points, centres, hp.target_sigma))
+        return _concat_queries(parts, targets)
+
+    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
+        """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
+        # Kept for the search of on_validation_batch_end (the graphs lack the frames).
+        self._val_frames = None if training else list(frames)
+        return self.training_batch(frames, validation=not training)
+
+    # --- network -----------------------------------------------------------------------------
+    def forward(self, batch: Batch) -> Tensor:
+        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view)."""
+        v = int(batch.views_per_query)
+        b = batch.num_nodes // v
+        return self.net.forward_dense(
+            batch.x.view(b, v, -1),
+            batch.xyz.view(b, v, 3),
+            batch.score.view(b, v, 1),
+            batch.mask.view(b, v),
+        )
+
+    # --- training ----------------------------------------------------------------------------
+    def loss(self, batch: Batch) -> tuple[Tensor, Tensor]:
+        """The L2 loss between confidence and target over the queries some view sees, and
+        the mean absolute confidence error; ``(loss, mae)``."""
+        logits = self(batch)
+        seen = torch.isfinite(logits)
+        # Unseen queries: sigmoid(-inf) = 0 and a zero weight, so no NaN and no gradient.
+        error = (torch.sigmoid(logits) - batch.target) * seen
+        count = seen.sum().clamp_min(1)
+        return error.square().sum() / count, error.abs().sum() / count
+
+    def _step(self, batch: Batch, stage: str) -> Tensor:
+        loss, mae = self.loss(batch)
+        size = batch.num_graphs
+        self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
+        self.log(f"{stage}/confidence_mae", mae, batch_size=size)
+        return loss
+
+    # --- inference ---------------------------------------------------------------------------
+    def scorer(
+        self, frame: Frame, chunk: int = 8192, *, source: FeatureSource | None = None
+    ) -> Callable[[Tensor], Tensor]:
+        """The confidence function of ``frame``: ``points [Q, 3] (mm) -> [Q]`` in [0, 1]
+        (0 for a point no view sees), ``chunk`` queries per network call, reading ``source``
+        (default: the frame's :func:`~mvgnn.models.descriptors.frame_features`)."""
+
+        source = frame_features(frame) if source is None else source  # once for all levels
+        offsets, body = self.offsets.cpu(), self.body_offsets.cpu()
+
+        def logits(points: Tensor, network) -> Tensor:
+            inputs = query_tensors(
+                frame, points, offsets, source, body, compiled=network is not None
+            )
+            network = network or self.net.forward_dense
+            return network(*(self.on_module_device(t) for t in inputs))
+
+        @torch.inference_mode()
+        def score(points: Tensor) -> Tensor:
+            out = []
+            for start in range(0, points.shape[0], chunk):
+                part = points[start : start + chunk]
+                # Read at each chunk: a compile that failed has fallen back to eager.
+                compiled = self._compiled_dense
+                if compiled is None:
+                    value = logits(part, None)
+                else:
+                    try:
+                        value = logits(part, compiled)
+                    except Exception as error:  # inductor's failures have no common type
+                        value = logits(part, None)  # raises too if the fault is not compile's
+                        self._compile_failed(error)
+                out.append(torch.sigmoid(value).to(points.device))
+            return torch.cat(out) if out else points.new_zeros(0)
+
+        return score
+
+    def compile_scorer(self) -> CentreScorerModule:
+        """Has :meth:`scorer` run the network through ``torch.compile(net.forward_dense,
+        dynamic=True)`` and read analytic heatmaps with their compiled kernel
+        (:meth:`~mvgnn.data.heatmaps.AnalyticHeatmaps.sample_reads`); returns the module.
+        Inference only: training and ``forward`` stay eager.
+
+        The CPU backend (inductor) fuses the network's element-wise tails and the evidence
+        reads, which eager PyTorch runs one small pass at a time: 1.5-1.6x faster CRG at 4
+        people on a 2-core CPU (``experiments/results/bench.md``), centres within ~1e-2 mm
+        of the eager ones. The first frames compile (37 s on that CPU from a cold cache, 10 s
+        from inductor's on-disk cache; two shape changes compile once more each); inductor
+        needs a C++ compiler on the machine: without one, or where ``torch.compile`` raises
+        (at the first compiled call, where it compiles), the scorer runs eagerly after one
+        ``RuntimeWarning``. Count FLOPs of a compiled scorer under
+        ``torch.compiler.set_stance("force_eager")`` (as ``mvgnn-bench`` does): a
+        ``FlopCounterMode`` over the compiled code left it as slow as the eager one from
+        then on (measured).
+        """
+        if not _cpp_compiler():  # the evidence reads run on the CPU whatever the device
+            warnings.warn(
+                "compile: inductor needs a C++ compiler ($CXX or g++) and none was found; "
+                f"{type(self).__name__} scores eagerly",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return self
+        self._compiled_dense = _CompiledOnFirstCall(self.net.forward_dense)
+        return self
+
+    def _compile_failed(self, error: Exception, stacklevel: int = 4) -> None:
+        """Scores eagerly from now on, with one warning naming ``error``: compiling is an
+        optimisation, so a platform or compiler it does not work on must not stop the chain.
+        Compilation is lazy (the first call compiles), so this runs when a compiled call
+        raises (:meth:`scorer` then scores that chunk eagerly)."""
+        self._compiled_dense = None
+        first_line = (str(error).strip().splitlines() or [""])[0][:300]
+        warnings.warn(
+            f"compile: torch.compile failed ({type(error).__name__}: {first_line}); "
+            f"{type(self).__name__} scores eagerly",
+            RuntimeWarning,
+            stacklevel=stacklevel,
+        )
+
+    def refine(
+        self,
+        frame: Frame,
+        proposals: Tensor | CentreProposals,
+        *,
+        ray_origin: Tensor | None = None,
+        ray_direction: Tensor | None = None,
+        score_threshold: float | None = None,
+        source: FeatureSource | None = None,
+    ) -> SearchResult:
+        """Refined person centres of ``frame`` from coarse centres ``proposals [P, 3]`` (mm),
+        by the configured search (``model.search``); the rays (``[R, 3]``, the unmatched 2D
+        candidates, e.g. of a :class:`~mvgnn.models.association.CentreProposals`) seed the
+        official variant, and the paper's with ``pair_seed_gap > 0`` (where two of them
+        nearly meet: :func:`~mvgnn.models.search.ray_pair_seeds`; ``pair_seed_rays: all``:
+        the rays of every 2D centre candidate of the frame instead; ``pair_seed_refine:
+        false``: the seeds kept skip the search levels, see
+        :func:`~mvgnn.models.search.coarse_to_fine_search`). With ``mean_radius >
+        0`` the centres found down to half the threshold then move to the weighted mean of a
+        ball around them (:func:`~mvgnn.models.search.weighted_mean_refinement`), which applies
+        the threshold. ``source``: the frame's evidence features where the caller has them
+        (see :meth:`scorer`)."""
+        if isinstance(proposals, CentreProposals):  # MMG's output: its unmatched rays too
+            ray_origin = proposals.ray_origin if ray_origin is None else ray_origin
+            ray_direction = proposals.ray_direction if ray_direction is None else ray_direction
+            proposals = proposals.centres
+        proposals = torch.as_tensor(proposals, dtype=frame.cameras.dtype).reshape(-1, 3)
+        settings = self.search_settings
+        every_ray = settings.pair_seed_gap > 0 and settings.pair_seed_rays == "all"
+        return settings.run(
+            self.scorer(frame, source=source), proposals, space_center=frame.space_center,
+            space_size=frame.space_size, ray_origin=ray_origin, ray_direction=ray_direction,
+            all_rays=candidate_rays(frame) if every_ray else None,
+            score_threshold=score_threshold,
+        )  # fmt: skip
+
+    def on_validation_batch_end(self, outputs, batch, batch_idx: int, dataloader_idx: int = 0):
+        """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres
+        moved by that much (mm, per axis, seeded by the frame), and its centre error."""
+        noise = float(self.hparams.val_proposal_noise)
+        frames = getattr(self, "_val_frames", None)
+        if noise <= 0 or not frames:
+            return
+        errors = []
+        for frame in frames:
+            truth = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+            if truth.shape[0] == 0:
+                continue
+            generator = torch.Generator().manual_seed(int(frame.index) + 1)
+            start = truth + torch.randn(truth.shape, generator=generator, dtype=truth.dtype) * noise
+            found = self.refine(frame, start, score_threshold=-math.inf).centres
+            if found.shape[0]:
+                errors.append(torch.cdist(truth.double(), found.double()).min(dim=1).values)
+        if errors:
+            error = torch.cat(errors).mean()
+            self.log("val/centre_error_mm", error, batch_size=len(frames))
+
+
+class CRGModule(CentreScorerModule):
+    """CRG as a Lightning system (see the module docstring).
+
+    Args:
+        hidden_channels, visual_embed, coord_embed, score_embed, num_layers, edge_hidden,
+            head_hidden: of :class:`CRGNet`.
+        descriptor_radii_px, descriptor_directions: the visual feature is the evidence
+            heatmap (16 channels) at the projection and at ``directions`` points on each ring
+            of these radii (px).
+        queries_per_frame: training queries per frame.
+        positive_fraction: the share of positives (the paper: positives : negatives = 4 : 1).
+        positive_sigma: spread of the positives around a ground-truth centre (mm per axis).
+        target_sigma: the target's Gaussian width (mm).
+        val_proposal_noise: > 0: validation also runs the search from the ground-truth
+            centres displaced by N(0, this^2) mm per axis and logs ``val/centre_error_mm``.
+        search: the search settings (keys of :data:`SEARCH_DEFAULTS`; missing ones default).
+        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
+            Adam(lr=1e-4) when omitted.
+        body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
+            around each query (:func:`query_batch`); empty: the paper's descriptor.
+        view_mean_embed: of :class:`CRGNet`.
+        seed_fraction, seed_sigma, seed_gap: not in the paper. That share of the training
+            queries lies around the points where the rays of two 2D centre candidates of the
+            frame pass within ``seed_gap`` mm (the seeds of ``search.pair_seed_gap``),
+            displaced by N(0, ``seed_sigma``^2) mm per axis (:func:`sample_training_queries`);
+            0: the paper's queries.
+        lr_schedule: ``constant`` (the paper) or ``cosine``
+            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
+    """
+
+    def __init__(
+        self,
+        hidden_channels: int = 48,
+        visual_embed: int = 32,
+        coord_embed: int = 8,
+        score_embed: int = 8,
+        num_layers: int = 3,
+        edge_hidden: Sequence[int] = (),
+        head_hidden: int = 0,
+        descriptor_radii_px: Sequence[float] = (24.0, 48.0),
+        descriptor_directions: int = 8,
+        queries_per_frame: int = 256,
+        positive_fraction: float = 0.8,
+        positive_sigma: float = 400.0,
+        target_sigma: float = 200.0,
+        val_proposal_noise: float = 0.0,
+        search: Mapping | None = None,
+        optimizer: Callable | None = None,
+        body_offsets_mm: Sequence[Sequence[float]] = (),
+        view_mean_embed: int = 0,
+        seed_fraction: float = 0.0,
+        seed_sigma: float = 100.0,
+        seed_gap: float = 150.0,
+        lr_schedule: str = "constant",
+    ):
+        super().__init__()
+        self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
+        visual = self._setup(
+            descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
+            positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
+            body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
+        )  # fmt: skip
+        self.net = CRGNet(
+            visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,
+            list(edge_hidden), head_hidden, view_mean_embed,
+        )  # fmt: skip
