@@ -3,18 +3,23 @@
 * :func:`matching_graph` (MMG): a node per 2D centre candidate per view, a directed edge for
   each pair of candidates in different views with the epipolar score as ``edge_attr``.
 * :func:`query_graphs` (CRG): for each 3D query point, a complete graph over the views; all
-  queries of a frame come out as **one** PyG ``Batch`` assembled from batched tensors (no
-  list of ``Data``, no ``Batch.from_data_list``: that costs ~500x more per frame).
+  queries of a frame come out as **one** :class:`QueryGraphs` (their disjoint union), built
+  from batched tensors (a ``Data`` per query and ``Batch.from_data_list`` cost ~500x more
+  per frame).
 * :func:`pose_graphs` (PRG): a node per (joint, view) at the projection of an initial pose,
   single-view skeleton edges and cross-view same-joint edges, and the pooling index that
-  coarsens it to a joints-only skeleton graph; all people of a frame as one ``Batch``.
+  coarsens it to a joints-only skeleton graph; all people of a frame as one
+  :class:`PoseGraphs`.
 
-Index attributes batch correctly: PyG offsets a field whose name contains ``index`` by the
-graph's ``num_nodes``; :class:`MultiViewGraph` offsets ``view_index`` by the number of views,
-``person_index`` by the number of people and ``pool_index``/``skeleton_edge_index`` by the
-number of pooled (joint) nodes instead. Cameras travel with the graph (``cam_*`` fields,
-concatenated over graphs, addressed by ``view_index``) so per-edge geometry can be computed
-after batching.
+One batching path: the graphs of several frames batch with PyG's collate
+(``Batch.from_data_list``), each data class saying by ``__inc__`` how its index fields
+shift. PyG offsets a field whose name contains ``index`` by the graph's ``num_nodes``;
+:class:`MultiViewGraph` offsets ``view_index`` by the number of views, ``person_index`` by the
+number of people and ``pool_index``/``skeleton_edge_index`` by the number of pooled (joint)
+nodes instead; :class:`QueryGraphs` offsets ``query_index`` by its queries and
+:class:`PoseGraphs` ``pose_index`` by its poses. Cameras travel with the graph (``cam_*``
+fields, concatenated over graphs, addressed by ``view_index``) so per-edge geometry can be
+computed after batching.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from collections.abc import Sequence
 
 import torch
 from torch import Tensor
-from torch_geometric.data import Batch, Data
+from torch_geometric.data import Data
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.geometry import (
@@ -38,7 +43,10 @@ from mvgnn.geometry import (
 
 __all__ = [
     "MultiViewGraph",
+    "PoseGraphs",
+    "QueryGraphs",
     "camera_fields",
+    "count",
     "matching_graph",
     "per_view",
     "pose_graphs",
@@ -97,6 +105,59 @@ class MultiViewGraph(Data):
     def cameras(self) -> Camera:
         """The graph's cameras as one batched :class:`Camera` ``[V]`` (all views of a batch)."""
         return Camera(self.cam_K, self.cam_R, self.cam_t, self.cam_dist, self.cam_image_size)
+
+
+def count(value) -> int:
+    """The total of a count field: an ``int`` on one graph, a tensor ``[B]`` once batched."""
+    return int(torch.as_tensor(value).sum())
+
+
+class QueryGraphs(MultiViewGraph):
+    """CRG's query graphs of one frame, as one PyG ``Data``: the disjoint union of ``Q``
+    complete graphs over the ``V`` views (node ``q * V + v`` is query ``q`` in view ``v``).
+
+    Fields beyond :class:`MultiViewGraph`'s: ``query_index [N]``, the query of each node
+    (offset by ``num_queries`` when batched); ``num_queries`` (``Q``); ``views_per_query``
+    (``V``). Frames batch with ``Batch.from_data_list``; ``num_queries`` and
+    ``views_per_query`` then hold one value per frame (:func:`count` totals them).
+    """
+
+    def __inc__(self, key: str, value, *args, **kwargs):
+        if key == "query_index":
+            return int(self.num_queries)
+        return super().__inc__(key, value, *args, **kwargs)
+
+    def query(self, q: int) -> MultiViewGraph:
+        """Query ``q``'s own graph (its ``V`` nodes, its edges renumbered from 0)."""
+        return MultiViewGraph(**self.subgraph(self.query_index == q).to_dict())
+
+
+class PoseGraphs(MultiViewGraph):
+    """PRG's pose graphs of one frame, as one PyG ``Data``: the disjoint union of the ``P``
+    people's graphs (node ``p * V J + v * J + j``: joint ``j`` of person ``p`` in view ``v``).
+
+    Fields beyond :class:`MultiViewGraph`'s: ``pose_index [N]``, the person of each node
+    (offset by ``num_poses`` when batched); ``num_poses`` (``P``); ``num_pooled``
+    (``P J``, the joint nodes ``pool_index`` and ``skeleton_edge_index`` address).
+    """
+
+    def __inc__(self, key: str, value, *args, **kwargs):
+        if key == "pose_index":
+            return int(self.num_poses)
+        return super().__inc__(key, value, *args, **kwargs)
+
+    def pose(self, p: int) -> MultiViewGraph:
+        """Person ``p``'s own graph, its node, joint and skeleton indices from 0."""
+        nodes = self.pose_index == p
+        num_joints = int(self.num_pooled) // max(int(self.num_poses), 1)
+        fields = self.subgraph(nodes).to_dict()
+        fields["pool_index"] = self.pool_index[nodes] - p * num_joints
+        edges = self.skeleton_edge_index
+        own = (edges[0] >= p * num_joints) & (edges[0] < (p + 1) * num_joints)
+        fields["skeleton_edge_index"] = edges[:, own] - p * num_joints
+        fields.update(num_pooled=num_joints, num_poses=1)
+        fields.pop("pose_index")
+        return MultiViewGraph(**fields)
 
 
 def _check_rig(cameras: Camera, func: str) -> int:
@@ -217,24 +278,6 @@ def _complete_graph_edges(num_views: int) -> Tensor:
     return torch.stack([src[keep], dst[keep]])
 
 
-def _set_slices(
-    batch: Batch, counts: dict[str, Tensor], incs: dict[str, Tensor], nodes_per_graph: Tensor
-) -> Batch:
-    """Fill the bookkeeping ``Batch.from_data_list`` would, so ``get_example`` and
-    ``to_data_list`` work (PyG's own private fields: ``_slice_dict``, ``_inc_dict`` and the
-    store's ``_num_nodes``, which an example with no edges needs to know its size)."""
-    num_graphs = int(batch.ptr.numel() - 1)
-    slice_dict, inc_dict = {}, {}
-    for key, per_graph in counts.items():
-        slice_dict[key] = torch.cat([per_graph.new_zeros(1), torch.cumsum(per_graph, 0)])
-        inc_dict[key] = incs.get(key, torch.zeros(num_graphs, dtype=torch.long))
-    batch._slice_dict = slice_dict
-    batch._inc_dict = inc_dict
-    batch._num_graphs = num_graphs
-    batch._store._num_nodes = nodes_per_graph.tolist()
-    return batch
-
-
 def query_graphs(
     points: Tensor,
     cameras: Camera,
@@ -245,7 +288,7 @@ def query_graphs(
     space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
     drop_masked_edges: bool = True,
     edges: bool = True,
-) -> Batch:
+) -> QueryGraphs:
     """CRG's query graphs of one frame: a complete graph over the ``V`` views per 3D query.
 
     Node ``q * V + v`` is query ``q`` seen in view ``v``. Built directly as batched tensors:
@@ -265,10 +308,10 @@ def query_graphs(
             tensors, e.g. CRG's search), which needs no ``edge_index``: it is left empty.
 
     Returns:
-        a PyG ``Batch`` of ``Q`` graphs with ``pixel [Q V, 2]``, ``mask [Q V]`` (in front of
-        the camera and inside the image), ``xyz [Q V, 3]``, ``view_index [Q V]``,
-        ``edge_index``, ``batch`` = the query of each node, ``ptr``, and ``x``/``score`` as
-        given. ``get_example(q)`` recovers one query graph.
+        a :class:`QueryGraphs` with ``pixel [Q V, 2]``, ``mask [Q V]`` (in front of the camera
+        and inside the image), ``xyz [Q V, 3]``, ``view_index [Q V]``, ``edge_index``,
+        ``query_index [Q V]`` (the query of each node), ``num_queries``, ``views_per_query``
+        and ``x``/``score`` as given. :meth:`QueryGraphs.query` gives one query's graph.
     """
     num_views = _check_rig(cameras, "query_graphs")
     points = torch.as_tensor(points, dtype=cameras.dtype)
@@ -286,35 +329,26 @@ def query_graphs(
     offsets = torch.arange(num_queries) * num_views
     edge_index = (base[:, None, :] + offsets[None, :, None]).reshape(2, -1)
     mask = inside.T.reshape(-1)  # node order q * V + v
-    edges_per_graph = torch.full((num_queries,), base.shape[1], dtype=torch.long)
     if drop_masked_edges:
-        keep = mask[edge_index[0]]
-        edge_index = edge_index[:, keep]
-        edges_per_graph = keep.view(num_queries, base.shape[1]).sum(1)
+        edge_index = edge_index[:, mask[edge_index[0]]]
 
-    nodes_per_graph = torch.full((num_queries,), num_views, dtype=torch.long)
-    batch = Batch(
-        _base_cls=MultiViewGraph,
+    graphs = QueryGraphs(
         pixel=pixel.transpose(0, 1).reshape(-1, 2),
         mask=mask,
         xyz=xyz,
         view_index=torch.arange(num_views).repeat(num_queries),
         edge_index=edge_index,
-        batch=torch.arange(num_queries).repeat_interleave(num_views),
-        ptr=torch.arange(num_queries + 1) * num_views,
+        query_index=torch.arange(num_queries).repeat_interleave(num_views),
+        num_queries=num_queries,
+        views_per_query=num_views,
+        num_nodes=num_queries * num_views,
     )
-    node_keys = ["pixel", "mask", "xyz", "view_index"]
     if features is not None:
         sampled = features.sample(pixel)  # [V, Q, C]; C spelled out: Q may be 0
-        batch.x = sampled.transpose(0, 1).reshape(num_queries * num_views, sampled.shape[-1])
-        node_keys.append("x")
+        graphs.x = sampled.transpose(0, 1).reshape(num_queries * num_views, sampled.shape[-1])
     if centre_scores is not None:
-        batch.score = centre_scores.sample(pixel).transpose(0, 1).reshape(-1, 1)
-        node_keys.append("score")
-    counts = {key: nodes_per_graph for key in node_keys}
-    counts["edge_index"] = edges_per_graph
-    incs = {"edge_index": offsets}
-    return _set_slices(batch, counts, incs, nodes_per_graph)
+        graphs.score = centre_scores.sample(pixel).transpose(0, 1).reshape(-1, 1)
+    return graphs
 
 
 # --- PRG ------------------------------------------------------------------------------------
@@ -326,8 +360,8 @@ def pose_graphs(
     features: FeatureSource | None = None,
     space_center: Tensor | Sequence[float] = (0.0, 0.0, 0.0),
     space_size: Tensor | Sequence[float] = (8000.0, 8000.0, 2000.0),
-) -> Batch:
-    """PRG's pose graphs for the ``P`` initial poses of a frame, as one PyG ``Batch``.
+) -> PoseGraphs:
+    """PRG's pose graphs for the ``P`` initial poses of a frame, as one :class:`PoseGraphs`.
 
     Node order per person: ``v * J + j`` = joint ``j`` in view ``v``. Edges (both
     directions): joint-to-joint along ``limbs`` within each view (type
@@ -342,11 +376,13 @@ def pose_graphs(
         space_center, space_size: the capture space for ``xyz`` (as in :func:`query_graphs`).
 
     Returns:
-        ``Batch`` of ``P`` graphs with ``pixel``, ``mask`` (in image, in front), ``xyz``,
+        a :class:`PoseGraphs` with ``pixel``, ``mask`` (in image, in front), ``xyz``,
         ``joint_type [N]`` (0..J-1), ``view_index``, ``edge_index``, ``edge_attr``,
         ``pool_index [N]`` (node -> pooled joint node ``p * J + j``: max-pool over views
         coarsens the graph to ``P J`` joint nodes), ``skeleton_edge_index`` (limb edges of
-        the pooled graph, both directions), ``batch``, ``ptr``, and ``x`` as given.
+        the pooled graph, both directions), ``pose_index [N]`` (the person of each node),
+        ``num_poses``, ``num_pooled`` and ``x`` as given. :meth:`PoseGraphs.pose` gives one
+        person's graph.
     """
     num_views = _check_rig(cameras, "pose_graphs")
     poses = torch.as_tensor(poses, dtype=cameras.dtype)
@@ -394,8 +430,7 @@ def pose_graphs(
         limb_both[:, None, :] + (torch.arange(num_people) * num_joints)[None, :, None]
     ).reshape(2, -1)
 
-    batch = Batch(
-        _base_cls=MultiViewGraph,
+    graphs = PoseGraphs(
         pixel=person_major(pixel),
         mask=person_major(inside),
         xyz=xyz,
@@ -405,23 +440,11 @@ def pose_graphs(
         edge_attr=edge_attr,
         pool_index=pool_index,
         skeleton_edge_index=skeleton_pooled,
-        batch=person,
-        ptr=torch.arange(num_people + 1) * nodes_per_person,
-        num_pooled=torch.full((num_people,), num_joints, dtype=torch.long),
+        pose_index=person,
+        num_poses=num_people,
+        num_pooled=num_people * num_joints,
+        num_nodes=num_people * nodes_per_person,
     )
-    node_keys = ["pixel", "mask", "xyz", "joint_type", "view_index", "pool_index"]
     if features is not None:
-        batch.x = person_major(features.sample(pixel))
-        node_keys.append("x")
-    per_person = lambda n: torch.full((num_people,), n, dtype=torch.long)  # noqa: E731
-    counts = {key: per_person(nodes_per_person) for key in node_keys}
-    counts["edge_index"] = per_person(one_graph.shape[1])
-    counts["edge_attr"] = per_person(one_graph.shape[1])
-    counts["skeleton_edge_index"] = per_person(limb_both.shape[1])
-    counts["num_pooled"] = per_person(1)
-    incs = {
-        "edge_index": offsets,
-        "pool_index": torch.arange(num_people) * num_joints,
-        "skeleton_edge_index": torch.arange(num_people) * num_joints,
-    }
-    return _set_slices(batch, counts, incs, per_person(nodes_per_person))
+        graphs.x = person_major(features.sample(pixel))
+    return graphs

@@ -44,7 +44,7 @@ from torch_geometric.utils import scatter
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
-from mvgnn.data.graphs import MultiViewGraph, pose_graphs
+from mvgnn.data.graphs import PoseGraphs, count, pose_graphs
 from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.data.pose_bank import load_pose_bank
 from mvgnn.models.base import FrameGraphModule
@@ -220,7 +220,7 @@ class PRGNet(nn.Module):
 
 
 # --- graphs ---------------------------------------------------------------------------------
-def camera_node_features(frame: Frame, graphs: Batch) -> Tensor:
+def camera_node_features(frame: Frame, graphs: PoseGraphs) -> Tensor:
     """Per node ``[N, 7]``: the world directions of its view's image x and y axes (rows of
     ``R``) and its mm per pixel at the joint's depth / 10 (a 1 m deep joint seen at f = 1000 px:
     0.1)."""
@@ -241,9 +241,10 @@ def pose_batch(
     offsets: Tensor,
     limbs: Sequence[tuple[int, int]],
     source: FeatureSource | None = None,
-) -> Batch:
+) -> PoseGraphs:
     """The pose graphs of ``poses [P, J, 3]`` (mm, missing joints already filled) in
-    ``frame``, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs` batch plus
+    ``frame``, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs`
+    :class:`~mvgnn.data.graphs.PoseGraphs` plus
     ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px,
     read from ``source``, by default the frame's
     :func:`~mvgnn.models.descriptors.frame_features`),
@@ -274,39 +275,6 @@ def pose_batch(
     graphs.xyz = graphs.xyz.float()
     graphs.initial = poses.reshape(-1, 3)
     return graphs
-
-
-_NODE_FIELDS = ("x", "xyz", "mask", "joint_type", "view_index", "prior", "camera")
-
-
-def _concat_pose_graphs(parts: list[Batch]) -> Batch:
-    """Pose-graph batches of several frames -> one batch (``frame [P]`` per person)."""
-    nodes = torch.tensor([p.num_nodes for p in parts])
-    pooled = torch.tensor([int(p.num_pooled.sum()) for p in parts])
-    people = torch.tensor([p.num_graphs for p in parts])
-    node_start = torch.cumsum(nodes, 0) - nodes
-    pooled_start = torch.cumsum(pooled, 0) - pooled
-    person_start = torch.cumsum(people, 0) - people
-    cat = lambda key: torch.cat([getattr(p, key) for p in parts])  # noqa: E731
-    out = Batch(
-        _base_cls=MultiViewGraph,
-        **{key: cat(key) for key in _NODE_FIELDS},
-        initial=cat("initial"),
-        edge_attr=cat("edge_attr"),
-        edge_index=torch.cat([p.edge_index + s for p, s in zip(parts, node_start, strict=True)], 1),
-        pool_index=torch.cat([p.pool_index + s for p, s in zip(parts, pooled_start, strict=True)]),
-        skeleton_edge_index=torch.cat(
-            [p.skeleton_edge_index + s for p, s in zip(parts, pooled_start, strict=True)], 1
-        ),
-        batch=torch.cat([p.batch + s for p, s in zip(parts, person_start, strict=True)]),
-        num_pooled_total=int(pooled.sum()),
-        frame=torch.repeat_interleave(torch.arange(len(parts)), people),
-    )
-    out.num_people = int(people.sum())
-    for key in ("target", "target_valid", "is_person"):
-        if all(hasattr(p, key) for p in parts):
-            out[key] = cat(key)
-    return out
 
 
 # --- the Lightning system -------------------------------------------------------------------
@@ -469,19 +437,20 @@ class PRGModule(FrameGraphModule):
             parts.append(graphs)
         if not parts:
             raise ValueError("PRGModule: a training batch without any person or proposal")
-        return _concat_pose_graphs(parts)
+        return Batch.from_data_list(parts)
 
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
         return self.training_batch(frames, validation=not training)
 
     # --- network -----------------------------------------------------------------------------
-    def forward(self, batch: Batch) -> tuple[Tensor, Tensor]:
-        """Offsets ``[P J, 3]`` (mm) and confidence logits ``[P J]`` of a pose-graph batch."""
+    def forward(self, batch: PoseGraphs | Batch) -> tuple[Tensor, Tensor]:
+        """Offsets ``[P J, 3]`` (mm) and confidence logits ``[P J]`` of one frame's pose graphs
+        or a batch of frames'."""
         hp = self.hparams
         offsets, logits = self.net(
             batch.x, batch.joint_type, batch.xyz, batch.mask, batch.edge_index,
             batch.edge_attr, batch.pool_index, batch.skeleton_edge_index,
-            int(batch.num_pooled_total), batch.prior if hp.prior_features else None,
+            count(batch.num_pooled), batch.prior if hp.prior_features else None,
             batch.camera if hp.camera_features else None,
         )  # fmt: skip
         return offsets * hp.offset_scale, logits
@@ -509,7 +478,7 @@ class PRGModule(FrameGraphModule):
 
     def _step(self, batch: Batch, stage: str) -> Tensor:
         out = self.losses(batch)
-        size = int(batch.num_people)
+        size = count(batch.num_poses)
         self.log(f"{stage}/loss", out["loss"], batch_size=size, prog_bar=True)
         for key in ("offset_l1", "confidence_bce"):
             self.log(f"{stage}/{key}", out[key], batch_size=size)
@@ -553,7 +522,7 @@ class PRGModule(FrameGraphModule):
                 f"PRGModule.refine: {initial.poses.shape[0]} initial poses for "
                 f"{centres.shape[0]} centres"
             )
-        graphs = _concat_pose_graphs([self._graphs(frame, initial, centres, source)])
+        graphs = self._graphs(frame, initial, centres, source)
         offsets, logits = self(self.on_module_device(graphs))
         start = graphs.initial.view(-1, num_joints, 3)
         poses = start + offsets.to(dtype).cpu().view(-1, num_joints, 3)

@@ -14,6 +14,8 @@ from mvgnn.data.graphs import (
     CROSS_VIEW_EDGE,
     SKELETON_EDGE,
     MultiViewGraph,
+    PoseGraphs,
+    QueryGraphs,
     matching_graph,
     pose_graphs,
     query_graphs,
@@ -208,16 +210,32 @@ def test_query_graphs_match_the_collated_reference_and_mask_outside_points():
     points[1] = torch.tensor([0.0, 0.0, 50_000.0])  # far above: outside every image
     batch = query_graphs(points, rig)
     reference = _query_graphs_by_list(points, rig)
-    assert batch.num_graphs == 40 and batch.num_nodes == 200
+    assert batch.num_queries == 40 and batch.num_nodes == 200
     torch.testing.assert_close(batch.edge_index, reference.edge_index)
     torch.testing.assert_close(batch.mask, reference.mask)
     torch.testing.assert_close(batch.pixel, reference.pixel)
-    torch.testing.assert_close(batch.batch, reference.batch)
+    torch.testing.assert_close(batch.query_index, reference.batch)
     assert batch.mask[:5].all() and not batch.mask[5:10].any()
-    assert not (batch.batch[batch.edge_index[0]] != batch.batch[batch.edge_index[1]]).any()
-    # Unbatching: each query graph alone, and collated again, is the same batch.
-    again = Batch.from_data_list(batch.to_data_list())
-    torch.testing.assert_close(again.edge_index, batch.edge_index)
+    q_of = batch.query_index
+    assert not (q_of[batch.edge_index[0]] != q_of[batch.edge_index[1]]).any()
+    # One query's graph alone is the reference's example.
+    for q in (0, 1, 17):
+        mine, theirs = batch.query(q), reference.get_example(q)
+        for key in ("edge_index", "mask", "pixel"):
+            torch.testing.assert_close(mine[key], theirs[key])
+    # Two frames' query graphs batch by PyG's collate and come apart again.
+    other = query_graphs(points[:7], rig)
+    both = Batch.from_data_list([batch, other])
+    assert both.num_graphs == 2 and both.num_queries.tolist() == [40, 7]
+    torch.testing.assert_close(both.query_index[200:], other.query_index + 40)
+    torch.testing.assert_close(
+        both.edge_index[:, batch.edge_index.shape[1] :], other.edge_index + 200
+    )
+    again = both.to_data_list()
+    for original, back in zip([batch, other], again, strict=True):
+        assert isinstance(back, QueryGraphs)
+        for key in ("edge_index", "query_index", "view_index", "mask"):
+            torch.testing.assert_close(back[key], original[key])
     # Keeping masked edges gives the complete graph per query.
     full = query_graphs(points, rig, drop_masked_edges=False)
     assert full.edge_index.shape[1] == 40 * 5 * 4
@@ -256,7 +274,7 @@ def test_pose_graph_edges_types_and_pooling():
     )
     batch = pose_graphs(poses, rig, LIMBS)
     V, J, P = 4, 5, 3
-    assert batch.num_graphs == P and batch.num_nodes == P * V * J
+    assert batch.num_poses == P and batch.num_nodes == P * V * J
     per_graph = 2 * len(LIMBS) * V + V * (V - 1) * J
     assert batch.edge_index.shape == (2, P * per_graph)
     src, dst = batch.edge_index
@@ -269,7 +287,7 @@ def test_pose_graph_edges_types_and_pooling():
     assert all(p in limb_set for p in pairs)
     assert (batch.joint_type[src[cross]] == batch.joint_type[dst[cross]]).all()
     assert (batch.view_index[src[cross]] != batch.view_index[dst[cross]]).all()
-    assert (batch.batch[src] == batch.batch[dst]).all()
+    assert (batch.pose_index[src] == batch.pose_index[dst]).all()
     # Pixels are the projections of the initial joints.
     node = 1 * V * J + 2 * J + 3  # person 1, view 2, joint 3
     torch.testing.assert_close(batch.pixel[node], project(poses[1, 3][None], rig[2])[0])
@@ -281,16 +299,28 @@ def test_pose_graph_edges_types_and_pooling():
     assert int(batch.skeleton_edge_index.max()) == P * J - 1
 
 
-def test_pose_graphs_unbatch_and_rebatch_keep_pooling_indices():
+def test_pose_graphs_batch_and_unbatch_keep_pooling_indices():
     rig = ring_rig(3)
     poses = torch.randn(4, 5, 3, dtype=torch.float64) * 200 + torch.tensor([0.0, 0.0, 1000.0])
-    batch = pose_graphs(poses, rig, LIMBS)
-    examples = batch.to_data_list()
-    assert isinstance(examples[0], MultiViewGraph)
-    assert examples[2].pool_index.tolist() == list(range(5)) * 3
-    again = Batch.from_data_list(examples)
+    graphs = pose_graphs(poses, rig, LIMBS)
+    one = graphs.pose(2)
+    assert isinstance(one, MultiViewGraph) and one.num_nodes == 3 * 5
+    assert one.pool_index.tolist() == list(range(5)) * 3
+    alone = pose_graphs(poses[2:3], rig, LIMBS)
     for key in ("edge_index", "pool_index", "skeleton_edge_index", "edge_attr", "pixel", "mask"):
-        torch.testing.assert_close(again[key], batch[key])
+        torch.testing.assert_close(one[key], alone[key])
+    # Two frames batch by PyG's collate: every index shifts by what it addresses.
+    other = pose_graphs(poses[:2], rig, LIMBS)
+    both = Batch.from_data_list([graphs, other])
+    assert both.num_poses.tolist() == [4, 2] and both.num_pooled.tolist() == [20, 10]
+    torch.testing.assert_close(both.pool_index[graphs.num_nodes :], other.pool_index + 20)
+    torch.testing.assert_close(both.pose_index[graphs.num_nodes :], other.pose_index + 4)
+    width = graphs.skeleton_edge_index.shape[1]
+    torch.testing.assert_close(both.skeleton_edge_index[:, width:], other.skeleton_edge_index + 20)
+    for original, back in zip([graphs, other], both.to_data_list(), strict=True):
+        assert isinstance(back, PoseGraphs)
+        for key in ("edge_index", "pool_index", "skeleton_edge_index", "pose_index"):
+            torch.testing.assert_close(back[key], original[key])
 
 
 def test_pose_graph_rejects_bad_limbs():
@@ -306,9 +336,9 @@ def test_query_graphs_without_edges_and_without_queries():
     points = torch.tensor([[0.0, 0.0, 1000.0], [500.0, -300.0, 900.0]])
     full = query_graphs(points, rig.cameras)
     bare = query_graphs(points, rig.cameras, edges=False)
-    assert bare.edge_index.shape == (2, 0) and bare.get_example(1).edge_index.shape == (2, 0)
-    for key in ("pixel", "mask", "xyz", "view_index", "batch"):
+    assert bare.edge_index.shape == (2, 0) and bare.query(1).edge_index.shape == (2, 0)
+    for key in ("pixel", "mask", "xyz", "view_index", "query_index"):
         assert torch.equal(full[key], bare[key])
     for edges in (True, False):
         empty = query_graphs(torch.zeros(0, 3), rig.cameras, edges=edges)
-        assert empty.num_graphs == 0 and empty.edge_index.shape == (2, 0)
+        assert empty.num_queries == 0 and empty.edge_index.shape == (2, 0)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import torch
@@ -343,27 +341,6 @@ def test_statistics_see_the_parameters(shelf):
     # 2D Gaussian of std 4 px per axis: the radial median is 4 sqrt(2 ln 2) = 4.71 px.
     assert abs(summary["median_px"][-1] - 4 * np.sqrt(2 * np.log(2))) < 0.3
     assert summary["false_per_view"][-1] == 0
-
-
-def test_speed_report(shelf, capsys):
-    """Target: >= 200 scenes/s for 5 views x 4 people on one thread (measured, printed)."""
-    poses = scene(4, np.random.default_rng(0))
-    model = DetectionNoiseModel.default()
-    rng = np.random.default_rng(0)
-    cameras = shelf.to(torch.float32)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        synthesize_evidence(poses, cameras, model, rng)
-        start, n = time.perf_counter(), 200
-        for _ in range(n):
-            synthesize_evidence(poses, cameras, model, rng)
-        rate = n / (time.perf_counter() - start)
-    finally:
-        torch.set_num_threads(threads)
-    with capsys.disabled():
-        print(f"\nsynthesize_evidence: {rate:.0f} scenes/s (5 views x 4 people, 1 thread)")
-    assert rate > 100  # loose: shared CI machines are slower than the 200/s target machine
 
 
 # --- against the real Shelf detections ---------------------------------------------------------

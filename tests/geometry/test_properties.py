@@ -308,8 +308,8 @@ def test_query_graph_sizes_masks_and_finite_features(data, drop_masked_edges):
         points, cameras, features=_features(evidence, cameras), centre_scores=centre_score,
         drop_masked_edges=drop_masked_edges,
     )  # fmt: skip
-    assert batch.num_graphs == queries and batch.num_nodes == queries * num_views
-    assert batch.ptr.tolist() == [q * num_views for q in range(queries + 1)]
+    assert batch.num_queries == queries and batch.num_nodes == queries * num_views
+    assert batch.query_index.tolist() == [q for q in range(queries) for _ in range(num_views)]
     assert batch.x.shape == (queries * num_views, 16)
     assert batch.score.shape == (queries * num_views, 1)
     # The mask is "in front of the camera and inside the image" of each (query, view) node.
@@ -322,7 +322,7 @@ def test_query_graph_sizes_masks_and_finite_features(data, drop_masked_edges):
         expected_edges = int(batch.mask.sum()) * (num_views - 1)
         assert batch.mask[batch.edge_index[0]].all()
     assert batch.edge_index.shape == (2, expected_edges)
-    assert (batch.batch[batch.edge_index[0]] == batch.batch[batch.edge_index[1]]).all()
+    assert (batch.query_index[batch.edge_index[0]] == batch.query_index[batch.edge_index[1]]).all()
     for name in ("x", "score", "xyz"):
         assert torch.isfinite(batch[name]).all(), name
     assert torch.isfinite(batch.pixel[batch.mask]).all()
@@ -343,7 +343,7 @@ def test_pose_graph_sizes_pooling_and_finite_features(data, people):
     num_views = int(cameras.K.shape[0])
     per_person = num_views * joints
     edges_per_person = 2 * len(limbs) * num_views + num_views * (num_views - 1) * joints
-    assert batch.num_graphs == people and batch.num_nodes == people * per_person
+    assert batch.num_poses == people and batch.num_nodes == people * per_person
     assert batch.x.shape == (people * per_person, 16)
     assert batch.edge_index.shape == (2, people * edges_per_person)
     assert batch.edge_attr.shape == (people * edges_per_person, 2)
@@ -356,7 +356,7 @@ def test_pose_graph_sizes_pooling_and_finite_features(data, people):
     assert (batch.joint_type[src][cross] == batch.joint_type[dst][cross]).all()
     assert (batch.view_index[src][cross] != batch.view_index[dst][cross]).all()
     assert (batch.view_index[src][~cross] == batch.view_index[dst][~cross]).all()
-    assert (batch.batch[src] == batch.batch[dst]).all()
+    assert (batch.pose_index[src] == batch.pose_index[dst]).all()
     assert batch.skeleton_edge_index.shape == (2, people * 2 * len(limbs))
     if people:
         assert batch.pool_index.max() == people * joints - 1

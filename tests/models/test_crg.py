@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.data.graphs import count
 from mvgnn.models.crg import (
     CRGModule,
     CRGNet,
@@ -49,7 +50,7 @@ def frames():
 
 
 def _dense(batch):
-    v = batch.views_per_query
+    v = int(torch.as_tensor(batch.views_per_query).reshape(-1)[0])
     b = batch.num_nodes // v
     return (batch.x.view(b, v, -1), batch.xyz.view(b, v, 3), batch.score.view(b, v, 1),
             batch.mask.view(b, v))  # fmt: skip
@@ -72,7 +73,7 @@ def test_query_batch_fields_and_network_shapes(frames):
     points = _mixed_points(frame, 40)
     batch = query_batch(frame, points, model.offsets)
     v = frame.num_views
-    assert batch.num_graphs == 40 and batch.views_per_query == v
+    assert batch.num_queries == 40 and batch.views_per_query == v
     assert batch.x.shape == (40 * v, 16 * 5) and batch.score.shape == (40 * v, 1)
     assert batch.xyz.shape == (40 * v, 3) and batch.mask.dtype == torch.bool
     # The score is the centre channel (15) at the pixel, i.e. column 15 of the descriptor.
@@ -143,8 +144,8 @@ def test_dense_path_equals_sparse_path(frames, body):
     batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets,
                         body_offsets=model.body_offsets)  # fmt: skip
     assert (~batch.mask).any() and batch.mask.any()  # both kinds of nodes are exercised
-    sparse = net(batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
-                 batch.num_graphs)  # fmt: skip
+    nodes = (batch.x, batch.xyz, batch.score, batch.mask)
+    sparse = net(*nodes, batch.edge_index, batch.query_index, batch.num_queries)
     dense = net.forward_dense(*_dense(batch))
     assert torch.equal(torch.isneginf(sparse), torch.isneginf(dense))
     finite = torch.isfinite(dense)
@@ -153,8 +154,7 @@ def test_dense_path_equals_sparse_path(frames, body):
     from mvgnn.data.graphs import query_graphs
 
     full = query_graphs(_mixed_points(frames[1]), frames[1].cameras, drop_masked_edges=False)
-    again = net(batch.x, batch.xyz, batch.score, batch.mask, full.edge_index, batch.batch,
-                batch.num_graphs)  # fmt: skip
+    again = net(*nodes, full.edge_index, batch.query_index, batch.num_queries)
     torch.testing.assert_close(again[finite], dense[finite], rtol=1e-5, atol=1e-5)
 
 
@@ -284,7 +284,7 @@ def test_training_with_seed_queries(frames):
     plain = CRGModule(**SMALL, queries_per_frame=200)
     torch.manual_seed(0)
     paper = plain.training_batch(frames[:1])
-    assert batch.num_graphs == paper.num_graphs == 200
+    assert count(batch.num_queries) == count(paper.num_queries) == 200
     # With no jitter, 60 queries sit exactly on the frame's ray-pair seeds.
     from mvgnn.models.search import ray_pair_seeds
 
@@ -307,7 +307,8 @@ def test_training_with_seed_queries(frames):
 def test_loss_ignores_unseen_queries_and_stays_finite(frames):
     model = CRGModule(**SMALL)
     batch = model.training_batch(frames[:2])
-    assert batch.target.shape == (batch.num_graphs,) and (batch.target > 0.5).any()
+    assert batch.num_graphs == 2  # a graph per frame
+    assert batch.target.shape == (count(batch.num_queries),) and (batch.target > 0.5).any()
     loss, mae = model.loss(batch)
     loss.backward()
     assert 0 < mae.item() < 1

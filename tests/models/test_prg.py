@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.data.graphs import count
 from mvgnn.models.estimators import GroundTruthPoseEstimator, build_estimator
 from mvgnn.models.initial_pose import InitialPoses, TriangulationPoseEstimator
 from mvgnn.models.prg import (
@@ -39,7 +40,7 @@ def _net_inputs(model, batch, **replace):
     fields = dict(
         x=batch.x, joint_type=batch.joint_type, xyz=batch.xyz, mask=batch.mask,
         edge_index=batch.edge_index, edge_attr=batch.edge_attr, pool_index=batch.pool_index,
-        skeleton_edge_index=batch.skeleton_edge_index, num_pooled=int(batch.num_pooled_total),
+        skeleton_edge_index=batch.skeleton_edge_index, num_pooled=count(batch.num_pooled),
         prior=batch.prior, camera=batch.camera,
     )  # fmt: skip
     fields.update(replace)
@@ -57,13 +58,16 @@ def test_batch_fields_and_targets(frames):
     batch = model.training_batch(frames)
     num_joints, num_views = 15, frames[0].num_views
     people = sum(f.num_people for f in frames)
-    assert batch.num_people == people + int((~batch.is_person).sum())
+    assert batch.num_graphs == len(frames)  # a graph per frame, its people disjoint in it
+    num_people = count(batch.num_poses)
+    assert num_people == people + int((~batch.is_person).sum())
     assert int(batch.is_person.sum()) == people and (~batch.is_person).sum() >= 1
-    assert batch.num_nodes == batch.num_people * num_views * num_joints
+    assert batch.num_nodes == num_people * num_views * num_joints
     assert batch.x.shape == (batch.num_nodes, 16 * 5)
     assert batch.prior.shape == (batch.num_nodes, 2) and batch.camera.shape == (batch.num_nodes, 7)
-    assert batch.num_pooled_total == batch.num_people * num_joints
-    assert int(batch.pool_index.max()) == batch.num_pooled_total - 1
+    assert count(batch.num_pooled) == num_people * num_joints
+    assert int(batch.pool_index.max()) == count(batch.num_pooled) - 1
+    assert batch.pose_index.unique().tolist() == list(range(num_people))
     # The target is the ground truth minus the initial pose, for the true people only.
     truth = torch.cat([f.poses for f in frames])
     start = batch.initial.view(-1, num_joints, 3)[batch.is_person]

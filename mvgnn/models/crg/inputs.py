@@ -1,7 +1,7 @@
 """CRG's node inputs: what each view says about a 3D query point.
 
 :func:`query_tensors` reads them as dense tensors (the search's path, through the dense
-network); :func:`query_batch` as a PyG batch of query graphs (training); :func:`candidate_rays`
+network); :func:`query_batch` as one frame's query graphs (training); :func:`candidate_rays`
 are the rays of a frame's 2D centre candidates, which seed searches and training queries.
 """
 
@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import torch
 from torch import Tensor
-from torch_geometric.data import Batch
 
 from mvgnn.data.features import FeatureSource, sample_reads
 from mvgnn.data.frame import Frame
-from mvgnn.data.graphs import MultiViewGraph, query_graphs
+from mvgnn.data.graphs import QueryGraphs, query_graphs
 from mvgnn.data.heatmaps import CENTRE_CHANNEL
 from mvgnn.geometry import in_image, pixel_rays, project
 from mvgnn.models.descriptors import frame_features
@@ -37,11 +36,12 @@ def query_batch(
     source: FeatureSource | None = None,
     edges: bool = True,
     body_offsets: Tensor | None = None,
-) -> Batch:
+) -> QueryGraphs:
     """The query graphs of ``points [Q, 3]`` (mm) in ``frame``, with the CRG node inputs.
 
-    A :func:`~mvgnn.data.graphs.query_graphs` batch (nodes ``q * V + v``; ``xyz``, ``mask``,
-    ``edge_index`` with the edges out of masked nodes dropped) plus ``x [Q V, 16 K]``: the
+    A :func:`~mvgnn.data.graphs.query_graphs` :class:`~mvgnn.data.graphs.QueryGraphs` (nodes
+    ``q * V + v``; ``xyz``, ``mask``, ``edge_index`` with the edges out of masked nodes
+    dropped) plus ``x [Q V, 16 K]``: the
     evidence descriptor (:func:`~mvgnn.models.descriptors.sample_descriptor`, ``offsets
     [K, 2]`` px, the origin first) and ``score [Q V, 1]``: its centre channel at the pixel.
     Both are float32; ``views_per_query = V`` is set. ``source``: the frame's evidence
@@ -61,7 +61,6 @@ def query_batch(
     graphs.x = x.reshape(graphs.num_nodes, x.shape[-1])
     graphs.score = score.reshape(graphs.num_nodes, 1)
     graphs.xyz = graphs.xyz.float()
-    graphs.views_per_query = frame.num_views
     return graphs
 
 
@@ -106,30 +105,3 @@ def query_tensors(
     extent = torch.as_tensor(frame.space_size, dtype=points.dtype)
     xyz = ((points - center) / extent * 2).float()[:, None, :].expand(-1, num_views, -1)
     return x, xyz, x[..., CENTRE_CHANNEL : CENTRE_CHANNEL + 1], mask
-
-
-def _concat_queries(parts: list[Batch], targets: list[Tensor] | None) -> Batch:
-    """Query batches of several frames (same ``V``) -> one batch, ``frame [B]`` per graph."""
-    views = {int(p.views_per_query) for p in parts}
-    if len(views) != 1:
-        raise ValueError(f"CRG: the frames of one batch must have one view count, got {views}")
-    num_views = views.pop()
-    graphs = torch.tensor([p.num_graphs for p in parts])
-    node_start = torch.cumsum(graphs * num_views, 0) - graphs * num_views
-    graph_start = torch.cumsum(graphs, 0) - graphs
-    out = Batch(
-        _base_cls=MultiViewGraph,
-        x=torch.cat([p.x for p in parts]),
-        xyz=torch.cat([p.xyz for p in parts]),
-        score=torch.cat([p.score for p in parts]),
-        mask=torch.cat([p.mask for p in parts]),
-        view_index=torch.cat([p.view_index for p in parts]),
-        edge_index=torch.cat([p.edge_index + s for p, s in zip(parts, node_start, strict=True)], 1),
-        batch=torch.cat([p.batch + s for p, s in zip(parts, graph_start, strict=True)]),
-        ptr=torch.arange(int(graphs.sum()) + 1) * num_views,
-        frame=torch.repeat_interleave(torch.arange(len(parts)), graphs),
-    )
-    out.views_per_query = num_views
-    if targets is not None:
-        out.target = torch.cat(targets).float()
-    return out

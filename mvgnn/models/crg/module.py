@@ -21,10 +21,11 @@ from torch_geometric.data import Batch
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
+from mvgnn.data.graphs import QueryGraphs, count
 from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
-from mvgnn.models.crg.inputs import _concat_queries, candidate_rays, query_batch, query_tensors
+from mvgnn.models.crg.inputs import candidate_rays, query_batch, query_tensors
 from mvgnn.models.crg.network import CRGNet
 from mvgnn.models.crg.queries import centre_target, sample_training_queries
 from mvgnn.models.descriptors import frame_features, ring_offsets
@@ -126,7 +127,7 @@ class CentreScorerModule(FrameGraphModule):
         Validation queries are drawn from a generator seeded by the frame's index, so that
         the validation loss of two epochs compares like with like.
         """
-        parts, targets = [], []
+        parts = []
         hp = self.hparams
         for frame in frames:
             if frame.poses is None:
@@ -147,11 +148,15 @@ class CentreScorerModule(FrameGraphModule):
                 hp.positive_fraction, hp.positive_sigma, generator, seeds, seeding["fraction"],
                 seeding["sigma"],
             )  # fmt: skip
-            parts.append(
-                query_batch(frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu())
+            graphs = query_batch(
+                frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu()
             )
-            targets.append(centre_target(points, centres, hp.target_sigma))
-        return _concat_queries(parts, targets)
+            graphs.target = centre_target(points, centres, hp.target_sigma).float()
+            parts.append(graphs)
+        views = {int(p.views_per_query) for p in parts}
+        if len(views) > 1:
+            raise ValueError(f"CRG: the frames of one batch must have one view count, got {views}")
+        return Batch.from_data_list(parts)
 
     def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
         """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
@@ -160,9 +165,10 @@ class CentreScorerModule(FrameGraphModule):
         return self.training_batch(frames, validation=not training)
 
     # --- network -----------------------------------------------------------------------------
-    def forward(self, batch: Batch) -> Tensor:
-        """Centre logits ``[B]`` of a batch of query graphs (``-inf``: seen by no view)."""
-        v = int(batch.views_per_query)
+    def forward(self, batch: QueryGraphs | Batch) -> Tensor:
+        """Centre logits ``[Q]`` of one frame's query graphs or a batch of frames' (``-inf``:
+        seen by no view); every frame of a batch has the same ``V`` views."""
+        v = int(torch.as_tensor(batch.views_per_query).reshape(-1)[0])
         b = batch.num_nodes // v
         return self.net.forward_dense(
             batch.x.view(b, v, -1),
@@ -184,7 +190,7 @@ class CentreScorerModule(FrameGraphModule):
 
     def _step(self, batch: Batch, stage: str) -> Tensor:
         loss, mae = self.loss(batch)
-        size = batch.num_graphs
+        size = count(batch.num_queries)
         self.log(f"{stage}/loss", loss, batch_size=size, prog_bar=True)
         self.log(f"{stage}/confidence_mae", mae, batch_size=size)
         return loss
