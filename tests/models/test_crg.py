@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from mvgnn.data.datamodules import SyntheticDataModule
+from mvgnn.data.graphs import count
 from mvgnn.models.crg import (
     CRGModule,
     CRGNet,
@@ -49,7 +50,7 @@ def frames():
 
 
 def _dense(batch):
-    v = batch.views_per_query
+    v = int(torch.as_tensor(batch.views_per_query).reshape(-1)[0])
     b = batch.num_nodes // v
     return (batch.x.view(b, v, -1), batch.xyz.view(b, v, 3), batch.score.view(b, v, 1),
             batch.mask.view(b, v))  # fmt: skip
@@ -72,7 +73,7 @@ def test_query_batch_fields_and_network_shapes(frames):
     points = _mixed_points(frame, 40)
     batch = query_batch(frame, points, model.offsets)
     v = frame.num_views
-    assert batch.num_graphs == 40 and batch.views_per_query == v
+    assert batch.num_queries == 40 and batch.views_per_query == v
     assert batch.x.shape == (40 * v, 16 * 5) and batch.score.shape == (40 * v, 1)
     assert batch.xyz.shape == (40 * v, 3) and batch.mask.dtype == torch.bool
     # The score is the centre channel (15) at the pixel, i.e. column 15 of the descriptor.
@@ -143,8 +144,8 @@ def test_dense_path_equals_sparse_path(frames, body):
     batch = query_batch(frames[1], _mixed_points(frames[1]), model.offsets,
                         body_offsets=model.body_offsets)  # fmt: skip
     assert (~batch.mask).any() and batch.mask.any()  # both kinds of nodes are exercised
-    sparse = net(batch.x, batch.xyz, batch.score, batch.mask, batch.edge_index, batch.batch,
-                 batch.num_graphs)  # fmt: skip
+    nodes = (batch.x, batch.xyz, batch.score, batch.mask)
+    sparse = net(*nodes, batch.edge_index, batch.query_index, batch.num_queries)
     dense = net.forward_dense(*_dense(batch))
     assert torch.equal(torch.isneginf(sparse), torch.isneginf(dense))
     finite = torch.isfinite(dense)
@@ -153,8 +154,7 @@ def test_dense_path_equals_sparse_path(frames, body):
     from mvgnn.data.graphs import query_graphs
 
     full = query_graphs(_mixed_points(frames[1]), frames[1].cameras, drop_masked_edges=False)
-    again = net(batch.x, batch.xyz, batch.score, batch.mask, full.edge_index, batch.batch,
-                batch.num_graphs)  # fmt: skip
+    again = net(*nodes, full.edge_index, batch.query_index, batch.num_queries)
     torch.testing.assert_close(again[finite], dense[finite], rtol=1e-5, atol=1e-5)
 
 
@@ -284,7 +284,7 @@ def test_training_with_seed_queries(frames):
     plain = CRGModule(**SMALL, queries_per_frame=200)
     torch.manual_seed(0)
     paper = plain.training_batch(frames[:1])
-    assert batch.num_graphs == paper.num_graphs == 200
+    assert count(batch.num_queries) == count(paper.num_queries) == 200
     # With no jitter, 60 queries sit exactly on the frame's ray-pair seeds.
     from mvgnn.models.search import ray_pair_seeds
 
@@ -307,7 +307,8 @@ def test_training_with_seed_queries(frames):
 def test_loss_ignores_unseen_queries_and_stays_finite(frames):
     model = CRGModule(**SMALL)
     batch = model.training_batch(frames[:2])
-    assert batch.target.shape == (batch.num_graphs,) and (batch.target > 0.5).any()
+    assert batch.num_graphs == 2  # a graph per frame
+    assert batch.target.shape == (count(batch.num_queries),) and (batch.target > 0.5).any()
     loss, mae = model.loss(batch)
     loss.backward()
     assert 0 < mae.item() < 1
@@ -374,7 +375,7 @@ def test_search_with_the_network_as_scorer(frames):
     assert nobody.centres.shape[0] > 0
     assert model.refine(frame, torch.zeros(0, 3), score_threshold=0.0).queries == 0
     # pair_seed_refine: false: the kept seeds skip the levels, so one query a seed in all.
-    seeded.search_settings["pair_seed_refine"] = False
+    seeded.search_settings.pair_seed_refine = False
     unrefined = seeded.refine(frame, torch.zeros(0, 3), score_threshold=0.0)
     assert unrefined.queries == count and unrefined.centres.shape[0] > 0
     # The weighted mean of a ball around each centre found: one more call, 81 queries each.
@@ -414,7 +415,7 @@ def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     trainer.save_checkpoint(path)
     again = type(model).load_from_checkpoint(path)
     assert again.search_settings == model.search_settings
-    assert again.search_settings["nms_distance"] == 250
+    assert again.search_settings.nms_distance == 250
     batch = model.training_batch(frames[:1], validation=True)
     model.eval()
     again.eval()
@@ -460,15 +461,15 @@ def test_body_offsets_read_the_evidence_where_they_point(frames):
     "name", ["crg", "crg_official", "crg_fused", "crg_fused_seeds", "mlp_baseline"]
 )
 def test_configs_compose_and_instantiate(name):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from hydra.utils import instantiate
 
-    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+    with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"model={name}"])
     model = instantiate(cfg.model)
     expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
     assert type(model) is expected
-    assert model.search_settings["mode"] == ("official" if name == "crg_official" else "paper")
+    assert model.search_settings.mode == ("official" if name == "crg_official" else "paper")
     if name.startswith("crg_fused"):  # as many reads a view as the paper's 17, so the same cost
         assert model.offsets.shape[0] + model.body_offsets.shape[0] == 18
         assert model.net.view_mean is not None
