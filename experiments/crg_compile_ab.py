@@ -27,7 +27,7 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 def _pipelines(preset: str, frames):
     from hydra import compose, initialize_config_dir
 
-    from mvgnn.bench import _Stages
+    from mvgnn.bench.chain import _Stages
     from mvgnn.data.synthetic import validation_scenes
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 

@@ -73,7 +73,9 @@ def main() -> None:
     torch.set_num_threads(1)
     from hydra import compose, initialize_config_module
 
-    from mvgnn.bench import _Stages, _timed, machine, matmul_gflops, scenes_with
+    from mvgnn.bench import machine, matmul_gflops, scenes_with
+    from mvgnn.bench.chain import _Stages
+    from mvgnn.bench.timing import _timed
     from mvgnn.data.readers import read_rig_or_shipped
     from mvgnn.pipeline import build_pipeline, pipeline_settings
 

@@ -256,7 +256,7 @@ def test_compile_needs_a_bool_and_a_compiler(monkeypatch):
 
 @pytest.mark.slow
 def test_compiled_crg_finds_the_eager_centres_and_counts_the_same_flops(frames):
-    from mvgnn.bench import _flops
+    from mvgnn.bench.timing import _flops
 
     eager, compiled = _realtime_seeded(compile=False), _realtime_seeded(compile=True)
     assert eager.refiner._compiled_dense is None

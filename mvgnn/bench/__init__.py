@@ -18,172 +18,42 @@ capture space (the same people, a larger box; the detector at a fixed voxel size
 ``bench.json`` follows the schema of issue 8: ``{"machine", "threads", "stages": {stage:
 {people: median_ms}}, "total_graph_ms": {people: ms}, "crg_queries": {people: n},
 "volumetric_ms": {people: ms}, ...}``.
+
+This package: the app (``bench(cfg)``, its checks of the config, the space scaling and the
+centre accuracy runs, ``main``); :mod:`~mvgnn.bench.timing` times calls and measures the
+machine; :mod:`~mvgnn.bench.chain` makes the scenes and the chain's separately timed stages;
+:mod:`~mvgnn.bench.summary` turns a report into tables and a figure.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import platform
-import time
 from pathlib import Path
 
 from omegaconf import DictConfig
 
+from mvgnn.bench.chain import GRAPH_STAGES, STAGES, _Stages, scenes_with, validation_scenes_of
+from mvgnn.bench.summary import PAPER_MS, _plot_scaling, paper_comparison, to_markdown
+from mvgnn.bench.timing import _flops, _timed, device_name, machine, matmul_gflops, peak_rss_mb
+
 log = logging.getLogger(__name__)
 
-#: The stages timed, in chain order.
-STAGES = ("evidence", "mmg", "cluster_triangulate", "crg", "initial_pose", "prg", "total")
-#: The graph stages whose sum is the paper's "graph" time (MMG + CRG + PRG and what joins them).
-GRAPH_STAGES = ("evidence", "mmg", "cluster_triangulate", "crg", "prg")
-
-
-def machine() -> str:
-    """The CPU model (from /proc/cpuinfo where there is one) and the platform."""
-    name = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            name = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        pass
-    import os
-
-    return f"{name}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}"
-
-
-def matmul_gflops(size: int, repeats: int = 5, device="cpu") -> float:
-    """The machine's fp32 matmul rate: median GFLOP/s of ``torch.mm`` on two fresh
-    ``size x size`` matrices on ``device`` (reused buffers, so page faults do not count)."""
-    import statistics
-
-    import torch
-
-    a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
-    out = torch.empty(size, size, device=device)
-    torch.mm(a, b, out=out)
-    rates = []
-    for _ in range(repeats):
-        ms = _timed(lambda: torch.mm(a, b, out=out), device)
-        rates.append(2 * size**3 / (ms / 1e3) / 1e9)
-    return statistics.median(rates)
-
-
-def peak_rss_mb() -> float:
-    """The process's peak resident set size so far (MB)."""
-    import resource
-    import sys
-
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 1024**2 if sys.platform == "darwin" else peak / 1024
-
-
-def scenes_with(rig, people: int, count: int, seed: int, space=None):
-    """``count`` synthetic frames of exactly ``people`` people through ``rig`` (a Rig)."""
-    from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, capture_space_from_cameras
-
-    center, size = capture_space_from_cameras(rig.cameras) if space is None else space
-    sampler = SceneSampler(
-        rig.cameras, space_center=center, space_size=size, min_people=people,
-        max_people=people, near_probability=0.0, tries_per_person=256,
-    )  # fmt: skip
-    frames = SyntheticFrames(sampler, num_scenes=count, seed=seed, advance_epochs=False,
-                             view_names=list(rig.names))  # fmt: skip
-    return list(frames)
-
-
-class _Stages:
-    """The chain's stages as separately callable steps on one frame."""
-
-    def __init__(self, pipeline):
-        self.pipeline = pipeline
-
-    def run(self, frame) -> dict:
-        """Every stage once, in order: ``{stage: callable}`` closures bound to this frame's
-        intermediate results, run by the caller (so each can be timed on its own)."""
-        from mvgnn.models.association import cluster_candidates, triangulate_clusters
-        from mvgnn.models.descriptors import frame_features
-
-        p, state = self.pipeline, {}
-
-        def evidence():  # built once a frame and read by MMG, CRG and PRG, as in the pipeline
-            state["source"] = frame_features(frame)
-
-        def mmg():
-            state["graph"] = graph = p.matcher.build_graph(frame, source=state["source"])
-            state["pairs"] = p.matcher.pair_scores(graph)
-
-        def cluster_triangulate():
-            graph, (pairs, scores) = state["graph"], state["pairs"]
-            labels = cluster_candidates(
-                pairs, scores, graph.view_index, p.matcher.hparams.threshold
-            )
-            state["proposals"] = triangulate_clusters(
-                graph.pixel, graph.view_index, labels, frame.cameras,
-                pair_scores=(pairs, scores), weights=graph.score,
-            )  # fmt: skip
-            state["centres"] = state["proposals"].centres.to(frame.cameras.dtype).reshape(-1, 3)
-
-        def crg():
-            if p.refiner is not None:
-                refined = p.refiner.refine(frame, state["proposals"], source=state["source"])
-                state["centres"] = refined.centres.to(frame.cameras.dtype).reshape(-1, 3)
-                state["queries"] = int(refined.queries)
-
-        def initial_pose():
-            state["initial"] = p.estimator(frame, state["centres"])
-
-        def prg():
-            if p.prg is not None:
-                p.prg.refine(
-                    frame, state["centres"], state["initial"], drop_unsure=False,
-                    source=state["source"],
-                )  # fmt: skip
-
-        steps = {
-            "evidence": evidence,
-            "mmg": mmg,
-            "cluster_triangulate": cluster_triangulate,
-            "crg": crg,
-            "initial_pose": initial_pose,
-            "prg": prg,
-            "total": lambda: p(frame),
-        }
-        return steps, state
-
-
-def _timed(fn, device=None) -> float:
-    """Milliseconds of ``fn()``; on a GPU after its queued kernels have finished."""
-    import torch
-
-    sync = device is not None and torch.device(device).type == "cuda"
-    if sync:
-        torch.cuda.synchronize(device)
-    start = time.perf_counter()
-    fn()
-    if sync:
-        torch.cuda.synchronize(device)
-    return 1e3 * (time.perf_counter() - start)
-
-
-def device_name(device) -> str:
-    """``cpu``, or the GPU's name (``cuda:0, NVIDIA H100 80GB HBM3``)."""
-    import torch
-
-    device = torch.device(device)
-    if device.type != "cuda":
-        return device.type
-    return f"{device}, {torch.cuda.get_device_name(device)}"
-
-
-def _flops(fn) -> int:
-    """The FLOPs of ``fn()``, counted eagerly: code compiled by ``torch.compile``
-    (``compile=true``) run under the counter stayed as slow as eager code afterwards."""
-    import torch
-    from torch.utils.flop_counter import FlopCounterMode
-
-    with torch.compiler.set_stance("force_eager"), FlopCounterMode(display=False) as counter:
-        fn()
-    return int(counter.get_total_flops())
+__all__ = [
+    "GRAPH_STAGES",
+    "PAPER_MS",
+    "STAGES",
+    "bench",
+    "device_name",
+    "machine",
+    "main",
+    "matmul_gflops",
+    "paper_comparison",
+    "peak_rss_mb",
+    "scenes_with",
+    "to_markdown",
+    "validation_scenes_of",
+]
 
 
 def bench(cfg: DictConfig) -> dict:
@@ -411,10 +281,6 @@ def _space_scaling(cfg, rig, detector, stages, device) -> dict:
     return rows
 
 
-def _row(label: str, cells) -> str:
-    return f"| {label} | " + " | ".join(cells) + " |"
-
-
 def _accuracy(cfg, rig, pipeline, detector) -> dict:
     """Centre AP (%) and MPJPE (mm) of the chain's localisation (e.g. MMG + CRG) and of the
     volumetric detector on ``accuracy_scenes`` synthetic test scenes of the rig (1-5 people,
@@ -466,140 +332,7 @@ def _centre_accuracy(cfg, frames, pipeline, detector) -> dict:
     return out
 
 
-def validation_scenes_of(rig, count: int, seed: int):
-    """``count`` synthetic scenes of 1-5 people through ``rig`` (the data configs' sampler)."""
-    from mvgnn.data.synthetic import capture_space_from_cameras, validation_scenes
-
-    center, size = capture_space_from_cameras(rig.cameras)
-    return validation_scenes(rig.cameras, center, size, num_scenes=count, seed=seed,
-                             view_names=list(rig.names))  # fmt: skip
-
-
-#: The paper's batch-1 times on a Titan X (ms; its table "Memory and runtime analysis"): MMG,
-#: CRG, PRG per person, and VoxelPose's cuboid proposal network (its pose network: 52 ms per
-#: person).
-PAPER_MS = {"mmg": 2.4, "crg": 5.6, "prg_per_person": 6.8, "volumetric": 26.0}
-
-
-def paper_comparison(report: dict, people: str | None = None) -> list[dict]:
-    """The measured stages beside the paper's Titan X figures (:data:`PAPER_MS`) at one
-    people count (default: 4 if measured, else the largest): per stage the paper's ms, ours
-    and the ratio ours / paper. PRG is per person found (the paper's figure is per person)."""
-    counts = list(report["stages"]["total"])
-    if people is None:
-        people = "4" if "4" in counts else counts[-1]
-    found = report.get("people_found", {}).get(people) or 0.0
-    ours = {
-        "mmg": report["stages"]["mmg"][people],
-        "crg": report["stages"]["crg"][people],
-        "prg_per_person": report["stages"]["prg"][people] / found if found > 0 else None,
-        "volumetric": (report.get("volumetric_ms") or {}).get(people),
-    }
-    return [
-        {"stage": stage, "people": people, "paper_ms": paper, "ms": ours[stage],
-         "ratio": None if ours[stage] is None else ours[stage] / paper}
-        for stage, paper in PAPER_MS.items()
-    ]  # fmt: skip
-
-
-def to_markdown(report: dict) -> str:
-    """The report's tables as markdown."""
-    people = list(report["stages"]["total"])
-
-    def per_count(label, row, fmt="{:.1f}"):
-        return _row(label, [fmt.format(row[n]) if n in row else "" for n in people])
-
-    lines = [
-        f"Machine: {report['machine']}; device {report.get('device', 'cpu')}; "
-        f"{report['threads']} torch thread(s); torch "
-        f"{report['torch']}; {report['views']} views; medians of {report['repeats']} runs x "
-        f"{report['scenes_per_count']} scenes per count; matmul rate "
-        f"{report['matmul_gflops']:.0f} GFLOP/s; peak RSS {report['peak_rss_mb']:.0f} MB.",
-        "",
-        _row("stage (ms)", [f"{n} people" for n in people]),
-        "| --- |" + " ---: |" * len(people),
-        *(per_count(stage, row) for stage, row in report["stages"].items()),
-        per_count("graph stages (sum)", report["total_graph_ms"]),
-    ]
-    if report.get("volumetric_ms"):
-        lines.append(per_count("volumetric detector", report["volumetric_ms"]))
-    lines.append(per_count("CRG queries / frame", report["crg_queries"], "{:.0f}"))
-    lines.append(per_count("people found", report["people_found"]))
-    if "machine_fraction" in report:
-        lines += ["", "Share of the machine's matmul rate reached (FLOPs / time / rate):", "",
-                  _row("stage", [f"{n} people" for n in people]),
-                  "| --- |" + " ---: |" * len(people)]  # fmt: skip
-        for stage, row in report["machine_fraction"].items():
-            if row:
-                lines.append(per_count(stage, {n: 100 * v for n, v in row.items()}, "{:.1f} %"))
-    rows = paper_comparison(report)
-    lines += ["", f"Beside the paper's Titan X figures, {rows[0]['people']} people (PRG per "
-              "person found):", "", "| stage | paper (ms) | here (ms) | here / paper |",
-              "| --- | ---: | ---: | ---: |"]  # fmt: skip
-    for row in rows:
-        if row["ms"] is not None:
-            lines.append(f"| {row['stage']} | {row['paper_ms']:.1f} | {row['ms']:.1f} | "
-                         f"{row['ratio']:.2f} |")  # fmt: skip
-    for key, where in (("centre_accuracy", "synthetic test scenes"),
-                       ("centre_accuracy_shelf", "real Shelf test frames")):  # fmt: skip
-        table = report.get(key)
-        if not table:
-            continue
-        if "skipped" in table:
-            lines += ["", f"Centres on the {where}: skipped ({table['skipped']})."]
-            continue
-        lines += ["", f"| centres, {where} | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
-        for name, row in table.items():
-            lines.append(_row(name, [f"{row[k]:.1f}" for k in ("AP@100", "AP@150", "mAP",
-                                                                "mAR", "MPJPE")]
-                              + [str(row["frames"])]))  # fmt: skip
-    if report.get("space_scaling"):
-        lines += ["", "| space (mm on a side) | CRG ms | volumetric ms | voxels |",
-                  "| ---: | ---: | ---: | ---: |"]  # fmt: skip
-        for side, row in report["space_scaling"].items():
-            vol = "skipped" if row["volumetric_ms"] is None else f"{row['volumetric_ms']:.1f}"
-            lines.append(f"| {side} | {row['crg_ms']:.1f} | {vol} | {row['volumetric_voxels']} |")
-    return "\n".join(lines) + "\n"
-
-
-def _plot_scaling(report: dict, path: Path) -> None:
-    """Cost against people and against the space size (PNG)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(10, 4))
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot(1, 2, 1)
-    people = [int(n) for n in report["stages"]["total"]]
-    for stage in ("mmg", "crg", "prg", "total"):
-        ax.plot(people, list(report["stages"][stage].values()), marker="o", label=stage)
-    if report.get("volumetric_ms"):
-        ax.plot(people, list(report["volumetric_ms"].values()), marker="s", label="volumetric")
-    ax.set(xlabel="people", ylabel="ms per frame", yscale="log", title="cost against people")
-    ax.legend()
-    scaling = report.get("space_scaling") or {}
-    ax = figure.add_subplot(1, 2, 2)
-    if scaling:
-        sides = [int(s) / 1000 for s in scaling]
-        ax.plot(sides, [r["crg_ms"] for r in scaling.values()], marker="o", label="CRG")
-        vol = [(s, r["volumetric_ms"]) for s, r in zip(sides, scaling.values(), strict=True)
-               if r["volumetric_ms"] is not None]  # fmt: skip
-        if vol:
-            ax.plot(*zip(*vol, strict=True), marker="s", label="volumetric")
-        ax.legend()
-    title = f"cost against space size ({report.get('views')} views)"
-    ax.set(xlabel="capture space (m on a side)", ylabel="ms per frame", xscale="log",
-           yscale="log", title=title)  # fmt: skip
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-
-
 def main() -> None:
     from mvgnn.cli import run_app
 
     run_app("bench", bench)
-
-
-if __name__ == "__main__":
-    main()
