@@ -121,7 +121,7 @@ def _describe(pipeline) -> str:
 
 
 def _draw(stem: Path, frame, found) -> None:
-    from mvgnn.plots import plot_found
+    from mvgnn.viz import plot_found
 
     title = f"{frame.source} frame {frame.index}: {len(found.poses)} found (truth in black)"
     scene, views = plot_found(stem, frame, found, title=title)

@@ -146,8 +146,8 @@ def infer(cfg: DictConfig) -> dict:
 def _checked_settings(cfg) -> tuple[int, tuple[int, int] | None]:
     """The picture count and the rig's image size, and the other settings checked before
     anything is read or written: a bad setting must not cost the user a whole run."""
-    from mvgnn.plots import EVIDENCE_MODES
     from mvgnn.skeletons import SkeletonError, output_mapping
+    from mvgnn.viz import EVIDENCE_MODES
 
     if cfg.get("evidence") not in EVIDENCE_MODES:
         raise ValueError(f"evidence: {cfg.evidence!r} is not one of {EVIDENCE_MODES}")
@@ -367,7 +367,7 @@ def _warn_problems(problems, counts: dict) -> None:
 
 def _picture(folder: Path, frame, found, evidence) -> list[Path]:
     from mvgnn.io.run_folder import writing
-    from mvgnn.plots import plot_found
+    from mvgnn.viz import plot_found
 
     stem = folder / f"frame_{frame.index:06d}"
     with writing(f"{stem}_*.png"):

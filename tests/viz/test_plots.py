@@ -1,4 +1,4 @@
-"""The PNG pictures of mvgnn.plots: valid files, atomic writes, checked input, right places."""
+"""The PNG pictures of mvgnn.viz: valid files, atomic writes, checked input, right places."""
 
 from __future__ import annotations
 
@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 import torch
 
-from mvgnn import plots
+from mvgnn import viz
 from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.data.readers import load_shipped_rig
 from mvgnn.geometry import project
+from mvgnn.viz.curves import _family, _metrics_file, _read_metrics
+from mvgnn.viz.views import _views_figure
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -50,16 +52,16 @@ def _only_file(folder):
 
 
 def test_person_colours_are_shared_and_cycle():
-    assert plots.person_colour(0) == plots.PERSON_COLOURS[0]
-    assert plots.person_colour(len(plots.PERSON_COLOURS)) == plots.person_colour(0)
-    assert len(set(plots.PERSON_COLOURS)) == len(plots.PERSON_COLOURS)
-    assert plots.TRUTH_COLOUR not in plots.PERSON_COLOURS
+    assert viz.person_colour(0) == viz.PERSON_COLOURS[0]
+    assert viz.person_colour(len(viz.PERSON_COLOURS)) == viz.person_colour(0)
+    assert len(set(viz.PERSON_COLOURS)) == len(viz.PERSON_COLOURS)
+    assert viz.TRUTH_COLOUR not in viz.PERSON_COLOURS
 
 
 def test_plot_scene_writes_a_png_with_everything(frame, tmp_path):
     estimates = frame.poses + 20.0
     target = tmp_path / "new" / "folder" / "scene.png"
-    written = plots.plot_scene(
+    written = viz.plot_scene(
         str(target), frame.cameras, estimates, truth=frame.poses, scores=torch.tensor([0.9, 0.4]),
         space_center=frame.space_center, space_size=frame.space_size,
         camera_names=frame.view_names, title="a scene",
@@ -73,22 +75,22 @@ def test_plot_scene_skips_nan_joints_and_takes_a_rig(frame, tmp_path):
     estimates = frame.poses.numpy().copy()
     estimates[0, [1, 4]] = np.nan  # a limb with one missing end
     estimates[1] = np.nan  # nobody there at all
-    target = plots.plot_scene(tmp_path / "nan.png", load_shipped_rig("shelf"), estimates,
+    target = viz.plot_scene(tmp_path / "nan.png", load_shipped_rig("shelf"), estimates,
                               scores=[0.5, 0.1])  # fmt: skip
     _assert_png(target)
 
 
 def test_plot_scene_with_nobody(frame, tmp_path):
-    empty = plots.plot_scene(tmp_path / "empty.png", frame.cameras, torch.zeros(0, 15, 3))
+    empty = viz.plot_scene(tmp_path / "empty.png", frame.cameras, torch.zeros(0, 15, 3))
     _assert_png(empty)
-    bare = plots.plot_scene(tmp_path / "bare.png", None, None, space_center=[0, 0, 1000],
+    bare = viz.plot_scene(tmp_path / "bare.png", None, None, space_center=[0, 0, 1000],
                             space_size=[4000, 4000, 2000])  # fmt: skip
     _assert_png(bare)
 
 
 @pytest.mark.parametrize("evidence", ["candidates", "heatmap", None])
 def test_plot_views_in_every_evidence_mode(frame, tmp_path, evidence):
-    target = plots.plot_views(tmp_path / f"{evidence}.png", frame, frame.poses + 30.0,
+    target = viz.plot_views(tmp_path / f"{evidence}.png", frame, frame.poses + 30.0,
                               evidence=evidence, max_columns=2, title=str(evidence))  # fmt: skip
     image = _assert_png(target)
     # 5 views in 2 columns: 3 rows of panels, taller than wide.
@@ -97,7 +99,7 @@ def test_plot_views_in_every_evidence_mode(frame, tmp_path, evidence):
 
 
 def test_plot_views_without_estimates_or_truth(frame, tmp_path):
-    target = plots.plot_views(tmp_path / "bare.png", frame, truth=False, evidence=None)
+    target = viz.plot_views(tmp_path / "bare.png", frame, truth=False, evidence=None)
     _assert_png(target)
 
 
@@ -121,7 +123,7 @@ def test_the_reprojected_skeleton_lands_on_its_projected_joints(frame):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     pose = frame.poses[:1]
-    figure = plots._views_figure(
+    figure = _views_figure(
         frame, pose, "canonical15", truth=False, truth_joints=None, evidence=None,
         max_columns=3, title=None, func="test",
     )  # fmt: skip
@@ -129,7 +131,7 @@ def test_the_reprojected_skeleton_lands_on_its_projected_joints(frame):
     canvas.draw()
     pixels = np.asarray(canvas.buffer_rgba())
     joint_px = project(pose[0].double(), frame.cameras)  # [V, J, 2]
-    colour = plots.person_colour(0)
+    colour = viz.person_colour(0)
     checked = 0
     for v, ax in enumerate(figure.axes[: frame.num_views]):
         width, height = frame.cameras.image_size[v].tolist()
@@ -149,13 +151,13 @@ def test_the_reprojected_skeleton_lands_on_its_projected_joints(frame):
 def _bad_scene(frame, **change):
     arguments = dict(cameras=frame.cameras, poses=frame.poses)
     arguments.update(change)
-    return lambda path: plots.plot_scene(path, **arguments)
+    return lambda path: viz.plot_scene(path, **arguments)
 
 
 def _bad_views(frame, **change):
     arguments = dict(poses=frame.poses)
     arguments.update(change)
-    return lambda path: plots.plot_views(path, frame, **arguments)
+    return lambda path: viz.plot_views(path, frame, **arguments)
 
 
 BAD_CALLS = {
@@ -176,7 +178,7 @@ BAD_CALLS = {
     "views truth": (lambda f: _bad_views(f, truth=torch.zeros(1, 3, 3)), "truth has 3 joints"),
     "views evidence": (lambda f: _bad_views(f, evidence="pictures"), "evidence 'pictures'"),
     "views columns": (lambda f: _bad_views(f, max_columns=0), "max_columns must"),
-    "views frame": (lambda f: lambda path: plots.plot_views(path, "frame"), "frame must be"),
+    "views frame": (lambda f: lambda path: viz.plot_views(path, "frame"), "frame must be"),
 }
 
 
@@ -193,7 +195,7 @@ def test_a_failed_call_keeps_the_previous_picture(frame, tmp_path):
     target = tmp_path / "picture.png"
     target.write_bytes(b"previous")
     with pytest.raises(ValueError):
-        plots.plot_scene(target, frame.cameras, frame.poses, scores=[1.0])
+        viz.plot_scene(target, frame.cameras, frame.poses, scores=[1.0])
     assert target.read_bytes() == b"previous"
 
 
@@ -208,7 +210,7 @@ def test_a_failure_while_saving_leaves_no_partial_file(frame, tmp_path, monkeypa
     target = tmp_path / "picture.png"
     target.write_bytes(b"previous")
     with pytest.raises(OSError, match="no space"):
-        plots.plot_scene(target, frame.cameras, frame.poses)
+        viz.plot_scene(target, frame.cameras, frame.poses)
     assert target.read_bytes() == b"previous"
     assert _only_file(tmp_path) == ["picture.png"]
 
@@ -216,13 +218,13 @@ def test_a_failure_while_saving_leaves_no_partial_file(frame, tmp_path, monkeypa
 def test_the_sparse_lightning_csv_is_read_per_metric(tmp_path):
     path = tmp_path / "metrics.csv"
     path.write_text(SPARSE_CSV)
-    series = plots._read_metrics(path, None, "test")
+    series = _read_metrics(path, None, "test")
     # lr-Adam holds no value: left out; the empty cells of the others skipped.
     assert list(series) == ["train/loss", "val/loss", "val/MPJPE"]
     assert series["val/loss"] == ([19.0, 39.0], [1.3, 0.8])
     assert series["train/loss"] == ([9.0, 19.0, 29.0, 39.0], [1.5, 1.2, 0.9, 0.7])
-    assert {plots._family(c) for c in ("train/loss", "val/loss", "train/loss_epoch")} == {"loss"}
-    assert plots._family("val/MPJPE") == "MPJPE"
+    assert {_family(c) for c in ("train/loss", "val/loss", "train/loss_epoch")} == {"loss"}
+    assert _family("val/MPJPE") == "MPJPE"
 
 
 def test_plot_training_curves_from_a_file_and_from_a_folder(tmp_path):
@@ -233,16 +235,16 @@ def test_plot_training_curves_from_a_file_and_from_a_folder(tmp_path):
     old.write_text("epoch,step,train/other\n0,1,5.0\n")
     new.write_text(SPARSE_CSV)
     os.utime(old, (1_000_000, 1_000_000))
-    assert plots._metrics_file(tmp_path / "logs", "test") == new
+    assert _metrics_file(tmp_path / "logs", "test") == new
 
-    from_file = plots.plot_training_curves(tmp_path / "file.png", new, title="run")
+    from_file = viz.plot_training_curves(tmp_path / "file.png", new, title="run")
     _assert_png(from_file)
-    from_folder = plots.plot_training_curves(tmp_path / "out" / "folder.png", tmp_path / "logs",
+    from_folder = viz.plot_training_curves(tmp_path / "out" / "folder.png", tmp_path / "logs",
                                              keys=["val/MPJPE"])  # fmt: skip
     _assert_png(from_folder)
     # The folder's newest run has val/MPJPE; the older one does not, so it was not read.
     with pytest.raises(ValueError, match="train/other"):
-        plots.plot_training_curves(tmp_path / "x.png", new, keys=["train/other"])
+        viz.plot_training_curves(tmp_path / "x.png", new, keys=["train/other"])
 
 
 @pytest.mark.parametrize(
@@ -259,19 +261,19 @@ def test_a_csv_that_cannot_be_plotted_raises(tmp_path, content, keys, message):
     source.write_text(content)
     target = tmp_path / "curves.png"
     with pytest.raises(ValueError, match=message):
-        plots.plot_training_curves(target, source, keys=keys)
+        viz.plot_training_curves(target, source, keys=keys)
     assert not target.exists()
 
 
 def test_a_folder_without_metrics_raises(tmp_path):
     with pytest.raises(ValueError, match=r"holds no metrics\.csv"):
-        plots.plot_training_curves(tmp_path / "curves.png", tmp_path)
+        viz.plot_training_curves(tmp_path / "curves.png", tmp_path)
     with pytest.raises(ValueError, match="is not a file or a folder"):
-        plots.plot_training_curves(tmp_path / "curves.png", tmp_path / "missing.csv")
+        viz.plot_training_curves(tmp_path / "curves.png", tmp_path / "missing.csv")
 
 
 def test_importing_the_module_does_not_import_matplotlib():
-    code = "import sys, mvgnn.plots; print('matplotlib' in sys.modules)"
+    code = "import sys, mvgnn.viz; print('matplotlib' in sys.modules)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True, timeout=60)  # fmt: skip
     assert result.stdout.strip() == "False"
@@ -282,11 +284,11 @@ def test_plot_found_draws_both_pictures_of_a_result(frame, tmp_path):
 
     found = SimpleNamespace(poses=frame.poses[:2] + 30.0, scores=torch.tensor([0.9, 0.4]),
                             joints=frame.pose_joints)  # fmt: skip
-    scene, views = plots.plot_found(tmp_path / "f", frame, found, title="two found")
+    scene, views = viz.plot_found(tmp_path / "f", frame, found, title="two found")
     assert (scene.name, views.name) == ("f_scene.png", "f_views.png")
     _assert_png(scene)
     _assert_png(views)
-    plots.plot_found(tmp_path / "g", frame, found, truth=False, evidence=None)
+    viz.plot_found(tmp_path / "g", frame, found, truth=False, evidence=None)
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "f_scene.png", "f_views.png", "g_scene.png", "g_views.png",
     ]  # fmt: skip
