@@ -43,6 +43,11 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
     instead, in turn or ``cfg.stage_jobs`` at once (:func:`train_stages`), with the run's
     command-line ``overrides`` (default: Hydra's record of them) applied to every stage.
 
+    The run is recorded (:func:`run_record`) with its module's hyperparameters: the composed
+    config (``cfg``, Hydra's node left out) and ``overrides`` go to every logger's
+    hyperparameters (``hparams.yaml``: ``config``, ``overrides``) and into every checkpoint
+    (``checkpoint["run"]``), so a run says which command-line values made it.
+
     Returns the trainer's final metrics (``callback_metrics`` after fit, then test's) as
     plain floats; with stages, each prefixed by its stage (``mmg/val/loss``, ...).
     """
@@ -78,13 +83,16 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
         torch.set_num_threads(int(cfg.torch_threads))
     if cfg.get("seed") is not None:
         L.seed_everything(int(cfg.seed), workers=True)
+    record = run_record(cfg, _run_overrides(cfg) if overrides is None else overrides)
     datamodule = instantiate(cfg.data)
     model = instantiate(cfg.model)
     trainer = instantiate(
         cfg.trainer,
-        callbacks=_instantiate_group(cfg.get("callbacks")),
+        callbacks=[*_instantiate_group(cfg.get("callbacks")), _record_callback(record)],
         logger=_instantiate_group(cfg.get("logger")) or False,
     )
+    for logger in trainer.loggers:
+        logger.log_hyperparams(record)
     metrics: dict[str, float] = {}
     if cfg.get("train", True):
         # weights_only=True given, not left to torch's default (an environment variable,
@@ -141,12 +149,46 @@ def _draw_curves(trainer, output_dir: str) -> None:
 
 
 def _run_overrides(cfg: DictConfig) -> list[str]:
-    """The command-line overrides of this run (Hydra's record of them)."""
+    """The command-line overrides of this run (Hydra's record of them; none outside Hydra)."""
     if "hydra" in cfg:
         return list(cfg.hydra.overrides.task)
     from hydra.core.hydra_config import HydraConfig
 
+    if not HydraConfig.initialized():
+        return []
     return list(HydraConfig.get().overrides.task)
+
+
+def run_record(cfg: DictConfig, overrides: list[str]) -> dict:
+    """What a run records beside its module's hyperparameters: ``config``, the composed
+    config as plain values (interpolations resolved where they can be, Hydra's node left
+    out), and ``overrides``, the command-line overrides that composed it."""
+    from omegaconf import OmegaConf
+
+    raw = OmegaConf.to_container(cfg, resolve=False)
+    config = {}
+    for key in cfg:
+        if key == "hydra":
+            continue
+        try:
+            value = cfg[key]
+            config[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(
+                value
+            ) else value  # fmt: skip
+        except Exception:  # an interpolation only another process can resolve: as written
+            config[key] = raw[key]
+    return {"config": config, "overrides": [str(o) for o in overrides]}
+
+
+def _record_callback(record: dict):
+    """A callback writing ``record`` into every checkpoint, as ``checkpoint["run"]``."""
+    import lightning as L
+
+    class RunRecord(L.Callback):
+        def on_save_checkpoint(self, trainer, pl_module, checkpoint: dict) -> None:
+            checkpoint["run"] = record
+
+    return RunRecord()
 
 
 def train_stages(
@@ -179,13 +221,14 @@ def train_stages(
 
     if jobs < 1:
         raise ValueError(f"stage_jobs: {jobs}; expected >= 1 (stages trained at once)")
+    lists = {s: _stage_overrides(s, overrides, output_dir, stage_overrides) for s in stages}
     configs = compose_stages(stages, overrides, output_dir, stage_overrides)
     for stage, cfg in configs.items():
         log.info("stage %s: training %s into %s", stage, cfg.model._target_, cfg.paths.output_dir)
     if jobs == 1:
-        results = {stage: train(cfg) for stage, cfg in configs.items()}
+        results = {stage: train(cfg, lists[stage]) for stage, cfg in configs.items()}
     else:
-        results = _train_in_workers(configs, jobs)
+        results = _train_in_workers(configs, jobs, lists)
     checkpoints, metrics = {}, {}
     for stage, cfg in configs.items():
         metrics |= {f"{stage}/{k}": v for k, v in results[stage].items()}
@@ -204,24 +247,37 @@ def compose_stages(
     stage_overrides: dict[str, list[str]] | None = None,
 ) -> dict[str, DictConfig]:
     """The training config of each stage of :func:`train_stages` (same arguments)."""
-    from pathlib import Path
-
     from hydra import compose
 
-    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
-    configs = {}
-    for stage in stages:
-        configs[stage] = compose(
+    return {
+        stage: compose(
             config_name="train",
-            # The run's own overrides come last: they win over a stage's defaults.
-            overrides=[f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
-                       "stages=null", f"paths.output_dir={Path(output_dir) / stage}"],
-        )  # fmt: skip
-    return configs
+            overrides=_stage_overrides(stage, overrides, output_dir, stage_overrides),
+        )
+        for stage in stages
+    }
 
 
-def _train_in_workers(configs: dict[str, DictConfig], jobs: int) -> dict[str, dict]:
-    """:func:`train` of each config in a pool of ``jobs`` fresh (spawned) processes."""
+def _stage_overrides(
+    stage: str,
+    overrides: list[str],
+    output_dir: str,
+    stage_overrides: dict[str, list[str]] | None = None,
+) -> list[str]:
+    """The overrides that compose the training config of ``stage`` (:func:`compose_stages`)."""
+    from pathlib import Path
+
+    kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
+    # The run's own overrides come last: they win over a stage's defaults.
+    return [f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
+            "stages=null", f"paths.output_dir={Path(output_dir) / stage}"]  # fmt: skip
+
+
+def _train_in_workers(
+    configs: dict[str, DictConfig], jobs: int, overrides: dict[str, list[str]]
+) -> dict[str, dict]:
+    """:func:`train` of each config (with its ``overrides``) in a pool of ``jobs`` fresh
+    (spawned) processes."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -232,7 +288,7 @@ def _train_in_workers(configs: dict[str, DictConfig], jobs: int) -> dict[str, di
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
         futures = {
-            stage: pool.submit(_train_logged, OmegaConf.to_yaml(cfg))
+            stage: pool.submit(_train_logged, OmegaConf.to_yaml(cfg), overrides[stage])
             for stage, cfg in configs.items()
         }
         results = {}
@@ -249,7 +305,7 @@ def _train_in_workers(configs: dict[str, DictConfig], jobs: int) -> dict[str, di
     return results
 
 
-def _train_logged(config_yaml: str) -> dict[str, float]:
+def _train_logged(config_yaml: str, overrides: list[str]) -> dict[str, float]:
     """A worker's :func:`train`, its stdout and stderr (file descriptors included, where
     Lightning's progress bars write) sent to ``<output_dir>/console.log``."""
     import os
@@ -268,7 +324,7 @@ def _train_logged(config_yaml: str) -> dict[str, float]:
         os.dup2(console.fileno(), 2)
         logging.basicConfig(level=logging.INFO, stream=sys.stderr, force=True)
         try:
-            return train(cfg)
+            return train(cfg, overrides)
         except Exception:
             log.exception("stage failed")  # the traceback, where the message points
             raise

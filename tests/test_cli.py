@@ -238,7 +238,9 @@ def test_a_sweeps_jobs_are_checked_each(monkeypatch, capsys, tmp_path):
     err = capsys.readouterr().err
     assert "mvgnn-eval: error: frames: 'one' is not an integer or null" in err
     assert "Traceback" not in err
-    assert "frames: 'two'" in (tmp_path / "1" / "evaluate.log").read_text()  # the job ran too
+    # The job ran too, in its folder named by its number and overrides.
+    job = tmp_path / "1_estimator=null,frames=two"
+    assert "frames: 'two'" in (job / "evaluate.log").read_text()
 
 
 def test_user_messages():

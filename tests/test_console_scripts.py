@@ -216,6 +216,11 @@ def test_a_sweep_runs_its_jobs_in_parallel_processes(monkeypatch, tmp_path):
          "data=synthetic_shelf", "data.test_size=2", "matcher=epipolar,ground_truth",
          "estimator=null",
          "progress=false", f"hydra.sweep.dir={tmp_path}")  # fmt: skip
-    reports = [json.loads((tmp_path / job / "metrics.json").read_text()) for job in ("0", "1")]
+    jobs = [
+        f"{n}_data.test_size=2,data=synthetic_shelf,estimator=null,matcher={m},"
+        "progress=False,~pipeline=null"
+        for n, m in enumerate(("epipolar", "ground_truth"))
+    ]
+    reports = [json.loads((tmp_path / job / "metrics.json").read_text()) for job in jobs]
     assert [r["matcher"] for r in reports] == ["epipolar", "ground_truth"]
     assert reports[1]["metrics"]["match_f1"] == 100.0  # the oracle matcher

@@ -59,9 +59,10 @@ def test_console_scripts_point_at_hydra_apps():
     import importlib
 
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert set(scripts) == {"mvgnn-demo", "mvgnn-train", "mvgnn-eval", "mvgnn-infer", "mvgnn-bench"}
-    for target in scripts.values():
+    apps = {"mvgnn-demo", "mvgnn-train", "mvgnn-eval", "mvgnn-infer", "mvgnn-bench"}
+    assert set(scripts) == apps | {"mvgnn-collect-sweep"}  # that one reads a sweep's folders
+    for name, target in scripts.items():
         module, function = target.split(":")
         assert callable(getattr(importlib.import_module(module), function))
         config = module.split(".")[-1].replace("evaluate", "eval")
-        assert (ROOT / "conf" / f"{config}.yaml").exists()
+        assert (ROOT / "conf" / f"{config}.yaml").exists() or name not in apps

@@ -34,16 +34,7 @@ def _compose(overrides: list[str]):
         return compose(config_name="train", overrides=overrides, return_hydra_config=True)
 
 
-@pytest.mark.parametrize("group", ["data", "model", "trainer", "callbacks", "logger"])
-def test_every_config_of_every_group_composes(group):
-    names = sorted(p.stem for p in (CONF / group).glob("*.yaml"))
-    assert names
-    for name in names:
-        overrides = [f"{group}={name}"]
-        if group == "data" and name == "synthetic":
-            overrides.append("data.rig=campus")
-        cfg = _compose(overrides)
-        assert cfg[group] is not None or name == "none"
+# Every app x every option of every group composes: tests/test_configs.py.
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -63,6 +54,66 @@ def test_train_fast_dev_run_for_every_model(model, tmp_path):
         cfg.paths.output_dir = str(tmp_path)
     metrics = train(cfg)
     assert "train/loss" in metrics
+
+
+def test_the_checkpoint_and_the_logger_record_the_command_line_values(tmp_path):
+    import torch
+    import yaml
+
+    overrides = ["model=mmg", "model.optimizer.lr=0.003", "model.hidden_channels=16",
+                 *TINY_DATA, "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
+                 "trainer.log_every_n_steps=1", f"paths.output_dir={tmp_path}"]  # fmt: skip
+    cfg = _compose(overrides)
+    train(cfg)
+    (path,) = (tmp_path / "checkpoints").glob("epoch_*.ckpt")
+    checkpoint = torch.load(path, weights_only=True)  # plain values only
+    # The module's own hyperparameters (what load_from_checkpoint passes back) leave out
+    # the optimizer, a partial constructor: the run's record has it.
+    assert checkpoint["hyper_parameters"]["hidden_channels"] == 16
+    assert "optimizer" not in checkpoint["hyper_parameters"]
+    run = checkpoint["run"]
+    assert run["overrides"] == overrides
+    assert run["config"]["model"]["optimizer"]["lr"] == 0.003
+    assert run["config"]["data"]["train_size"] == 4 and run["config"]["seed"] == 0
+    assert run["config"]["trainer"]["default_root_dir"] == str(tmp_path)  # resolved
+    assert "hydra" not in run["config"]
+    logged = yaml.safe_load((tmp_path / "csv" / "version_0" / "hparams.yaml").read_text())
+    assert logged["hidden_channels"] == 16 and logged["config"]["model"]["optimizer"]["lr"] == 0.003
+    assert logged["overrides"] == overrides and logged["config"]["data"]["val_size"] == 2
+    assert hydra_class(cfg.model._target_).load_from_checkpoint(path).hparams.hidden_channels == 16
+
+
+def test_a_training_sweep_names_its_folders_by_the_overrides_and_records_them(
+    monkeypatch, tmp_path
+):
+    import sys
+
+    import torch
+
+    from mvgnn.train import main
+
+    GlobalHydra.instance().clear()
+    monkeypatch.setattr(sys, "argv", [
+        "mvgnn-train", "-m", "model.hidden_channels=8,16", *TINY_DATA, "trainer.max_epochs=1",
+        "+trainer.limit_train_batches=1", "+trainer.limit_val_batches=1", "logger=none",
+        "trainer.enable_progress_bar=false", "seed=3", f"hydra.sweep.dir={tmp_path}",
+    ])  # fmt: skip
+    try:
+        main()
+    finally:
+        GlobalHydra.instance().clear()
+    common = ("+trainer.limit_train_batches=1,+trainer.limit_val_batches=1,data.batch_size=2,"
+              "data.test_size=2,data.train_size=4,data.val_size=2,logger=none,{},seed=3,"
+              "trainer.enable_progress_bar=False,trainer.max_epochs=1")  # fmt: skip
+    jobs = [f"0_{common.format('model.hidden_channels=8')}",
+            f"1_{common.format('model.hidden_channels=16')}"]  # fmt: skip
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == jobs
+    for job, width in zip(jobs, (8, 16)):
+        (path,) = (tmp_path / job / "checkpoints").glob("epoch_*.ckpt")
+        checkpoint = torch.load(path, weights_only=True)
+        assert checkpoint["hyper_parameters"]["hidden_channels"] == width
+        assert f"model.hidden_channels={width}" in checkpoint["run"]["overrides"]
+        assert checkpoint["run"]["config"]["paths"]["output_dir"] == str(tmp_path / job)
 
 
 @pytest.mark.parametrize("data", SYNTHETIC_DATA)

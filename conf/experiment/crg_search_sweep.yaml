@@ -2,13 +2,11 @@
 # The CRG search sweep of issue 5: accuracy and queries per frame against the initial step
 # tau0 and the final step eps (the paper: 200 mm, 50 mm), on synthetic Panoptic scenes.
 #   mvgnn-eval -m experiment=crg_search_sweep pipeline=mmg_crg
-#   python experiments/collect_sweep.py multirun/eval/<date>/<time>
+#   mvgnn-collect-sweep multirun/eval/<date>/<time>
 defaults:
-  - override /data: synthetic_panoptic
+  - panoptic_100     # 100 synthetic Panoptic test scenes
+  - _self_
 
-frames: 100
-data:
-  test_size: 100
 hydra:
   mode: MULTIRUN
   sweeper:

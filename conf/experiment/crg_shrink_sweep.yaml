@@ -3,11 +3,9 @@
 # (gamma, the paper 0.6) and of the lattice step (gamma', the paper 0.25).
 #   mvgnn-eval -m experiment=crg_shrink_sweep pipeline=mmg_crg
 defaults:
-  - override /data: synthetic_panoptic
+  - panoptic_100     # 100 synthetic Panoptic test scenes
+  - _self_
 
-frames: 100
-data:
-  test_size: 100
 hydra:
   mode: MULTIRUN
   sweeper:

@@ -5,7 +5,7 @@
 # detections (301 frames) and synthetic Panoptic scenes (300), with the shipped modules.
 # Clustering thresholds: auto (chosen on synthetic scenes of each rig, never the test frames).
 #   mvgnn-eval -m experiment=table3
-#   python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/table3_sweep.md
+#   mvgnn-collect-sweep multirun/eval/<date>/<time> --out experiments/results/table3_sweep.md
 progress: false
 hydra:
   mode: MULTIRUN

@@ -4,7 +4,7 @@
 # poses, all shipped), at the ground-truth roots (the pose stage alone) and at Epi + triangulated
 # centres (threshold auto), on real Shelf (301 frames) and synthetic Panoptic scenes (300).
 #   mvgnn-eval -m experiment=table4
-#   python experiments/collect_sweep.py multirun/eval/<date>/<time> --out experiments/results/table4_sweep.md
+#   mvgnn-collect-sweep multirun/eval/<date>/<time> --out experiments/results/table4_sweep.md
 defaults:
   - override /pipeline: null   # the keys below, not the default chain's (which sets MMG, CRG, compile)
 matcher: epipolar

@@ -3,13 +3,11 @@
 # synthetic Panoptic scenes, without retraining (HD cameras 3, 6, 12, 13, 23 -> 6, 12, 13, 23
 # -> 6, 12, 23; paper pose mAP 98.10 / 97.65 / 91.60).
 #   mvgnn-eval -m experiment=views_sweep pipeline=mmg_crg
-#   python experiments/collect_sweep.py multirun/eval/<date>/<time>
+#   mvgnn-collect-sweep multirun/eval/<date>/<time>
 defaults:
-  - override /data: synthetic_panoptic
+  - panoptic_100     # 100 synthetic Panoptic test scenes
+  - _self_
 
-frames: 100
-data:
-  test_size: 100
 hydra:
   mode: MULTIRUN
   sweeper:

@@ -1,10 +1,10 @@
 # TensorBoard event files (tensorboard --logdir <run dir>/tensorboard) and the CSV log (from
-# which training_curves.png is drawn). Needs the tensorboard or tensorboardX package:
+# which training_curves.png is drawn; csv.yaml). Needs the tensorboard or tensorboardX package:
 # pip install "mvgnn[tensorboard]".
-csv:
-  _target_: lightning.pytorch.loggers.CSVLogger
-  save_dir: ${paths.output_dir}
-  name: csv
+defaults:
+  - csv
+  - _self_
+
 tensorboard:
   _target_: lightning.pytorch.loggers.TensorBoardLogger
   save_dir: ${paths.output_dir}

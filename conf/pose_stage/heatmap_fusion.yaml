@@ -1,4 +1,8 @@
 # @package _global_
 # The learning-free heatmap-fusion estimator and the PRG trained on its poses (shipped).
-estimator: {name: heatmap_fusion}
+# The estimator is a Hydra _target_ (mvgnn.models.estimators.build_estimator); name: null
+# clears the short form {name: ...} that the pipeline presets set.
+estimator:
+  name: null
+  _target_: mvgnn.models.heatmap_fusion.HeatmapFusionPoseEstimator
 prg_checkpoint: shipped:prg_heatmap_fusion
