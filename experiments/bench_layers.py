@@ -10,10 +10,11 @@ Graphs (one frame each, plain torch):
   same-joint edges, a one-hot edge type (2 features); also ten such graphs batched (``prg10``,
   a frame's proposals), where per-call overheads weigh less.
 
-Variants: ``edgeconv`` (PyG's EdgeConv, no edge features), ``naive`` (EdgeConvE with the
-per-edge first layer), ``factorized`` (EdgeConvE's default), and on CRG ``dense_naive`` and
-``dense``. h_theta has 1 layer (Linear + ReLU, DGCNN's EdgeConv) or 2 layers (Linear, ReLU,
-Linear), all widths equal to the feature width.
+Variants: ``edgeconv`` (PyG's EdgeConv, no edge features), ``naive`` (EdgeConvE: the
+per-edge first layer), ``factorized`` (FactorizedEdgeConvE, the same weights), and on CRG
+``dense_naive`` (every pair through h_theta, as dense tensors) and ``dense``
+(DenseEdgeConvE sharing the factorised layer's weights). h_theta has 1 layer (Linear + ReLU,
+DGCNN's EdgeConv) or 2 layers (Linear, ReLU, Linear), all widths equal to the feature width.
 
 Timing: variants interleaved round-robin in one process, the order rotated every round; each
 measurement repeats a call enough times to last ``--target-ms``; per case we report the median
@@ -47,7 +48,8 @@ import torch
 import torch_geometric
 from torch_geometric.nn import EdgeConv
 
-from mvgnn.nn import EdgeConvE
+from mvgnn.nn import EdgeConvE, FactorizedEdgeConvE
+from mvgnn.nn.dense import neighbour_index
 
 RESULTS = Path(__file__).resolve().parent / "results"
 VIEWS = 5
@@ -116,6 +118,13 @@ def h_theta(in_features: int, width: int, layers: int) -> torch.nn.Sequential:
     )
 
 
+def factorized_layer(width: int, edge_dim: int, layers: int) -> FactorizedEdgeConvE:
+    """The factorised layer whose ``nn`` is :func:`h_theta`'s stack (1 layer: Linear, ReLU)."""
+    if layers == 1:
+        return FactorizedEdgeConvE(width, width, edge_dim=edge_dim, act_last=True)
+    return FactorizedEdgeConvE(width, width, edge_dim=edge_dim, hidden_channels=width)
+
+
 @dataclass
 class Inputs:
     x: torch.Tensor
@@ -139,32 +148,37 @@ def make_variants(graph: Graph, width: int, layers: int) -> dict[str, Callable]:
     """Callables ``f(x, x_dense) -> Tensor`` per variant (edge features bound in)."""
     edge_index = graph.edge_index
     conv = EdgeConv(h_theta(2 * width, width, layers))
-    conv_e = EdgeConvE(h_theta(2 * width + graph.edge_dim, width, layers))
+    conv_f = factorized_layer(width, graph.edge_dim, layers)
+    conv_e = EdgeConvE(conv_f.nn)  # the same weights, the per-edge first layer
 
     def edgeconv(x, x_dense, edge_attr):
         return conv(x, edge_index)
 
     def naive(x, x_dense, edge_attr):
-        conv_e.factorized = False
         return conv_e(x, edge_index, edge_attr)
 
     def factorized(x, x_dense, edge_attr):
-        conv_e.factorized = True
-        return conv_e(x, edge_index, edge_attr)
+        return conv_f(x, edge_index, edge_attr)
 
     variants = {"edgeconv": edgeconv, "naive": naive, "factorized": factorized}
     if graph.dense_batch is not None and graph.edge_dim == 0:
+        dense_conv = conv_f.dense()
 
         def dense_naive(x, x_dense, edge_attr):
-            conv_e.factorized = False
-            return conv_e.forward_dense(x_dense).reshape(-1, width)
+            return _dense_per_pair(conv_f.nn, x_dense).reshape(-1, width)
 
         def dense(x, x_dense, edge_attr):
-            conv_e.factorized = True
-            return conv_e.forward_dense(x_dense).reshape(-1, width)
+            return dense_conv(x_dense).reshape(-1, width)
 
         variants |= {"dense_naive": dense_naive, "dense": dense}
     return variants
+
+
+def _dense_per_pair(nn: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``max_{j != i} nn(x_i || x_j - x_i)`` on ``[B, V, F]``, every pair through ``nn``."""
+    nbr = neighbour_index(x.size(1))  # [V, V - 1]
+    x_i = x.unsqueeze(2).expand(-1, -1, nbr.size(1), -1)
+    return nn(torch.cat([x_i, x[:, nbr] - x_i], dim=-1)).amax(dim=2)
 
 
 def check_agreement(variants: dict[str, Callable], inputs: Inputs) -> float:
@@ -266,8 +280,8 @@ def min_ratio(m: Measurement, num: str, den: str) -> float:
 # Report ######################################################################################
 
 RATIOS = [
-    ("E/EC", "factorized", "edgeconv", "EdgeConvE (default) / EdgeConv; goal <= 1.1"),
-    ("naive E/EC", "naive", "edgeconv", "EdgeConvE naive / EdgeConv: the edge features' cost"),
+    ("E/EC", "factorized", "edgeconv", "FactorizedEdgeConvE / EdgeConv; goal <= 1.1"),
+    ("naive E/EC", "naive", "edgeconv", "EdgeConvE (per edge) / EdgeConv: the edge features' cost"),
     ("naive/fact", "naive", "factorized", "speed-up of the factorised path; goal >= 2"),
     ("sparse/dense", "factorized", "dense", "speed-up of the dense path over sparse (CRG)"),
     ("dense naive/fact", "dense_naive", "dense", "factorisation within the dense path"),
@@ -378,7 +392,7 @@ def summary(rows: list[dict]) -> list[str]:
     ]
     cost = [r["ratios"]["E/EC"] for r in rows]
     lines.append(
-        f"- EdgeConvE (default path) <= 1.1x EdgeConv: {sum(c <= 1.1 for c in cost)}/{len(cost)} "
+        f"- FactorizedEdgeConvE <= 1.1x EdgeConv: {sum(c <= 1.1 for c in cost)}/{len(cost)} "
         f"rows (ratio {min(cost):.2f}-{max(cost):.2f})"
     )
     for layers in sorted({r["layers"] for r in rows}):

@@ -54,7 +54,7 @@ from mvgnn.models.search import (
     search_levels,
     weighted_mean_refinement,
 )
-from mvgnn.nn import EdgeConvE
+from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import mid_hip
 
 __all__ = [
@@ -306,12 +306,15 @@ class CRGNet(nn.Module):
         self.skips = nn.ModuleList()
         for _ in range(num_layers):
             self.convs.append(
-                EdgeConvE.mlp(width, hidden_channels, hidden_channels=list(edge_hidden),
-                              act_last=True)
+                FactorizedEdgeConvE(width, hidden_channels, hidden_channels=list(edge_hidden),
+                                    act_last=True)
             )  # fmt: skip
             skip = nn.Identity() if width == hidden_channels else nn.Linear(width, hidden_channels)
             self.skips.append(skip)
             width = hidden_channels
+        # The dense path's layers compute with the sparse layers' own networks (one set of
+        # weights, held once in the state dict): a tuple, not submodules.
+        self.dense_convs = tuple(conv.dense() for conv in self.convs)
         if head_hidden > 0:
             self.head = nn.Sequential(
                 nn.Linear(width, head_hidden), nn.ReLU(), nn.Linear(head_hidden, 1)
@@ -395,8 +398,8 @@ class CRGNet(nn.Module):
             h = self.embed(x, xyz, score)
         else:
             h = self._embed_dense(x, xyz, score, mask)
-        for conv, skip in zip(self.convs, self.skips, strict=True):
-            h = skip(h) + conv.forward_dense(h, mask=mask)
+        for conv, skip in zip(self.dense_convs, self.skips, strict=True):
+            h = skip(h) + conv(h, mask=mask)
         seen = mask.any(dim=1)
         # -inf added at the unseen views (exact for finite rows, ~10x faster than masked_fill).
         unseen = torch.zeros_like(mask, dtype=h.dtype).masked_fill_(~mask, -math.inf)

@@ -37,7 +37,7 @@ from mvgnn.models.association import (
 )
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
-from mvgnn.nn import EdgeConvE
+from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import mid_hip
 
 #: The clustering thresholds :meth:`MMGModule.choose_threshold` tries.
@@ -82,7 +82,7 @@ class MMGNet(nn.Module):
         super().__init__()
         widths = [in_channels] + [hidden_channels] * num_layers
         self.convs = nn.ModuleList(
-            EdgeConvE.mlp(a, b, edge_dim=edge_dim, hidden_channels=b, act_last=True)
+            FactorizedEdgeConvE(a, b, edge_dim=edge_dim, hidden_channels=b, act_last=True)
             for a, b in itertools.pairwise(widths)
         )
         self.edge_in_classifier = edge_in_classifier

@@ -50,7 +50,7 @@ from mvgnn.data.pose_bank import load_pose_bank
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.models.initial_pose import InitialPoses, complete_poses
-from mvgnn.nn import EdgeConvE
+from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import get_skeleton, mid_hip
 
 __all__ = [
@@ -167,7 +167,7 @@ class PRGNet(nn.Module):
     def _stack(width: int, hidden: int, layers: int, edge_dim: int):
         convs, skips = nn.ModuleList(), nn.ModuleList()
         for _ in range(layers):
-            convs.append(EdgeConvE.mlp(width, hidden, edge_dim=edge_dim, act_last=True))
+            convs.append(FactorizedEdgeConvE(width, hidden, edge_dim=edge_dim, act_last=True))
             skips.append(nn.Identity() if width == hidden else nn.Linear(width, hidden))
             width = hidden
         return convs, skips

@@ -1,6 +1,7 @@
 """Reusable graph layers (PyTorch Geometric); nothing here knows of poses or cameras."""
 
+from mvgnn.nn.dense import DenseEdgeConvE
 from mvgnn.nn.edge_conv_e import EdgeConvE
-from mvgnn.nn.factorized import FirstLinear, is_monotone_after_first_linear, split_first_linear
+from mvgnn.nn.factorized import FactorizedEdgeConvE, LinearStack
 
-__all__ = ["EdgeConvE", "FirstLinear", "is_monotone_after_first_linear", "split_first_linear"]
+__all__ = ["DenseEdgeConvE", "EdgeConvE", "FactorizedEdgeConvE", "LinearStack"]
