@@ -709,12 +709,12 @@ def _fingerprint(value, _inside: tuple[int, ...] = ()):
 
 def _code_digest() -> str:
     """A digest of the code and data the scenes and the choice run through (the packages
-    data, geometry, models, nn and the shipped pose bank and noise model), so that an edited
-    source tree does not reuse a threshold chosen by other code."""
+    data, geometry, metrics, models, nn, skeletons and the shipped pose bank and noise
+    model), so that an edited source tree does not reuse a threshold chosen by other code."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    files = [root / "skeletons.py", root / "metrics.py"]
-    for package in ("data", "geometry", "models", "nn"):
+    files = []
+    for package in ("data", "geometry", "metrics", "models", "nn", "skeletons"):
         files += sorted((root / package).rglob("*.py"))
     files += sorted(p for p in (root / "assets").glob("*.*") if p.suffix in (".npz", ".yaml"))
     for file in files:

@@ -138,7 +138,7 @@ def _draw_curves(trainer, output_dir: str) -> None:
 
     from lightning.pytorch.loggers import CSVLogger
 
-    from mvgnn.plots import plot_training_curves
+    from mvgnn.viz import plot_training_curves
 
     for logger in trainer.loggers:
         metrics = Path(logger.log_dir) / "metrics.csv" if isinstance(logger, CSVLogger) else None
