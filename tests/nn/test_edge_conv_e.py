@@ -80,7 +80,7 @@ def test_import_pulls_in_nothing_else_of_mvgnn():
         [sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, check=True
     )
     loaded = ast.literal_eval(result.stdout)  # a printed list of module names
-    # The layers' three modules; nothing of data, geometry, models or backbone.
+    # The layers' three modules; nothing of data, geometry or models.
     assert set(loaded) == {
         "mvgnn",
         "mvgnn.nn",
