@@ -2,11 +2,11 @@
 
 :class:`RandomStateCheckpoint` makes a resumed run continue with the random numbers the
 uninterrupted run would have drawn. Lightning checkpoints the weights, optimiser, schedulers
-and loop counters but not the global random generators, and mvgnn's training batches draw from
-them (the CRG's query points, the PRG's root and pose jitter, the MMG's centre noise): without
-it, the epochs after a resume see other draws and end elsewhere (``tests/test_train.py``).
-The synthetic scenes need nothing: they are a function of (seed, epoch, index)
-(:class:`~mvgnn.data.datamodules.FrameLoader`).
+and loop counters but not the global random generators. mvgnn's training samples do not draw
+from them: the synthetic scenes and the modules' training graphs (the CRG's query points, the
+PRG's root and pose jitter, the MMG's centre noise) are dataset transforms seeded per (seed,
+epoch, index) (:mod:`mvgnn.data.transforms`), so a resume sees the same samples with or
+without it; it keeps anything else a run draws from the global generators in step.
 
 :func:`training_progress` gives Lightning's bar on a terminal and :class:`LoggedProgress`'s
 log lines elsewhere (a bar's redraws would flood a log file or a pipe).

@@ -18,7 +18,8 @@ CONFIG_MODULE = "pkg://mvgnn.conf"
 
 
 # Lightning warns of two things mvgnn does on purpose (pyproject's pytest filters say why):
-# an IterableDataset with an exact __len__, and batches built in on_before_batch_transfer.
+# an IterableDataset with an exact __len__, and on_before_batch_transfer overridden (a module
+# given plain lists of frames builds their graphs there; the data modules yield them ready).
 _BY_DESIGN = (
     "Your `IterableDataset` has `__len__` defined",
     "You have overridden `on_before_batch_transfer`",

@@ -206,8 +206,8 @@ def _resumable(out: Path, *overrides: str):
 
 
 def test_resumed_run_ends_with_the_metrics_of_an_uninterrupted_one(tmp_path):
-    # The CRG draws its training queries from torch's global generator, and the synthetic
-    # scenes change with the epoch: both must continue where the checkpoint left them.
+    # The synthetic scenes and the CRG's training queries change with the epoch: a resumed
+    # run must continue where the checkpoint left them.
     full = train(_resumable(tmp_path / "full", "data.train_size=8"))
     train(_resumable(tmp_path / "part", "data.train_size=8", "trainer.max_epochs=1"))
     last = tmp_path / "part" / "checkpoints" / "last.ckpt"
@@ -220,7 +220,9 @@ def test_resumed_run_ends_with_the_metrics_of_an_uninterrupted_one(tmp_path):
     last = tmp_path / "plain" / "checkpoints" / "last.ckpt"
     without_states.ckpt_path = str(last)
     without_states.trainer.max_epochs = 3
-    assert train(without_states)["train/loss"] != full["train/loss"]  # what the callback buys
+    # The training draws are dataset transforms seeded per (seed, epoch, index), not the
+    # global generators: even without the random-state callback a resume ends the same.
+    assert train(without_states)["train/loss"] == full["train/loss"]
 
 
 def test_random_states_travel_in_a_weights_only_checkpoint(tmp_path):
@@ -292,8 +294,8 @@ def test_killed_run_resumes_from_its_last_checkpoint_to_the_same_metrics(tmp_pat
 def test_same_seed_gives_the_same_metrics_with_or_without_loader_workers(tmp_path):
     tiny = ["data.train_size=8", "trainer.max_epochs=2", "callbacks=none"]
     first = train(_resumable(tmp_path / "a", *tiny))
-    # Worker processes do not change what is drawn: the scenes are a function of (seed,
-    # epoch, index) and the models draw in the main process (on_before_batch_transfer).
+    # Worker processes do not change what is drawn: the scenes and their training graphs
+    # (the module's transform, applied in the workers) are a function of (seed, epoch, index).
     assert train(_resumable(tmp_path / "b", *tiny, "data.num_workers=2")) == first
     assert train(_resumable(tmp_path / "c", *tiny, "seed=1"))["val/loss"] != first["val/loss"]
 

@@ -3,8 +3,14 @@
 Every module has the same face, so that switching the Hydra ``data`` group is the only change
 needed to train or evaluate on another rig:
 
-* batches are plain lists of frames (:func:`collate_frames`): the models build their graphs
-  from them;
+* under a trainer whose module has a ``graph_transform`` (every graph module of
+  :mod:`mvgnn.models`), the train / val / test loaders yield that module's PyG batches,
+  ready for its network: each frame goes through the module's transform in the dataset (in
+  the DataLoader workers), its noise drawn from a generator seeded by (seed, epoch, index)
+  (:mod:`mvgnn.data.transforms`), so workers and DDP ranks make exactly the samples one
+  process makes; :attr:`~_RigData.graph_transforms` sets the transforms without a trainer.
+  Otherwise (and always for predict) batches are plain lists of frames
+  (:func:`collate_frames`);
 * ``rig``, ``cameras``, ``view_names``, ``num_views``, ``space_center`` and ``space_size``
   describe the rig and its capture space (given, or derived with
   :func:`~mvgnn.data.synthetic.capture_space_from_cameras`), which every frame carries too.
@@ -28,6 +34,7 @@ Constructor arguments are plain values (a Hydra config maps onto them one to one
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 import warnings
@@ -46,6 +53,7 @@ from mvgnn.data.synthetic import (
     capture_space_from_cameras,
     validation_scenes,
 )
+from mvgnn.data.transforms import STAGES, TransformedFrames
 from mvgnn.geometry import Rig, RigWarning, check_rig
 from mvgnn.geometry.sanity import check_space, unseen_space_warnings
 from mvgnn.paths import require_data
@@ -76,7 +84,8 @@ def collate_frames(batch: Sequence[Frame]) -> list[Frame]:
 
 
 class FrameLoader(DataLoader):
-    """A DataLoader of frames that moves a :class:`SyntheticFrames` on to the next epoch.
+    """A DataLoader of frames (or of their graphs) that moves a :class:`SyntheticFrames` on
+    to the next epoch.
 
     Before each pass it sets the dataset's epoch (training sets only, ``advance_epochs``):
     to ``epoch_source()`` where that gives a number (the trainer's current epoch, so that a
@@ -198,6 +207,10 @@ def noise_model_from_config(noise=None, base: str = "default"):
 class _RigData(L.LightningDataModule):
     """The face every frame DataModule shares: rig, capture space, loaders of frames."""
 
+    #: ``stage -> transform`` (e.g. a module's ``graph_transform``) for the train / val / test
+    #: loaders; None: the trainer's module's ``graph_transform`` where there is one.
+    graph_transforms: Callable | None = None
+
     def __init__(self, batch_size: int, num_workers: int, persistent_workers: bool):
         super().__init__()
         if batch_size < 1 or num_workers < 0:
@@ -279,13 +292,42 @@ class _RigData(L.LightningDataModule):
             return int(progress.current.processed)
         return int(trainer.current_epoch)
 
-    def _loader(self, dataset, *, train: bool = False) -> FrameLoader:
+    def transform(self, stage: str):
+        """The transform of ``stage`` (``"train"``, ``"val"``, ``"test"``): from
+        :attr:`graph_transforms`, else the trainer's module's ``graph_transform``; None
+        (frames) without either, or for ``"predict"``."""
+        if stage not in STAGES:
+            return None
+        source = self.graph_transforms
+        if source is None and self.trainer is not None:
+            source = getattr(self.trainer.lightning_module, "graph_transform", None)
+        return None if source is None else source(stage)
+
+    def _transformed(self, dataset, transform):
+        """``dataset`` yielding ``transform``'s samples: a synthetic stream applies it itself
+        (a copy of the set, so the frames stay frames to other users); map-style frames are
+        wrapped (seeded by :attr:`sample_seed`)."""
+        if isinstance(dataset, SyntheticFrames):
+            dataset = copy.copy(dataset)
+            dataset.transform = transform
+            return dataset
+        return TransformedFrames(dataset, transform, seed=self.sample_seed)
+
+    #: The seed of map-style frames' graph noise (synthetic sets use their split's seed).
+    sample_seed: int = 0
+
+    def _loader(self, dataset, stage: str = "predict") -> FrameLoader:
+        transform = self.transform(stage)
+        collate = collate_frames
+        if transform is not None:
+            dataset, collate = self._transformed(dataset, transform), transform.collate
         return FrameLoader(
             dataset,
             batch_size=self.batch_size,
             num_workers=self.num_workers,
             persistent_workers=self.persistent_workers,
-            epoch_source=self._current_epoch if train else None,
+            epoch_source=self._current_epoch if stage == "train" else None,
+            collate_fn=collate,
         )
 
 
@@ -395,13 +437,13 @@ class SyntheticDataModule(_RigData):
             self.dataset(split)
 
     def train_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset("train"), train=True)
+        return self._loader(self.dataset("train"), "train")
 
     def val_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset("val"))
+        return self._loader(self.dataset("val"), "val")
 
     def test_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset("test"))
+        return self._loader(self.dataset("test"), "test")
 
     def predict_dataloader(self) -> FrameLoader:
         return self._loader(self.dataset("test"))
@@ -562,7 +604,7 @@ class ShelfDataModule(_RigData):
         )
 
     def test_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset)
+        return self._loader(self.dataset, "test")
 
     def predict_dataloader(self) -> FrameLoader:
         return self._loader(self.dataset)
@@ -671,6 +713,7 @@ class PanopticDataModule(_RigData):
             raise FileNotFoundError(f"{folder}: no body3DScene_*.json files")
         self.noise_model = noise_model_from_config(_plain(noise))
         self.seed, self.gt_joints = int(seed), gt_joints
+        self.sample_seed = self.seed
         self.min_confidence = float(min_confidence)
         self._dataset: PanopticFrames | None = None
 
@@ -694,10 +737,10 @@ class PanopticDataModule(_RigData):
         )
 
     def val_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset)
+        return self._loader(self.dataset, "val")
 
     def test_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset)
+        return self._loader(self.dataset, "test")
 
     def predict_dataloader(self) -> FrameLoader:
         return self._loader(self.dataset)

@@ -557,6 +557,10 @@ class SyntheticFrames(IterableDataset):
     differ even where nobody calls ``set_epoch`` (e.g. persistent DataLoader workers);
     without it (validation), every pass yields the same scenes.
 
+    With a :attr:`transform` (a module's graph transform, :mod:`mvgnn.data.transforms`) the
+    dataset yields ``transform(frame, sample_generator(seed, e, i))`` instead of the frame:
+    scene, evidence and graph noise are all a function of ``(seed, e, i)``.
+
     Args:
         sampler: the :class:`SceneSampler` (its cameras are the frames' cameras).
         noise_model: a :class:`~mvgnn.data.noise.DetectionNoiseModel`; the shipped default
@@ -571,6 +575,7 @@ class SyntheticFrames(IterableDataset):
             its false persons, per scene.
         block_size: scenes per block (see above).
         source: the frames' ``source`` label.
+        transform: ``(frame, generator) -> sample``, applied to each frame (None: frames).
     """
 
     def __init__(
@@ -587,6 +592,7 @@ class SyntheticFrames(IterableDataset):
         false_person_pool: int = 4,
         block_size: int = 1,
         source: str = "synthetic",
+        transform: Callable | None = None,
     ):
         super().__init__()
         if num_scenes < 0 or seed < 0 or epoch < 0 or block_size < 1:
@@ -613,6 +619,7 @@ class SyntheticFrames(IterableDataset):
         self.false_person_pool = int(false_person_pool)
         self.block_size = int(block_size)
         self.source = source
+        self.transform = transform
 
     def _rank_blocks(self) -> range:
         """The blocks of this DDP rank."""
@@ -666,6 +673,17 @@ class SyntheticFrames(IterableDataset):
             source=self.source,
         )
 
+    def sample(self, index: int, epoch: int | None = None):
+        """What the dataset yields for scene ``index`` of ``epoch``: the frame, or its
+        :attr:`transform` drawn from ``sample_generator(seed, epoch, index)``."""
+        epoch = self.epoch if epoch is None else int(epoch)
+        frame = self.frame(index, epoch)
+        if self.transform is None:
+            return frame
+        from mvgnn.data.transforms import sample_generator
+
+        return self.transform(frame, sample_generator(self.seed, epoch, index))
+
     def __iter__(self):
         epoch = self.epoch
         if self.advance_epochs:
@@ -674,7 +692,7 @@ class SyntheticFrames(IterableDataset):
         worker, workers = (0, 1) if info is None else (info.id, info.num_workers)
         for block in self._rank_blocks()[worker::workers]:
             for index in self._block(block):
-                yield self.frame(index, epoch)
+                yield self.sample(index, epoch)
 
 
 def validation_scenes(

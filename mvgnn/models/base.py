@@ -1,10 +1,13 @@
 """The Lightning plumbing every graph module shares.
 
-A data module yields lists of :class:`~mvgnn.data.frame.Frame` s; a graph module turns them
-into one PyG batch of its own graphs in ``on_before_batch_transfer`` (so its steps see PyG
-batches), computes one loss per stage in ``_step`` and optimises with a partial
-``torch.optim`` constructor (Hydra ``_partial_: true``), Adam(lr=1e-4) by default, at a
-constant rate or on a cosine decay over the run (``lr_schedule``).
+A graph module says how one :class:`~mvgnn.data.frame.Frame` becomes its training sample by
+:meth:`~FrameGraphModule.graph_transform` (a picklable transform of its settings, not its
+network: :mod:`mvgnn.data.transforms`); the data modules apply it in the dataset, seeded per
+(seed, epoch, index), and yield PyG batches ready for the network. The module computes one
+loss per stage in ``_step`` and optimises with a partial ``torch.optim`` constructor (Hydra
+``_partial_: true``), Adam(lr=1e-4) by default, at a constant rate or on a cosine decay over
+the run (``lr_schedule``). Given plain lists of frames (a notebook's DataLoader), it applies
+the same transform itself in ``on_before_batch_transfer``.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from torch import Tensor
 from torch_geometric.data import Batch
 
 from mvgnn.data.frame import Frame
+from mvgnn.data.transforms import GraphTransform, sample_generator
 
 __all__ = ["FrameGraphModule"]
 
@@ -25,7 +29,7 @@ __all__ = ["FrameGraphModule"]
 class FrameGraphModule(L.LightningModule):
     """Base of MMG, CRG, the MLP-Baseline and PRG.
 
-    Subclasses implement :meth:`frames_to_batch` and :meth:`_step`, and set
+    Subclasses implement :meth:`graph_transform` and :meth:`_step`, and set
     ``self.optimizer_factory`` (``None``: Adam at :attr:`default_lr`).
     """
 
@@ -46,9 +50,27 @@ class FrameGraphModule(L.LightningModule):
             )
         self.lr_schedule = lr_schedule
 
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
-        """The PyG batch a step consumes, built from a list of frames."""
+    def graph_transform(self, stage: str) -> GraphTransform:
+        """The transform turning one frame into this module's ``stage`` sample (``"train"``,
+        ``"val"``, ``"test"``): settings and CPU tensors only, picklable for DataLoader
+        workers (:mod:`mvgnn.data.transforms`)."""
         raise NotImplementedError
+
+    def frames_to_batch(
+        self, frames: Sequence[Frame], *, training: bool, epoch: int | None = None, seed: int = 0
+    ) -> Batch:
+        """The PyG batch a step consumes, built from a list of frames by
+        :meth:`graph_transform`: each frame's noise drawn from ``sample_generator(seed, epoch,
+        frame.index)``, validation ones (``training=False``) from epoch 0. Training without an
+        ``epoch``: fresh draws (generators seeded from torch's global generator)."""
+        transform = self.graph_transform("train" if training else "val")
+        if training and epoch is None:
+            seeds = torch.randint(2**62, (len(frames),)).tolist()
+            generators = [torch.Generator().manual_seed(s) for s in seeds]
+        else:
+            epoch = int(epoch or 0) if training else 0
+            generators = [sample_generator(seed, epoch, f.index) for f in frames]
+        return transform.collate([transform(f, g) for f, g in zip(frames, generators, strict=True)])
 
     def _step(self, batch: Batch, stage: str) -> Tensor:
         """The loss of one batch, logged under ``stage/``."""
@@ -82,10 +104,13 @@ class FrameGraphModule(L.LightningModule):
         record_module(self, checkpoint)
 
     def on_before_batch_transfer(self, batch, dataloader_idx: int):
-        """A list of frames -> one PyG batch (anything else passes through)."""
+        """A list of frames (a plain DataLoader's) -> one PyG batch by the module's
+        transform, seeded by (0, the trainer's epoch, index); the data modules' batches are
+        ready and pass through."""
         if isinstance(batch, list) and batch and isinstance(batch[0], Frame):
             training = self.trainer is not None and self.trainer.training
-            return self.frames_to_batch(batch, training=training)
+            epoch = int(self.trainer.current_epoch) if training else 0
+            return self.frames_to_batch(batch, training=training, epoch=epoch)
         return batch
 
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:

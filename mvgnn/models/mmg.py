@@ -27,6 +27,7 @@ from torch_geometric.data import Batch
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import MultiViewGraph, matching_graph, per_view
+from mvgnn.data.transforms import GraphTransform
 from mvgnn.geometry import project
 from mvgnn.metrics import MatchingScores, matching_scores_from_labels
 from mvgnn.models.association import (
@@ -43,7 +44,7 @@ from mvgnn.skeletons import mid_hip
 #: The clustering thresholds :meth:`MMGModule.choose_threshold` tries.
 THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
-__all__ = ["MATCHERS", "Association", "MMGModule", "MMGNet"]
+__all__ = ["MATCHERS", "Association", "MMGModule", "MMGNet", "MatchingGraphs"]
 
 MATCHERS = ("learned", "epipolar", "ground_truth")
 CENTRE_SOURCES = ("gt_jitter", "evidence")
@@ -102,6 +103,95 @@ class MMGNet(nn.Module):
         if self.edge_in_classifier:
             parts.append(edge_attr)
         return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
+
+
+class MatchingGraphs(GraphTransform):
+    """A frame -> its matching graph (:func:`~mvgnn.data.graphs.matching_graph`) with MMG's
+    node features ``x [N, 16 K + 1]`` (the descriptor at ``offsets [K, 2]`` px and the
+    detection score) and ``edge_label``.
+
+    ``"train"``: the centres of ``centre_source``, ``"gt_jitter"`` (the paper: the
+    ground-truth centres' projections moved by a uniform 0..``centre_noise_px`` px in a
+    uniform direction, from the generator given) or ``"evidence"`` (the detected candidates,
+    false ones included); ``"val"`` / ``"test"``: the detected candidates, labelled where the
+    frame knows their person.
+    """
+
+    def __init__(self, stage: str, *, offsets: Tensor, m: float, symmetric: bool,
+                 centre_source: str = "gt_jitter", centre_noise_px: float = 25.0):  # fmt: skip
+        super().__init__(stage)
+        self.offsets = offsets.detach().cpu()
+        self.m, self.symmetric = float(m), bool(symmetric)
+        self.centre_source, self.centre_noise_px = centre_source, float(centre_noise_px)
+
+    @staticmethod
+    def detected_centres(frame: Frame) -> tuple[list[Tensor], list[Tensor] | None, list[Tensor]]:
+        """Per view: the detected centre candidates' pixels, persons (``None`` where the
+        frame does not know them) and scores."""
+        ev = frame.evidence
+        views = [ev.centre_view == v for v in range(ev.num_views)]
+        person = ev.centre_person
+        return (
+            [ev.centres[m, :2] for m in views],
+            None if person is None else [person[m] for m in views],
+            [ev.centres[m, 2] for m in views],
+        )
+
+    def training_centres(
+        self, frame: Frame, generator: torch.Generator | None
+    ) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
+        """Per view: centre pixels, their person (-1 false) and scores, as configured."""
+        cams = frame.cameras
+        if self.centre_source == "evidence" or frame.poses is None:
+            centres, persons, scores = self.detected_centres(frame)
+            if persons is None:
+                persons = [torch.full((c.shape[0],), -1, dtype=torch.long) for c in centres]
+            return centres, persons, scores
+        roots = mid_hip(frame.poses, frame.pose_joints).to(cams.dtype)  # [P, 3]
+        pixels, depth = project(roots, cams, return_depth=True)  # [V, P, 2]
+        size = cams.image_size.to(pixels.dtype)[:, None, :]
+        seen = (depth > 0) & (pixels >= 0).all(-1) & (pixels <= size - 1).all(-1)
+        seen &= torch.isfinite(pixels).all(-1)
+        # The paper's noise: a uniform offset of 0..noise px in a uniform direction.
+        radius = torch.rand(pixels.shape[:2], generator=generator) * self.centre_noise_px
+        angle = torch.rand(pixels.shape[:2], generator=generator) * (2 * torch.pi)
+        jitter = torch.stack([angle.cos(), angle.sin()], -1) * radius[..., None]
+        pixels = pixels + jitter.to(pixels)
+        ids = torch.arange(roots.shape[0])
+        return (
+            [pixels[v][seen[v]] for v in range(pixels.shape[0])],
+            [ids[seen[v]] for v in range(pixels.shape[0])],
+            [torch.ones(int(seen[v].sum()), dtype=pixels.dtype) for v in range(pixels.shape[0])],
+        )
+
+    def graph(
+        self,
+        frame: Frame,
+        generator: torch.Generator | None = None,
+        source: FeatureSource | None = None,
+    ) -> MultiViewGraph:
+        """The matching graph, its features read from ``source`` (default: the frame's
+        :func:`~mvgnn.models.descriptors.frame_features`)."""
+        if self.training:
+            centres, persons, scores = self.training_centres(frame, generator)
+        else:
+            centres, persons, scores = self.detected_centres(frame)
+        graph = matching_graph(
+            centres, frame.cameras, person_ids=persons, scores=scores, m=self.m,
+            symmetric=self.symmetric,
+        )  # fmt: skip
+        source = frame_features(frame) if source is None else source
+        counts = torch.tensor([int(c.shape[0]) for c in centres])
+        desc = per_view(
+            graph.pixel, graph.view_index, counts, frame.num_views,
+            lambda pixels: sample_descriptor(source, pixels, self.offsets),
+        )  # fmt: skip
+        graph.x = torch.cat([desc, graph.score[:, None]], dim=-1).float()
+        graph.edge_attr = graph.edge_attr.float()
+        return graph
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> MultiViewGraph:
+        return self.graph(frame, generator)
 
 
 class MMGModule(FrameGraphModule):
@@ -169,78 +259,31 @@ class MMGModule(FrameGraphModule):
         self.net = MMGNet(in_channels, hidden_channels, 1, num_layers, edge_in_classifier)
 
     # --- graphs ------------------------------------------------------------------------------
-    @staticmethod
-    def _detected_centres(frame: Frame) -> tuple[list[Tensor], list[Tensor] | None, list[Tensor]]:
-        """Per view: the detected centre candidates' pixels, persons (``None`` where the
-        frame does not know them) and scores."""
-        ev = frame.evidence
-        views = [ev.centre_view == v for v in range(ev.num_views)]
-        person = ev.centre_person
-        return (
-            [ev.centres[m, :2] for m in views],
-            None if person is None else [person[m] for m in views],
-            [ev.centres[m, 2] for m in views],
-        )
-
-    def _training_centres(self, frame: Frame) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
-        """Per view: centre pixels, their person (-1 false) and scores, as configured."""
-        cams = frame.cameras
-        if self.hparams.centre_source == "evidence" or frame.poses is None:
-            centres, persons, scores = self._detected_centres(frame)
-            if persons is None:
-                persons = [torch.full((c.shape[0],), -1, dtype=torch.long) for c in centres]
-            return centres, persons, scores
-        roots = mid_hip(frame.poses, frame.pose_joints).to(cams.dtype)  # [P, 3]
-        pixels, depth = project(roots, cams, return_depth=True)  # [V, P, 2]
-        size = cams.image_size.to(pixels.dtype)[:, None, :]
-        seen = (depth > 0) & (pixels >= 0).all(-1) & (pixels <= size - 1).all(-1)
-        seen &= torch.isfinite(pixels).all(-1)
-        # The paper's noise: a uniform offset of 0..noise px in a uniform direction.
-        radius = torch.rand(pixels.shape[:2]) * self.hparams.centre_noise_px
-        angle = torch.rand(pixels.shape[:2]) * (2 * torch.pi)
-        jitter = torch.stack([angle.cos(), angle.sin()], -1) * radius[..., None]
-        pixels = pixels + jitter.to(pixels)
-        ids = torch.arange(roots.shape[0])
-        return (
-            [pixels[v][seen[v]] for v in range(pixels.shape[0])],
-            [ids[seen[v]] for v in range(pixels.shape[0])],
-            [torch.ones(int(seen[v].sum()), dtype=pixels.dtype) for v in range(pixels.shape[0])],
-        )
+    def graph_transform(self, stage: str) -> MatchingGraphs:
+        """The frame -> matching graph transform (:class:`MatchingGraphs`): training centres
+        with their noise for ``"train"``, the detected centres otherwise."""
+        hp = self.hparams
+        return MatchingGraphs(
+            stage, offsets=self.offsets, m=hp.m, symmetric=hp.symmetric_distance,
+            centre_source=hp.centre_source, centre_noise_px=hp.centre_noise_px,
+        )  # fmt: skip
 
     def build_graph(
-        self, frame: Frame, *, training: bool = False, source: FeatureSource | None = None
+        self,
+        frame: Frame,
+        *,
+        training: bool = False,
+        source: FeatureSource | None = None,
+        generator: torch.Generator | None = None,
     ) -> MultiViewGraph:
         """The matching graph of a frame, with node features (``x [N, 16 K + 1]``) read from
         ``source`` (default: the frame's :func:`~mvgnn.models.descriptors.frame_features`).
 
-        Training graphs take their centres from ``centre_source``; otherwise the frame's
-        detected centre candidates (labelled where the frame knows their person).
+        Training graphs take their centres from ``centre_source`` (noise from ``generator``,
+        default torch's global one); otherwise the frame's detected centre candidates
+        (labelled where the frame knows their person).
         """
-        if training:
-            centres, persons, scores = self._training_centres(frame)
-        else:
-            centres, persons, scores = self._detected_centres(frame)
-        graph = matching_graph(
-            centres,
-            frame.cameras,
-            person_ids=persons,
-            scores=scores,
-            m=self.hparams.m,
-            symmetric=self.hparams.symmetric_distance,
-        )
-        source = frame_features(frame) if source is None else source
-        counts = torch.tensor([int(c.shape[0]) for c in centres])
-        desc = per_view(
-            graph.pixel, graph.view_index, counts, frame.num_views,
-            lambda pixels: sample_descriptor(source, pixels, self.offsets),
-        )  # fmt: skip
-        graph.x = torch.cat([desc, graph.score[:, None]], dim=-1).float()
-        graph.edge_attr = graph.edge_attr.float()
-        return graph
-
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
-        """One PyG batch of the frames' matching graphs."""
-        return Batch.from_data_list([self.build_graph(f, training=training) for f in frames])
+        return self.graph_transform("train" if training else "val").graph(frame, generator, source)
 
     # --- training ----------------------------------------------------------------------------
     def forward(self, batch: Batch) -> Tensor:

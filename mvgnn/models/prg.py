@@ -47,6 +47,7 @@ from mvgnn.data.frame import Frame
 from mvgnn.data.graphs import PoseGraphs, count, pose_graphs
 from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.data.pose_bank import load_pose_bank
+from mvgnn.data.transforms import GraphTransform
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.models.initial_pose import InitialPoses, complete_poses
@@ -57,7 +58,9 @@ __all__ = [
     "PRGModule",
     "PRGNet",
     "RefinedPoses",
+    "TrainingPoses",
     "fill_missing_joints",
+    "initial_pose_graphs",
     "joint_height_template",
     "pose_batch",
 ]
@@ -277,6 +280,105 @@ def pose_batch(
     return graphs
 
 
+def initial_pose_graphs(
+    frame: Frame,
+    initial: InitialPoses,
+    centres: Tensor,
+    template: Tensor,
+    offsets: Tensor,
+    limbs: Sequence[tuple[int, int]],
+    source: FeatureSource | None = None,
+) -> PoseGraphs:
+    """:func:`pose_batch` of ``initial`` poses at ``centres [P, 3]`` (mm): their missing
+    joints filled (:func:`fill_missing_joints`, ``template [J]``), their confidence zero
+    there."""
+    dtype = frame.cameras.dtype
+    poses, missing = fill_missing_joints(
+        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints
+    )
+    confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
+    return pose_batch(frame, poses, confidence, missing, offsets, limbs, source)
+
+
+class TrainingPoses(GraphTransform):
+    """A frame -> PRG's training pose graphs: initial poses (the estimator's) at the
+    ground-truth roots moved by N(0, ``centre_jitter``^2) mm per axis, plus
+    ``false_proposals`` centres away from everyone (:func:`_false_centres`), optionally more
+    N(0, ``pose_jitter``^2) mm on each joint; with ``target [P J, 3]`` (mm, ground truth
+    minus initial), ``target_valid [P J]`` and ``is_person [P]``. Every draw comes from the
+    generator given.
+
+    ``estimator``: an estimator object, else one built from ``estimator_spec``
+    (:func:`~mvgnn.models.estimators.build_estimator`) at first use; a built one is not
+    pickled (each DataLoader worker builds its own). ``offsets``, ``template``: CPU tensors.
+    """
+
+    def __init__(self, stage: str, *, offsets: Tensor, template: Tensor,
+                 limbs: Sequence[tuple[int, int]], estimator=None, estimator_spec=None,
+                 centre_jitter: float = 50.0, pose_jitter: float = 0.0,
+                 false_proposals: int = 0):  # fmt: skip
+        super().__init__(stage)
+        if estimator is None and estimator_spec is None:
+            raise ValueError("TrainingPoses: give an estimator or an estimator_spec")
+        self.offsets, self.template = offsets.detach().cpu(), template.detach().cpu()
+        self.limbs = [tuple(limb) for limb in limbs]
+        self.estimator_spec = None if estimator_spec is None else dict(estimator_spec)
+        self._given = estimator is not None
+        self._estimator = estimator
+        self.centre_jitter, self.pose_jitter = float(centre_jitter), float(pose_jitter)
+        self.false_proposals = int(false_proposals)
+
+    @property
+    def estimator(self):
+        if self._estimator is None:
+            from mvgnn.models.estimators import build_estimator
+
+            self._estimator = build_estimator(self.estimator_spec)
+        return self._estimator
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        if not self._given:
+            state["_estimator"] = None
+        return state
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> PoseGraphs:
+        self.ground_truth(frame, "PRGModule", evidence_joints=True)
+        dtype = frame.cameras.dtype
+        truth = frame.poses.to(dtype)
+        roots = mid_hip(truth, frame.pose_joints).to(dtype)
+        noise = torch.randn(roots.shape, generator=generator, dtype=dtype)
+        centres = roots + noise * self.centre_jitter
+        false = _false_centres(frame, roots, self.false_proposals, generator)
+        centres = torch.cat([centres, false])
+        num_true, num_joints = truth.shape[0], truth.shape[1]
+        if centres.shape[0]:
+            initial = self.estimator(frame, centres)
+        else:
+            empty = truth.new_zeros(0, num_joints, 3)
+            initial = InitialPoses(empty, empty[..., 0])
+        if self.pose_jitter > 0:
+            jitter = torch.randn(initial.poses.shape, generator=generator, dtype=dtype)
+            initial = InitialPoses(initial.poses + jitter * self.pose_jitter, initial.confidence)
+        graphs = initial_pose_graphs(
+            frame, initial, centres, self.template, self.offsets, self.limbs
+        )
+        start = graphs.initial.view(-1, num_joints, 3)
+        target = torch.zeros_like(start)
+        target[:num_true] = truth - start[:num_true]
+        valid = torch.zeros(start.shape[:2], dtype=torch.bool)
+        valid[:num_true] = torch.isfinite(truth).all(-1)
+        graphs.target = torch.nan_to_num(target).reshape(-1, 3)
+        graphs.target_valid = valid.reshape(-1)
+        graphs.is_person = torch.arange(centres.shape[0]) < num_true
+        return graphs
+
+    def collate(self, samples: Sequence[PoseGraphs]) -> Batch:
+        if not any(count(s.num_poses) for s in samples):
+            raise ValueError("PRGModule: a training batch without any person or proposal")
+        return super().collate(samples)
+
+
 # --- the Lightning system -------------------------------------------------------------------
 class PRGModule(FrameGraphModule):
     """PRG as a Lightning system (see the module docstring).
@@ -375,6 +477,7 @@ class PRGModule(FrameGraphModule):
     @estimator.setter
     def estimator(self, value: Callable[[Frame, Tensor], InitialPoses]) -> None:
         self._estimator = value
+        self._estimator_set = True  # the training transform takes it (else the spec)
 
     # --- batches -----------------------------------------------------------------------------
     def _graphs(
@@ -384,63 +487,27 @@ class PRGModule(FrameGraphModule):
         centres: Tensor,
         source: FeatureSource | None = None,
     ) -> Batch:
-        dtype = frame.cameras.dtype
-        poses, missing = fill_missing_joints(
-            initial.poses.to(dtype), centres.to(dtype), self.template.cpu(), frame.evidence.joints
+        return initial_pose_graphs(
+            frame, initial, centres, self.template.cpu(), self.offsets.cpu(), self.limbs, source
         )
-        confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
-        offsets = self.offsets.cpu()
-        return pose_batch(frame, poses, confidence, missing, offsets, self.limbs, source)
+
+    def graph_transform(self, stage: str) -> TrainingPoses:
+        """The frame -> training pose graphs transform (:class:`TrainingPoses`), with the
+        estimator set on this module (``module.estimator = ...``) where there is one, else its
+        ``initial_estimator`` spec (built in each DataLoader worker)."""
+        hp = self.hparams
+        given = self._estimator if getattr(self, "_estimator_set", False) else None
+        return TrainingPoses(
+            stage, offsets=self.offsets, template=self.template, limbs=self.limbs,
+            estimator=given, estimator_spec=hp.initial_estimator,
+            centre_jitter=hp.centre_jitter, pose_jitter=hp.pose_jitter,
+            false_proposals=hp.false_proposals,
+        )  # fmt: skip
 
     def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
-        """The pose graphs of ``frames``' people (initial poses at jittered ground-truth
-        centres, plus false proposals) with ``target [P J, 3]`` (mm, ground truth minus
-        initial), ``target_valid [P J]`` and ``is_person [P]``. Validation draws from a
-        generator seeded by the frame's index."""
-        hp = self.hparams
-        parts = []
-        for frame in frames:
-            if frame.poses is None:
-                raise ValueError(
-                    f"PRGModule: frame {frame.index} of {frame.source!r} has no ground-truth "
-                    "poses to train on"
-                )
-            if frame.pose_joints != frame.evidence.joints:
-                raise ValueError(
-                    f"PRGModule: frame {frame.index}: ground truth in {frame.pose_joints!r}, "
-                    f"evidence in {frame.evidence.joints!r}; PRG trains where they agree"
-                )
-            generator = torch.Generator().manual_seed(int(frame.index)) if validation else None
-            dtype = frame.cameras.dtype
-            truth = frame.poses.to(dtype)
-            roots = mid_hip(truth, frame.pose_joints).to(dtype)
-            noise = torch.randn(roots.shape, generator=generator, dtype=dtype)
-            centres = roots + noise * hp.centre_jitter
-            false = _false_centres(frame, roots, hp.false_proposals, generator)
-            centres = torch.cat([centres, false])
-            if centres.shape[0] == 0:
-                continue
-            initial = self.estimator(frame, centres)
-            if hp.pose_jitter > 0:
-                jitter = torch.randn(initial.poses.shape, generator=generator, dtype=dtype)
-                initial = InitialPoses(initial.poses + jitter * hp.pose_jitter, initial.confidence)
-            graphs = self._graphs(frame, initial, centres)
-            num_true, num_joints = truth.shape[0], truth.shape[1]
-            start = graphs.initial.view(-1, num_joints, 3)
-            target = torch.zeros_like(start)
-            target[:num_true] = truth - start[:num_true]
-            valid = torch.zeros(start.shape[:2], dtype=torch.bool)
-            valid[:num_true] = torch.isfinite(truth).all(-1)
-            graphs.target = torch.nan_to_num(target).reshape(-1, 3)
-            graphs.target_valid = valid.reshape(-1)
-            graphs.is_person = torch.arange(centres.shape[0]) < num_true
-            parts.append(graphs)
-        if not parts:
-            raise ValueError("PRGModule: a training batch without any person or proposal")
-        return Batch.from_data_list(parts)
-
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
-        return self.training_batch(frames, validation=not training)
+        """The pose graphs of ``frames``' people (:class:`TrainingPoses`; fresh draws,
+        validation ones seeded by the frame's index: :meth:`frames_to_batch`)."""
+        return self.frames_to_batch(frames, training=not validation)
 
     # --- network -----------------------------------------------------------------------------
     def forward(self, batch: PoseGraphs | Batch) -> tuple[Tensor, Tensor]:

@@ -13,8 +13,9 @@ soft-argmax over each gives the joint: ``[P, 15, 3]`` mm in canonical15.
 
 Training is image-free, on synthetic frames: one cube per ground-truth person, centred at its
 root (``mid_hip``) moved by N(0, ``centre_jitter^2``) mm per axis (the error of a centre
-proposal), and an L1 loss to the ground-truth joints (mm). Validation cubes are jittered by
-a generator seeded with the frame index, so that epochs compare like with like.
+proposal), and an L1 loss to the ground-truth joints (mm): :class:`TrainingCubes`, the
+dataset transform, draws the jitter from the generator the data side seeds per (seed,
+epoch, index); validation cubes are those of epoch 0, so that epochs compare like with like.
 
 :meth:`VolumetricPoseModule.estimate` is the initial-pose estimator interface of
 :mod:`mvgnn.models.initial_pose` (``estimator(frame, centres) -> InitialPoses``). Its
@@ -30,10 +31,12 @@ from collections.abc import Callable, Sequence
 
 import torch
 from torch import Tensor
+from torch_geometric.data import Data
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL
+from mvgnn.data.transforms import GraphTransform
 from mvgnn.geometry import in_image, project
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features
@@ -41,7 +44,14 @@ from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.nn.v2v import NORMS, V2VNet, cube_grid, soft_argmax_3d
 from mvgnn.skeletons import get_skeleton, mid_hip
 
-__all__ = ["VolumetricPoseModule", "evidence_at_points", "fused_evidence"]
+__all__ = [
+    "Cubes",
+    "TrainingCubes",
+    "VolumetricPoseModule",
+    "cube_volumes",
+    "evidence_at_points",
+    "fused_evidence",
+]
 
 # The joint channels of the evidence heatmaps: all before the person-centre channel.
 NUM_JOINTS = CENTRE_CHANNEL
@@ -81,6 +91,59 @@ def evidence_at_points(frame: Frame, points: Tensor) -> Tensor:
     """The mean over the views that see them of the 15 joint channels at ``points [N, 3]``
     (mm): ``[N, 15]`` (see :func:`fused_evidence`)."""
     return fused_evidence(frame, points)[0]
+
+
+def cube_volumes(
+    frame: Frame, centres: Tensor, offsets: Tensor, bins: int, visibility_channel: bool
+) -> Tensor:
+    """The fused input volumes ``[P, C, D, D, D]`` (float32, indexed ``[x, y, z]``, ``D =
+    bins``) of cubes centred at ``centres [P, 3]`` (mm), ``offsets [D^3, 3]`` their voxel
+    centres relative to the cube's centre (:func:`~mvgnn.nn.v2v.cube_grid`): the 15 joint
+    channels, then (with ``visibility_channel``) the fraction of the views that see each
+    voxel."""
+    if get_skeleton(frame.evidence.joints).num_joints != NUM_JOINTS:
+        raise ValueError(
+            f"VolumetricPoseModule: frame.evidence.joints {frame.evidence.joints!r} is not "
+            "a 15-joint (canonical15) skeleton"
+        )
+    centres = torch.as_tensor(centres, dtype=torch.float64).reshape(-1, 3)
+    offsets = offsets.to("cpu", torch.float64)
+    points = (centres[:, None, :] + offsets[None]).reshape(-1, 3)
+    fused, views = fused_evidence(frame, points)  # [P D^3, 15], [P D^3]
+    if visibility_channel:
+        fused = torch.cat([fused, views[:, None].to(fused.dtype) / frame.num_views], dim=1)
+    channels = NUM_JOINTS + int(visibility_channel)
+    return fused.float().view(-1, bins, bins, bins, channels).permute(0, 4, 1, 2, 3).contiguous()
+
+
+class Cubes(Data):
+    """One frame's training cubes: ``volumes [P, C, D, D, D]``, ``centres [P, 3]`` and
+    ``target [P, 15, 3]`` (mm), a node per cube; batched along the cubes (``batch["volumes"]``
+    of a batch is ``[B, C, D, D, D]``)."""
+
+
+class TrainingCubes(GraphTransform):
+    """A frame -> one cube per ground-truth person (:class:`Cubes`), centred at its root
+    moved by N(0, ``centre_jitter``^2) mm per axis from the generator given; ``offsets``,
+    ``bins``, ``visibility_channel`` as :func:`cube_volumes` takes them."""
+
+    def __init__(self, stage: str, *, offsets: Tensor, bins: int, visibility_channel: bool,
+                 centre_jitter: float):  # fmt: skip
+        super().__init__(stage)
+        self.offsets = offsets.detach().to("cpu", torch.float64)
+        self.bins, self.visibility_channel = int(bins), bool(visibility_channel)
+        self.centre_jitter = float(centre_jitter)
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> Cubes:
+        self.ground_truth(frame, "VolumetricPoseModule", evidence_joints=True)
+        poses = frame.poses.to(torch.float64)
+        roots = mid_hip(poses, frame.pose_joints).reshape(-1, 3)
+        noise = torch.randn(roots.shape, generator=generator, dtype=torch.float64)
+        centre = roots + self.centre_jitter * noise
+        volumes = cube_volumes(frame, centre, self.offsets, self.bins, self.visibility_channel)
+        target = poses.float().reshape(-1, NUM_JOINTS, 3)
+        return Cubes(volumes=volumes, centres=centre.float(), target=target,
+                     num_nodes=int(roots.shape[0]))  # fmt: skip
 
 
 class VolumetricPoseModule(FrameGraphModule):
@@ -163,20 +226,9 @@ class VolumetricPoseModule(FrameGraphModule):
         """The fused input volumes ``[P, C, D, D, D]`` (float32, indexed ``[x, y, z]``) of
         cubes centred at ``centres [P, 3]`` (mm): the 15 joint channels, then (with
         ``visibility_channel``) the fraction of the views that see each voxel."""
-        if get_skeleton(frame.evidence.joints).num_joints != NUM_JOINTS:
-            raise ValueError(
-                f"VolumetricPoseModule: frame.evidence.joints {frame.evidence.joints!r} is not "
-                "a 15-joint (canonical15) skeleton"
-            )
-        centres = torch.as_tensor(centres, dtype=torch.float64).reshape(-1, 3)
-        offsets = self.offsets.to("cpu", torch.float64)
-        points = (centres[:, None, :] + offsets[None]).reshape(-1, 3)
-        fused, views = fused_evidence(frame, points)  # [P D^3, 15], [P D^3]
-        if self.hparams.visibility_channel:
-            fused = torch.cat([fused, views[:, None].to(fused.dtype) / frame.num_views], dim=1)
-        d = int(self.hparams.bins)
-        channels = self.input_channels
-        return fused.float().view(-1, d, d, d, channels).permute(0, 4, 1, 2, 3).contiguous()
+        return cube_volumes(
+            frame, centres, self.offsets, int(self.hparams.bins), self.hparams.visibility_channel
+        )
 
     def forward(self, volumes: Tensor, centres: Tensor) -> Tensor:
         """Joints ``[B, 15, 3]`` (mm) from input volumes ``[B, 15, D, D, D]`` of cubes centred
@@ -186,45 +238,13 @@ class VolumetricPoseModule(FrameGraphModule):
         return centres.to(volumes.dtype)[:, None, :] + relative
 
     # --- batches -----------------------------------------------------------------------------
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> dict[str, Tensor]:
-        """One cube per ground-truth person of each frame, centred at its jittered root:
-        ``volumes [B, 15, D, D, D]``, ``centres [B, 3]`` and ``target [B, 15, 3]`` (mm)."""
-        volumes, centres, targets = [], [], []
-        jitter = float(self.hparams.centre_jitter)
-        for frame in frames:
-            if frame.poses is None:
-                raise ValueError(
-                    f"VolumetricPoseModule: frame {frame.index} of {frame.source!r} has no "
-                    "ground-truth poses to train on"
-                )
-            if frame.pose_joints != frame.evidence.joints:
-                raise ValueError(
-                    f"VolumetricPoseModule: frame.pose_joints {frame.pose_joints!r} differs "
-                    f"from frame.evidence.joints {frame.evidence.joints!r}; training needs "
-                    "ground truth in the evidence's skeleton"
-                )
-            poses = frame.poses.to(torch.float64)
-            if poses.shape[0] == 0:
-                continue
-            roots = mid_hip(poses, frame.pose_joints)
-            generator = None if training else torch.Generator().manual_seed(int(frame.index))
-            noise = torch.randn(roots.shape, generator=generator, dtype=torch.float64)
-            centre = roots + jitter * noise
-            volumes.append(self.volumes(frame, centre))
-            centres.append(centre.float())
-            targets.append(poses.float())
-        if not volumes:
-            d = int(self.hparams.bins)
-            return {
-                "volumes": torch.zeros(0, self.input_channels, d, d, d),
-                "centres": torch.zeros(0, 3),
-                "target": torch.zeros(0, NUM_JOINTS, 3),
-            }
-        return {
-            "volumes": torch.cat(volumes),
-            "centres": torch.cat(centres),
-            "target": torch.cat(targets),
-        }
+    def graph_transform(self, stage: str) -> TrainingCubes:
+        """The frame -> training cubes transform (:class:`TrainingCubes`)."""
+        hp = self.hparams
+        return TrainingCubes(
+            stage, offsets=self.offsets, bins=int(hp.bins),
+            visibility_channel=hp.visibility_channel, centre_jitter=hp.centre_jitter,
+        )  # fmt: skip
 
     # --- training ----------------------------------------------------------------------------
     def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor | None:

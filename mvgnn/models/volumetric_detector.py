@@ -66,10 +66,12 @@ from collections.abc import Callable, Sequence
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+from torch_geometric.data import Batch, Data
 
 from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.data.heatmaps import CENTRE_CHANNEL, NUM_CHANNELS
+from mvgnn.data.transforms import GraphTransform
 from mvgnn.geometry import BudgetError, check_budget
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg import centre_target
@@ -79,6 +81,9 @@ from mvgnn.skeletons import mid_hip
 
 __all__ = [
     "INPUT_CHANNELS",
+    "DetectorGrid",
+    "Grids",
+    "TrainingGrids",
     "VolumetricPersonDetector",
     "check_grid_budget",
     "grid_bins",
@@ -208,6 +213,150 @@ def volume_peaks(
     return centres, top.to(volume.dtype)
 
 
+class DetectorGrid:
+    """A detector's voxel grid and its training crops: plain settings (picklable), what
+    :class:`VolumetricPersonDetector` and its transform :class:`TrainingGrids` share. The
+    arguments are the detector's (``pooling_factor``: its network's; ``name``: for errors)."""
+
+    def __init__(self, *, bins: Sequence[int], voxel_mm: float | None, pooling_factor: int,
+                 input_channels: str, train_crop: Sequence[int] | None, crop_near_root: float,
+                 name: str = "VolumetricPersonDetector"):  # fmt: skip
+        self.bins, self.voxel_mm = [int(b) for b in bins], voxel_mm
+        self.pooling_factor, self.input_channels = int(pooling_factor), input_channels
+        self.train_crop = None if train_crop is None else [int(c) for c in train_crop]
+        self.crop_near_root, self.name = float(crop_near_root), name
+
+    @property
+    def num_input_channels(self) -> int:
+        """``C``: 16 (``input_channels="all"``) or 1 (``"centre"``)."""
+        return NUM_CHANNELS if self.input_channels == "all" else 1
+
+    def bins_for(self, frame: Frame) -> list[int]:
+        """The voxel centres per axis ``[Bx, By, Bz]`` of ``frame``'s capture box."""
+        voxel = self.voxel_mm
+        if voxel is None:
+            return list(self.bins)
+        sizes = torch.as_tensor(frame.space_size, dtype=torch.float64).reshape(3).tolist()
+        return grid_bins(sizes, voxel, self.pooling_factor)
+
+    def num_voxels(self, frame: Frame) -> int:
+        """How many voxels the detector evaluates for ``frame`` (``Bx By Bz``)."""
+        return math.prod(self.bins_for(frame))
+
+    def voxel_centres(self, frame: Frame, crop: Crop | None = None) -> Tensor:
+        """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest; with
+        ``crop = (start, size)`` (voxel indices ``[3]``, voxel counts ``[3]``) those of the
+        crop's ``[cx cy cz, 3]`` voxels, the very same points as the full grid's there.
+        A grid whose detection would need more than the memory budget is refused
+        (:func:`check_grid_budget`), naming ``voxel_mm`` and the voxel count."""
+        bins = self.bins_for(frame)
+        voxel = self.voxel_mm
+        check_grid_budget(
+            bins, frame.num_views, f"{self.name}: " + (
+                f"voxel_mm {voxel:g} mm over space_size "
+                f"{[round(float(v), 1) for v in frame.space_size]} mm" if voxel is not None
+                else f"bins {list(bins)}"
+            ),
+            "raise voxel_mm or give a smaller capture space",
+        )  # fmt: skip
+        grid = cube_grid(bins, frame.space_size, frame.space_center, dtype=torch.float64)
+        if crop is None:
+            return grid
+        return grid.view(*bins, 3)[_crop_slices(crop)].reshape(-1, 3)
+
+    def sample_crop(
+        self, frame: Frame, roots: Tensor, generator: torch.Generator | None = None
+    ) -> Crop:
+        """A training crop ``(start, size)`` of ``frame``'s grid (voxel indices and counts
+        ``[x, y, z]``, plain ints) around one of the ground-truth ``roots [R, 3]`` (mm) with
+        probability ``crop_near_root``, else anywhere (module docstring)."""
+        if self.train_crop is None:
+            raise ValueError(f"{self.name}: sample_crop needs train_crop set")
+        bins = torch.tensor(self.bins_for(frame))
+        size = torch.minimum(torch.tensor(self.train_crop), bins)
+        draw = torch.rand(4, generator=generator, dtype=torch.float64)
+        if roots.shape[0] > 0 and draw[0] < self.crop_near_root:
+            pick = int(torch.randint(roots.shape[0], (1,), generator=generator))
+            index = _voxel_index(
+                roots[pick].double().cpu(), bins.double(), frame.space_center.double(),
+                frame.space_size.double(),
+            )  # fmt: skip
+            # The root lands within the middle half of the crop, uniformly.
+            offset = (draw[1:] - 0.5) * size / 2
+            start = (index - (size - 1) / 2 - offset).round().long()
+        else:
+            start = (draw[1:] * (bins - size + 1)).floor().long()
+        start = torch.minimum(start.clamp(min=0), bins - size)
+        return start.tolist(), size.tolist()
+
+    def volume(
+        self, frame: Frame, crop: Crop | None = None, *, source: FeatureSource | None = None
+    ) -> Tensor:
+        """The fused input volume ``[C, Bx, By, Bz]`` (float32, indexed ``[x, y, z]``) of
+        ``frame``: per voxel the mean over the views that see it of the joint channels 0..14
+        then the centre channel (``"all"``), or of the centre channel alone (``"centre"``).
+        With ``crop = (start, size)``: only the crop's voxels, ``[C, cx, cy, cz]``.
+        ``source``: as in :func:`~mvgnn.models.volumetric.fused_evidence`."""
+        points = self.voxel_centres(frame, crop)
+        fused, _ = fused_evidence(frame, points, with_centre=True, source=source)  # [N, 16]
+        if self.input_channels == "centre":
+            fused = fused[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1]
+        shape = self.bins_for(frame) if crop is None else list(crop[1])
+        return fused.float().T.reshape(-1, *shape).contiguous()
+
+
+class Grids(Data):
+    """One frame's detector sample, a node per frame: ``volumes [1, C, Bx, By, Bz]``,
+    ``target [1, Bx, By, Bz]``, ``space_center`` and ``space_size [1, 3]`` (mm), ground-truth
+    ``roots [R, 3]`` (mm) with ``root_frame [R]`` (the frame's place in its batch: offset by
+    one per frame when batched) and ``crop_start [1, 3]``."""
+
+    def __inc__(self, key: str, value, *args, **kwargs):
+        if key == "root_frame":
+            return 1
+        return super().__inc__(key, value, *args, **kwargs)
+
+
+class TrainingGrids(GraphTransform):
+    """A frame -> its detector sample (:class:`Grids`): the input volume of the whole grid,
+    or for ``"train"`` with ``grid.train_crop`` set of a crop drawn from the generator given
+    (:meth:`DetectorGrid.sample_crop`), and its target (:func:`centre_target` of the voxel
+    centres, ``sigma_mm``)."""
+
+    def __init__(self, stage: str, *, grid: DetectorGrid, sigma_mm: float):
+        super().__init__(stage)
+        self.grid, self.sigma_mm = grid, float(sigma_mm)
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> Grids:
+        grid = self.grid
+        self.ground_truth(frame, grid.name)
+        root = mid_hip(frame.poses.to(torch.float64), frame.pose_joints).reshape(-1, 3)
+        cropped = self.training and grid.train_crop is not None
+        crop = grid.sample_crop(frame, root, generator) if cropped else None
+        volume = grid.volume(frame, crop)
+        target = centre_target(grid.voxel_centres(frame, crop), root, self.sigma_mm)
+        return Grids(
+            volumes=volume[None],
+            target=target.float().view(1, *volume.shape[1:]),
+            space_center=torch.as_tensor(frame.space_center).float().reshape(1, 3),
+            space_size=torch.as_tensor(frame.space_size).float().reshape(1, 3),
+            roots=root.float(),
+            root_frame=torch.zeros(root.shape[0], dtype=torch.long),
+            crop_start=torch.tensor([[0, 0, 0] if crop is None else list(crop[0])]),
+            num_nodes=1,
+        )
+
+    def collate(self, samples: Sequence[Grids]) -> Batch:
+        shapes = [list(s.volumes.shape[2:]) for s in samples]
+        for shape in shapes[1:]:
+            if shape != shapes[0]:
+                raise ValueError(
+                    f"{self.grid.name}: frames of one batch need one grid shape, got "
+                    f"{shapes[0]} and {shape} (capture boxes differ under voxel_mm)"
+                )
+        return super().collate(samples)
+
+
 class VolumetricPersonDetector(FrameGraphModule):
     """VoxelPose's CPN as a Lightning system (see the module docstring).
 
@@ -316,78 +465,39 @@ class VolumetricPersonDetector(FrameGraphModule):
         """``C``: 16 (``input_channels="all"``) or 1 (``"centre"``)."""
         return NUM_CHANNELS if self.hparams.input_channels == "all" else 1
 
+    @property
+    def grid(self) -> DetectorGrid:
+        """This detector's grid settings (:class:`DetectorGrid`)."""
+        hp = self.hparams
+        return DetectorGrid(
+            bins=hp.bins, voxel_mm=hp.voxel_mm, pooling_factor=self.net.pooling_factor,
+            input_channels=hp.input_channels, train_crop=hp.train_crop,
+            crop_near_root=hp.crop_near_root, name=type(self).__name__,
+        )  # fmt: skip
+
     def bins_for(self, frame: Frame) -> list[int]:
         """The voxel centres per axis ``[Bx, By, Bz]`` of ``frame``'s capture box."""
-        voxel = self.hparams.voxel_mm
-        if voxel is None:
-            return list(self.hparams.bins)
-        sizes = torch.as_tensor(frame.space_size, dtype=torch.float64).reshape(3).tolist()
-        return grid_bins(sizes, voxel, self.net.pooling_factor)
+        return self.grid.bins_for(frame)
 
     def num_voxels(self, frame: Frame) -> int:
         """How many voxels the detector evaluates for ``frame`` (``Bx By Bz``)."""
         return math.prod(self.bins_for(frame))
 
     def voxel_centres(self, frame: Frame, crop: Crop | None = None) -> Tensor:
-        """The voxel centres ``[Bx By Bz, 3]`` (mm, float64), x slowest, z fastest; with
-        ``crop = (start, size)`` (voxel indices ``[3]``, voxel counts ``[3]``) those of the
-        crop's ``[cx cy cz, 3]`` voxels, the very same points as the full grid's there.
-        A grid whose detection would need more than the memory budget is refused
-        (:func:`check_grid_budget`), naming ``voxel_mm`` and the voxel count."""
-        bins = self.bins_for(frame)
-        voxel = self.hparams.voxel_mm
-        check_grid_budget(
-            bins, frame.num_views, f"{type(self).__name__}: " + (
-                f"voxel_mm {voxel:g} mm over space_size "
-                f"{[round(float(v), 1) for v in frame.space_size]} mm" if voxel is not None
-                else f"bins {list(bins)}"
-            ),
-            "raise voxel_mm or give a smaller capture space",
-        )  # fmt: skip
-        grid = cube_grid(bins, frame.space_size, frame.space_center, dtype=torch.float64)
-        if crop is None:
-            return grid
-        return grid.view(*bins, 3)[_crop_slices(crop)].reshape(-1, 3)
+        """:meth:`DetectorGrid.voxel_centres`."""
+        return self.grid.voxel_centres(frame, crop)
 
     def sample_crop(
         self, frame: Frame, roots: Tensor, generator: torch.Generator | None = None
     ) -> Crop:
-        """A training crop ``(start, size)`` of ``frame``'s grid (voxel indices and counts
-        ``[x, y, z]``, plain ints) around one of the ground-truth ``roots [R, 3]`` (mm) with
-        probability ``crop_near_root``, else anywhere (module docstring)."""
-        if self.hparams.train_crop is None:
-            raise ValueError(f"{type(self).__name__}: sample_crop needs train_crop set")
-        bins = torch.tensor(self.bins_for(frame))
-        size = torch.minimum(torch.tensor(self.hparams.train_crop), bins)
-        draw = torch.rand(4, generator=generator, dtype=torch.float64)
-        if roots.shape[0] > 0 and draw[0] < self.hparams.crop_near_root:
-            pick = int(torch.randint(roots.shape[0], (1,), generator=generator))
-            index = _voxel_index(
-                roots[pick].double().cpu(), bins.double(), frame.space_center.double(),
-                frame.space_size.double(),
-            )  # fmt: skip
-            # The root lands within the middle half of the crop, uniformly.
-            offset = (draw[1:] - 0.5) * size / 2
-            start = (index - (size - 1) / 2 - offset).round().long()
-        else:
-            start = (draw[1:] * (bins - size + 1)).floor().long()
-        start = torch.minimum(start.clamp(min=0), bins - size)
-        return start.tolist(), size.tolist()
+        """:meth:`DetectorGrid.sample_crop`."""
+        return self.grid.sample_crop(frame, roots, generator)
 
     def volume(
         self, frame: Frame, crop: Crop | None = None, *, source: FeatureSource | None = None
     ) -> Tensor:
-        """The fused input volume ``[C, Bx, By, Bz]`` (float32, indexed ``[x, y, z]``) of
-        ``frame``: per voxel the mean over the views that see it of the joint channels 0..14
-        then the centre channel (``"all"``), or of the centre channel alone (``"centre"``).
-        With ``crop = (start, size)``: only the crop's voxels, ``[C, cx, cy, cz]``.
-        ``source``: as in :func:`~mvgnn.models.volumetric.fused_evidence`."""
-        points = self.voxel_centres(frame, crop)
-        fused, _ = fused_evidence(frame, points, with_centre=True, source=source)  # [N, 16]
-        if self.hparams.input_channels == "centre":
-            fused = fused[:, CENTRE_CHANNEL : CENTRE_CHANNEL + 1]
-        shape = self.bins_for(frame) if crop is None else list(crop[1])
-        return fused.float().T.reshape(-1, *shape).contiguous()
+        """:meth:`DetectorGrid.volume`."""
+        return self.grid.volume(frame, crop, source=source)
 
     def forward(self, volumes: Tensor) -> Tensor:
         """Root likelihoods ``[B, Bx, By, Bz]`` (raw, sigmoid-free) of input volumes
@@ -395,46 +505,10 @@ class VolumetricPersonDetector(FrameGraphModule):
         return self.net(volumes)[:, 0]
 
     # --- batches -----------------------------------------------------------------------------
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> dict[str, Tensor]:
-        """The frames' input volumes ``[B, C, Bx, By, Bz]``, targets ``[B, Bx, By, Bz]``,
-        boxes ``space_center``, ``space_size [B, 3]`` (mm), ground-truth roots ``roots [R,
-        3]`` (mm) with their frame ``root_frame [R]``, and each volume's first voxel in its
-        frame's grid, ``crop_start [B, 3]``. With ``training`` and ``train_crop`` set the
-        volumes and targets are random crops (:meth:`sample_crop`), else full grids. All
-        frames of a batch must have the same grid shape."""
-        name = type(self).__name__
-        cropped = training and self.hparams.train_crop is not None
-        volumes, targets, roots, root_frame, starts = [], [], [], [], []
-        for i, frame in enumerate(frames):
-            if frame.poses is None:
-                raise ValueError(
-                    f"{name}: frame {frame.index} of {frame.source!r} has no ground-truth "
-                    "poses to train on"
-                )
-            if volumes and self.bins_for(frame) != self.bins_for(frames[0]):
-                raise ValueError(
-                    f"{name}: frames of one batch need one grid shape, got "
-                    f"{self.bins_for(frames[0])} and {self.bins_for(frame)} (capture boxes "
-                    "differ under voxel_mm)"
-                )
-            root = mid_hip(frame.poses.to(torch.float64), frame.pose_joints).reshape(-1, 3)
-            crop = self.sample_crop(frame, root) if cropped else None
-            volume = self.volume(frame, crop)
-            target = centre_target(self.voxel_centres(frame, crop), root, self.hparams.sigma_mm)
-            volumes.append(volume)
-            targets.append(target.float().view(volume.shape[1:]))
-            roots.append(root.float())
-            root_frame.append(torch.full((root.shape[0],), i, dtype=torch.long))
-            starts.append(torch.tensor([0, 0, 0] if crop is None else crop[0]))
-        return {
-            "volumes": torch.stack(volumes),
-            "target": torch.stack(targets),
-            "space_center": torch.stack([torch.as_tensor(f.space_center).float() for f in frames]),
-            "space_size": torch.stack([torch.as_tensor(f.space_size).float() for f in frames]),
-            "roots": torch.cat(roots),
-            "root_frame": torch.cat(root_frame),
-            "crop_start": torch.stack(starts),
-        }
+    def graph_transform(self, stage: str) -> TrainingGrids:
+        """The frame -> input volume and target transform (:class:`TrainingGrids`): random
+        crops for ``"train"`` with ``train_crop`` set, full grids otherwise."""
+        return TrainingGrids(stage, grid=self.grid, sigma_mm=self.hparams.sigma_mm)
 
     # --- training ----------------------------------------------------------------------------
     def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:

@@ -13,12 +13,13 @@
 from mvgnn.models.crg.inputs import candidate_rays, query_batch, query_tensors
 from mvgnn.models.crg.module import CentreScorerModule, CRGModule
 from mvgnn.models.crg.network import CRGNet
-from mvgnn.models.crg.queries import centre_target, sample_training_queries
+from mvgnn.models.crg.queries import TrainingQueries, centre_target, sample_training_queries
 
 __all__ = [
     "CRGModule",
     "CRGNet",
     "CentreScorerModule",
+    "TrainingQueries",
     "candidate_rays",
     "centre_target",
     "query_batch",

@@ -1,10 +1,11 @@
 """CRG as a Lightning system: :class:`CRGModule`, and :class:`CentreScorerModule`, what it
 shares with the MLP-Baseline (:mod:`mvgnn.models.mlp_baseline`).
 
-The system draws the training queries (:mod:`~mvgnn.models.crg.queries`), reads their inputs
-(:mod:`~mvgnn.models.crg.inputs`), computes the L2 loss of the confidence against the
-Gaussian target, and runs the search of :mod:`mvgnn.models.search` with the trained network
-as its scorer (:meth:`CentreScorerModule.refine`).
+The system gives the data side its transform
+(:class:`~mvgnn.models.crg.queries.TrainingQueries`: a frame's training queries, their inputs
+and Gaussian target, drawn in the dataset), computes the L2 loss of the confidence against
+the target, and runs the search of :mod:`mvgnn.models.search` with the trained network as
+its scorer (:meth:`CentreScorerModule.refine`).
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ from mvgnn.data.graphs import QueryGraphs, count
 from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
-from mvgnn.models.crg.inputs import candidate_rays, query_batch, query_tensors
+from mvgnn.models.crg.inputs import candidate_rays, query_tensors
 from mvgnn.models.crg.network import CRGNet
-from mvgnn.models.crg.queries import centre_target, sample_training_queries
+from mvgnn.models.crg.queries import TrainingQueries
 from mvgnn.models.descriptors import frame_features, ring_offsets
-from mvgnn.models.search import SearchResult, SearchSettings, ray_pair_seeds
+from mvgnn.models.search import SearchResult, SearchSettings
 from mvgnn.skeletons import mid_hip
 
 __all__ = ["CRGModule", "CentreScorerModule"]
@@ -121,48 +122,25 @@ class CentreScorerModule(FrameGraphModule):
         return NUM_CHANNELS * int(self.offsets.shape[0] + body.shape[0])
 
     # --- batches -----------------------------------------------------------------------------
-    def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
-        """The query graphs of the training queries of ``frames``, with their ``target``.
-
-        Validation queries are drawn from a generator seeded by the frame's index, so that
-        the validation loss of two epochs compares like with like.
-        """
-        parts = []
+    def graph_transform(self, stage: str) -> TrainingQueries:
+        """The frame -> training query graphs transform (:class:`TrainingQueries`); for
+        ``"val"`` with ``val_proposal_noise > 0`` its graphs keep their frame (the search of
+        :meth:`on_validation_batch_end` runs on it)."""
         hp = self.hparams
-        for frame in frames:
-            if frame.poses is None:
-                raise ValueError(
-                    f"{type(self).__name__}: frame {frame.index} of {frame.source!r} has no "
-                    "ground-truth poses to train on"
-                )
-            generator = torch.Generator().manual_seed(int(frame.index)) if validation else None
-            centres = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
-            seeding = self.seed_sampling
-            seeds = None
-            if seeding["fraction"] > 0:
-                seeds = ray_pair_seeds(
-                    *candidate_rays(frame), frame.space_center, frame.space_size, seeding["gap"]
-                )
-            points = sample_training_queries(
-                centres, frame.space_center, frame.space_size, hp.queries_per_frame,
-                hp.positive_fraction, hp.positive_sigma, generator, seeds, seeding["fraction"],
-                seeding["sigma"],
-            )  # fmt: skip
-            graphs = query_batch(
-                frame, points, self.offsets.cpu(), body_offsets=self.body_offsets.cpu()
-            )
-            graphs.target = centre_target(points, centres, hp.target_sigma).float()
-            parts.append(graphs)
-        views = {int(p.views_per_query) for p in parts}
-        if len(views) > 1:
-            raise ValueError(f"CRG: the frames of one batch must have one view count, got {views}")
-        return Batch.from_data_list(parts)
+        return TrainingQueries(
+            stage, offsets=self.offsets, body_offsets=self.body_offsets,
+            queries_per_frame=hp.queries_per_frame, positive_fraction=hp.positive_fraction,
+            positive_sigma=hp.positive_sigma, target_sigma=hp.target_sigma,
+            seed_fraction=self.seed_sampling["fraction"], seed_sigma=self.seed_sampling["sigma"],
+            seed_gap=self.seed_sampling["gap"],
+            keep_frame=stage == "val" and float(hp.val_proposal_noise) > 0,
+        )  # fmt: skip
 
-    def frames_to_batch(self, frames: Sequence[Frame], *, training: bool) -> Batch:
-        """One PyG batch of the frames' training query graphs (validation: seeded queries)."""
-        # Kept for the search of on_validation_batch_end (the graphs lack the frames).
-        self._val_frames = None if training else list(frames)
-        return self.training_batch(frames, validation=not training)
+    def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
+        """The query graphs of the training queries of ``frames``, with their ``target``
+        (:meth:`frames_to_batch`: fresh draws; validation ones seeded by the frame's index,
+        so that the validation loss of two epochs compares like with like)."""
+        return self.frames_to_batch(frames, training=not validation)
 
     # --- network -----------------------------------------------------------------------------
     def forward(self, batch: QueryGraphs | Batch) -> Tensor:
@@ -316,8 +294,8 @@ class CentreScorerModule(FrameGraphModule):
         """With ``val_proposal_noise > 0``: also the search, from the ground-truth centres
         moved by that much (mm, per axis, seeded by the frame), and its centre error."""
         noise = float(self.hparams.val_proposal_noise)
-        frames = getattr(self, "_val_frames", None)
-        if noise <= 0 or not frames:
+        frames = getattr(batch, "frame", None) if noise > 0 else None
+        if not frames:
             return
         errors = []
         for frame in frames:

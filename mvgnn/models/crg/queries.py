@@ -2,15 +2,24 @@
 
 :func:`sample_training_queries` draws a frame's queries (positives around the ground-truth
 centres, uniform negatives in the capture space, optionally ray-pair seeds);
-:func:`centre_target` is the paper's Gaussian target of a query. Lengths in mm.
+:func:`centre_target` is the paper's Gaussian target of a query; :class:`TrainingQueries`
+is the dataset transform of a frame into its training query graphs. Lengths in mm.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import Tensor
+from torch_geometric.data import Batch
 
-__all__ = ["centre_target", "sample_training_queries"]
+from mvgnn.data.frame import Frame
+from mvgnn.data.graphs import QueryGraphs
+from mvgnn.data.transforms import GraphTransform
+from mvgnn.skeletons import mid_hip
+
+__all__ = ["TrainingQueries", "centre_target", "sample_training_queries"]
 
 
 # --- queries and targets ------------------------------------------------------------------
@@ -65,3 +74,60 @@ def sample_training_queries(
     uniform = torch.rand(rest - num_pos, 3, generator=generator, dtype=dtype)
     parts.append(center + (uniform - 0.5) * size)
     return torch.cat(parts)
+
+
+class TrainingQueries(GraphTransform):
+    """A frame -> its training query graphs (:func:`~mvgnn.models.crg.inputs.query_batch`,
+    without edges: training runs the dense network) with their ``target [Q]``, the queries
+    drawn by :func:`sample_training_queries` from the generator given.
+
+    Args:
+        stage: ``"train"``, ``"val"`` or ``"test"`` (the same draws; the generator differs).
+        offsets ``[K, 2]``, body_offsets ``[M, 3]``: the descriptor's (CPU tensors).
+        queries_per_frame, positive_fraction, positive_sigma, target_sigma: as in
+            :class:`~mvgnn.models.crg.CRGModule`.
+        seed_fraction, seed_sigma, seed_gap: the ray-pair seed queries (0: none).
+        keep_frame: also keep the frame (``graphs.frame``; a batch's ``frame`` is the list
+            of them), for a validation that runs the search on it.
+    """
+
+    def __init__(self, stage: str, *, offsets: Tensor, body_offsets: Tensor,
+                 queries_per_frame: int, positive_fraction: float, positive_sigma: float,
+                 target_sigma: float, seed_fraction: float = 0.0, seed_sigma: float = 100.0,
+                 seed_gap: float = 150.0, keep_frame: bool = False):  # fmt: skip
+        super().__init__(stage)
+        self.offsets, self.body_offsets = offsets.detach().cpu(), body_offsets.detach().cpu()
+        self.queries_per_frame, self.positive_fraction = int(queries_per_frame), positive_fraction
+        self.positive_sigma, self.target_sigma = float(positive_sigma), float(target_sigma)
+        self.seed_fraction, self.seed_sigma = float(seed_fraction), float(seed_sigma)
+        self.seed_gap, self.keep_frame = float(seed_gap), bool(keep_frame)
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> QueryGraphs:
+        from mvgnn.models.crg.inputs import candidate_rays, query_batch
+        from mvgnn.models.search import ray_pair_seeds
+
+        self.ground_truth(frame, "CRG")
+        centres = mid_hip(frame.poses, frame.pose_joints).to(frame.cameras.dtype)
+        seeds = None
+        if self.seed_fraction > 0:
+            seeds = ray_pair_seeds(
+                *candidate_rays(frame), frame.space_center, frame.space_size, self.seed_gap
+            )
+        points = sample_training_queries(
+            centres, frame.space_center, frame.space_size, self.queries_per_frame,
+            self.positive_fraction, self.positive_sigma, generator, seeds, self.seed_fraction,
+            self.seed_sigma,
+        )  # fmt: skip
+        graphs = query_batch(
+            frame, points, self.offsets, edges=False, body_offsets=self.body_offsets
+        )
+        graphs.target = centre_target(points, centres, self.target_sigma).float()
+        if self.keep_frame:
+            graphs.frame = frame
+        return graphs
+
+    def collate(self, samples: Sequence[QueryGraphs]) -> Batch:
+        views = {int(s.views_per_query) for s in samples}
+        if len(views) > 1:
+            raise ValueError(f"CRG: the frames of one batch must have one view count, got {views}")
+        return super().collate(samples)
