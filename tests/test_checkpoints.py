@@ -394,7 +394,7 @@ def test_the_shipped_chains_load_through_the_one_door(monkeypatch):
         loaded.append(key)
         return real(value, expected_class, key, **kwargs)
 
-    monkeypatch.setattr("mvgnn.pipeline.load_module", spy)
+    monkeypatch.setattr("mvgnn.pipeline.build.load_module", spy)
     settings = {**default_settings(), "threshold": 0.5, "torch_threads": None}
     pipeline = build_pipeline(settings)
     assert sorted(loaded) == ["mmg_checkpoint", "prg_checkpoint", "refiner_checkpoint"]

@@ -143,7 +143,7 @@ def test_the_older_shipped_arguments_build_the_older_chains():
 
 def test_validation_scenes_of_a_data_module_are_its_own():
     from mvgnn.data.datamodules import SyntheticDataModule
-    from mvgnn.pipeline import _fingerprint
+    from mvgnn.pipeline.threshold import _fingerprint
 
     data = SyntheticDataModule("shelf", sampler={"max_people": 2}, val_seed=3)
     described = ValidationScenes.of_data(data, num_scenes=3)

@@ -130,7 +130,7 @@ def test_the_shipped_chain_runs_on_a_frame_of_another_view_count(frames):
 
 def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeypatch):
     import mvgnn.models.descriptors as descriptors
-    import mvgnn.pipeline as pipeline_module
+    import mvgnn.pipeline.chain as chain_module
 
     pipeline = PosePipeline.shipped(compile=False)  # the default chain, eagerly
     frame = frames[1]
@@ -147,7 +147,7 @@ def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeyp
     readers = ("mmg", "crg.module", "crg.inputs", "prg")
     for module in (f"mvgnn.models.{name}" for name in readers):
         monkeypatch.setattr(f"{module}.frame_features", counted)
-    monkeypatch.setattr(pipeline_module, "frame_features", counted)
+    monkeypatch.setattr(chain_module, "frame_features", counted)
     out = pipeline(frame)
     assert built == [frame]
     torch.testing.assert_close(out.centres, refined.centres.to(out.centres))
