@@ -174,7 +174,7 @@ def test_a_fifo_swapped_in_after_the_check_does_not_block(tmp_path, monkeypatch)
     regular.write_text("{}")
     real_stat = os.stat
     monkeypatch.setattr(
-        _common.os, "stat", lambda p, *a, **k: real_stat(regular if Path(p) == fifo else p)
+        _common.files.os, "stat", lambda p, *a, **k: real_stat(regular if Path(p) == fifo else p)
     )
     refused(lambda: read_rig(fifo), at(fifo) + r"is a named pipe \(FIFO\)")
 

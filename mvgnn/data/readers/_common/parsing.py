@@ -1,233 +1,30 @@
-"""Helpers shared by the readers: opening a user's file, JSON / YAML loading, numeric fields,
-camera construction.
-
-**Every file a reader opens goes through** :func:`open_user_file` (or :func:`read_user_bytes` /
-:func:`read_user_text` / :func:`load_json` / :func:`load_yaml`, built on it), which makes a
-user's file safe to open whatever it is:
-
-* only a regular file is opened: a folder, a named pipe (FIFO), a device (``/dev/zero``) or a
-  socket is refused by name from ``os.stat``, before anything opens it (a FIFO is never
-  opened: that would wait for a writer forever); the file is then opened with
-  ``O_NONBLOCK`` and checked again, so one swapped in meanwhile is refused too;
-* its size is checked against the limit of its kind (:data:`FILE_LIMITS`) before it is
-  read, and no more than the limit is ever read;
-* JSON and YAML may nest at most :data:`MAX_NESTING` levels (a detections JSON nests 6, a
-  poses file 7), so a 100,000-deep ``[[[...]]]`` is one :class:`ReaderError`, not a
-  ``RecursionError``; a YAML file may hold at most :data:`MAX_YAML_NODES` nodes counting each
-  ``*alias`` as a copy of what it names, so a "billion laughs" file is refused while it is
-  parsed;
-* pickles (:mod:`mvgnn.data.readers._safe_pickle`) may build at most
-  :data:`MAX_PICKLE_OBJECTS` objects and :data:`MAX_PICKLE_BYTES` of array data, and expand
-  (shared references counted at each use) to at most :data:`MAX_PICKLE_OBJECTS` objects.
-
-The limits (``FILE_LIMITS[kind]``, in bytes; the readers look them up at each call, so a
-program that needs more can raise one):
-
-=================  ========  ================================================================
-kind               limit     files
-=================  ========  ================================================================
-``calibration``    10 MB     rig YAML / JSON; VoxelPose, 4D-Association, Panoptic calibrations
-                             (Panoptic's, 521 cameras: 0.25 MB)
-``detections``     2 GB      the mvgnn detections JSON; one camera's MMPose video JSON
-``frame``          50 MB     one frame's file: OpenPose ``*_keypoints.json``, MMPose image
-                             JSON, Panoptic ``body3DScene_*.json``
-``text``           1 GB      4D-Association ``detection/*.txt``, ``gt.txt``, ``skel.txt``
-                             (Shelf's: 1 MB)
-``mocap``          256 MB    CMU ASF / AMC (the longest CMU clip: ~10 MB)
-``pickle``         500 MB    VoxelPose's detection pickle
-``ground truth``   500 MB    ``actorsGT.mat`` / ``actorsGT.npy``
-``poses``          2 GB      ``poses.json`` / ``predictions.json``
-``noise model``    10 MB     a detection noise model YAML
-``pose bank``      1 GB      a pose bank ``.npz`` (also its unpacked size)
-=================  ========  ================================================================
+"""Parsing a user's file within the limits (:mod:`~mvgnn.data.readers._common.files`): JSON
+(:func:`load_json`, its nesting checked before it is parsed: :func:`check_json_depth`), YAML
+(:func:`load_yaml`, nodes and nesting counted while it is composed), a ``.npy`` header
+(:func:`read_npy_header`), and the fields of a calibration (:func:`numeric_field`,
+:func:`make_camera`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import re
-import stat
-import tempfile
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from mvgnn.data.readers._common.files import (
+    MAX_NESTING,
+    MAX_YAML_NODES,
+    read_user_bytes,
+    read_user_text,
+    size_text,
+)
 from mvgnn.data.readers.errors import ReaderError
 from mvgnn.geometry import Camera, CameraError
 
-__all__ = [
-    "FILE_LIMITS",
-    "MAX_NESTING",
-    "MAX_PICKLE_BYTES",
-    "MAX_PICKLE_OBJECTS",
-    "MAX_YAML_NODES",
-    "check_json_depth",
-    "load_json",
-    "load_yaml",
-    "make_camera",
-    "numeric_field",
-    "open_user_file",
-    "read_npy_header",
-    "read_user_bytes",
-    "read_user_text",
-    "refuse_special_file",
-    "size_text",
-    "write_text_atomically",
-]
-
-_MB = 1_000_000
-_GB = 1_000_000_000
-
-#: The largest file of each kind a reader opens, in bytes (see the module docstring).
-FILE_LIMITS: dict[str, int] = {
-    "calibration": 10 * _MB,
-    "detections": 2 * _GB,
-    "frame": 50 * _MB,
-    "text": 1 * _GB,
-    "mocap": 256 * _MB,
-    "pickle": 500 * _MB,
-    "ground truth": 500 * _MB,
-    "poses": 2 * _GB,
-    "noise model": 10 * _MB,
-    "pose bank": 1 * _GB,
-}
-_KIND_WORDS = {
-    "calibration": "a calibration file",
-    "detections": "a detections file",
-    "frame": "a per-frame detections file",
-    "text": "a 4D-Association text file",
-    "mocap": "a CMU mocap file",
-    "pickle": "a pickle",
-    "ground truth": "a ground-truth file",
-    "poses": "a poses file",
-    "noise model": "a noise model file",
-    "pose bank": "a pose bank",
-}
-#: How deep JSON and YAML may nest (a detections JSON nests 6 levels, a poses file 7).
-MAX_NESTING = 64
-#: How many nodes a YAML file may hold, each ``*alias`` counted as a copy of its ``&anchor``.
-MAX_YAML_NODES = 1_000_000
-#: How many objects a pickle may build (each opcode run counts one; a copied container its
-#: length), and how many it may expand to with shared references counted at each use.
-MAX_PICKLE_OBJECTS = 10_000_000
-#: How many bytes of numpy array data a pickle may build.
-MAX_PICKLE_BYTES = 2 * _GB
-
-_SPECIAL = (
-    (stat.S_ISDIR, "a folder"),
-    (stat.S_ISFIFO, "a named pipe (FIFO)"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-    (stat.S_ISSOCK, "a socket"),
-)
-
-
-def _limit(kind: str) -> int:
-    if kind not in FILE_LIMITS:
-        raise ValueError(f"unknown kind of file {kind!r}; known: {sorted(FILE_LIMITS)}")
-    return FILE_LIMITS[kind]
-
-
-def size_text(n: int) -> str:
-    """``n`` bytes for a message: ``"312 bytes"``, ``"12.3 MB"``."""
-    if n < 10_000:
-        return f"{n:,} bytes"
-    for unit, name in ((_GB, "GB"), (_MB, "MB"), (1000, "KB")):
-        if n >= unit:
-            return f"{n / unit:.3g} {name}"
-    return f"{n:,} bytes"  # pragma: no cover
-
-
-def _what_is(mode: int) -> str | None:
-    """What a non-regular file is (``"a named pipe (FIFO)"``), ``None`` for a regular one."""
-    if stat.S_ISREG(mode):
-        return None
-    for test, words in _SPECIAL:
-        if test(mode):
-            return words
-    return "not a regular file"
-
-
-def refuse_special_file(path, mode: int, kind: str) -> None:
-    """Raise :class:`ReaderError` if ``mode`` (of ``os.stat``) is not a regular file's."""
-    what = _what_is(mode)
-    if what is not None:
-        words = _KIND_WORDS.get(kind, "a file")
-        raise ReaderError(f"{path}: is {what}, not a regular file; expected {words}")
-
-
-def _refuse_size(path, size: int, kind: str) -> None:
-    limit = _limit(kind)
-    if size > limit:
-        raise ReaderError(
-            f"{path}: {size_text(size)}, over the {size_text(limit)} limit for "
-            f"{_KIND_WORDS.get(kind, 'a file')} (FILE_LIMITS[{kind!r}] in "
-            "mvgnn.data.readers._common)"
-        )
-
-
-def open_user_file(path: str | os.PathLike, kind: str) -> io.BufferedReader:
-    """``path`` opened for reading in binary, checked first: a regular file (a folder, FIFO,
-    device or socket is refused by name without opening it) of at most ``FILE_LIMITS[kind]``
-    bytes. :class:`ReaderError` naming the file for anything else."""
-    try:
-        before = os.stat(path)
-        refuse_special_file(path, before.st_mode, kind)
-        _refuse_size(path, before.st_size, kind)
-        # O_NONBLOCK: a FIFO swapped in after the stat opens at once instead of waiting.
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-        fd = os.open(path, flags | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0))
-    except OSError as err:
-        raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
-    try:
-        after = os.fstat(fd)
-        refuse_special_file(path, after.st_mode, kind)
-        _refuse_size(path, after.st_size, kind)
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
-    except BaseException as err:
-        os.close(fd)
-        if isinstance(err, OSError):
-            raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
-        raise
-
-
-def read_user_bytes(path: str | os.PathLike, kind: str) -> bytes:
-    """The bytes of the user's file ``path`` (:func:`open_user_file`'s checks; a file that
-    grows past the limit while it is read is refused too: no more than the limit is read)."""
-    limit = _limit(kind)
-    with open_user_file(path, kind) as f:
-        try:
-            # Asking for the size only: read(n) sets n bytes aside before it reads.
-            want = min(os.fstat(f.fileno()).st_size, limit) + 1
-            data = f.read(want)
-            if len(data) == want:  # more than its size said: it grew, or is /proc-like
-                chunks, total = [data], len(data)
-                while total <= limit and (chunk := f.read(min(1 << 20, limit + 1 - total))):
-                    chunks.append(chunk)
-                    total += len(chunk)
-                data = b"".join(chunks)
-        except OSError as err:
-            raise ReaderError(f"{path}: cannot be read ({err.strerror})") from None
-    _refuse_size(path, len(data), kind)
-    return data
-
-
-def read_user_text(path: str | os.PathLike, kind: str, encoding: str = "utf-8") -> str:
-    """The text of the user's file ``path`` (:func:`read_user_bytes`), decoded."""
-    try:
-        return read_user_bytes(path, kind).decode(encoding)
-    except UnicodeDecodeError as err:
-        raise ReaderError(f"{path}: byte {err.start}: not {encoding.upper()} text") from None
-
-
-# --- JSON -------------------------------------------------------------------------------------
 _NOT_JSON_BRACKETS = bytes(sorted(set(range(256)) - set(b'[]{}"')))
 _JSON_STRING = re.compile(rb'"[^"]*"')
 _JSON_STEP = np.zeros(256, dtype=np.int8)
@@ -289,7 +86,6 @@ def load_json(path: str | os.PathLike, kind: str, *, parse_constant=None):
         raise ReaderError(f"{path}: {err}") from None
 
 
-# --- YAML -------------------------------------------------------------------------------------
 _YAML_LOADER = None
 
 
@@ -406,7 +202,6 @@ def load_yaml(path: str | os.PathLike, kind: str):
         loader.dispose()
 
 
-# --- numpy ------------------------------------------------------------------------------------
 def read_npy_header(f, path, available: int, *, unreadable_ok: bool = False) -> np.dtype | None:
     """Read a ``.npy`` header from ``f`` (left just after it) and give its dtype; raise
     :class:`ReaderError` unless its array (if not of objects, which are pickled) needs at most
@@ -465,24 +260,3 @@ def make_camera(K, R, t, dist, image_size, name: str, where: str, dtype: torch.d
         )
     except CameraError as err:
         raise ReaderError(str(err)) from None
-
-
-def write_text_atomically(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder and
-    ``os.replace``: a reader sees the old file or the new one, never half of one, and a
-    failed write leaves the old file (or none) and no temporary file behind."""
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"{path}: cannot be written, folder {path.parent} does not exist")
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        # mkstemp creates the file private (0600); a written file is an ordinary one.
-        os.chmod(temp, 0o644)
-        os.replace(temp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
-    return path
