@@ -12,7 +12,8 @@ it: :func:`default_settings`). The clustering threshold a chain chooses on synth
 the rig (``threshold: auto``) is cached on disk (:func:`threshold_cache_dir`), so building a
 chain for a rig a second time loads its modules and nothing more.
 
-The package's modules, each importing only those above it here:
+The package's modules, each importing only those above it here (chain's
+:meth:`PosePipeline.shipped` imports build when it runs):
 
 * :mod:`~mvgnn.pipeline.records`: :class:`FramePoses`, the people of one frame.
 * :mod:`~mvgnn.pipeline.settings`: the chain's keys, the presets, ``checkpoints.yaml``.

@@ -102,7 +102,7 @@ class PosePipeline:
         choose theirs so too. Without ``rig`` there are no scenes to choose on, and the
         module's own threshold stands (the one chosen on synthetic Shelf-rig scenes: 0.5 for
         the default chain's MMG, 0.4 for ``"mmg"``, 0.8 for ``"epipolar"``)."""
-        from mvgnn.pipeline.build import build_pipeline  # builds a PosePipeline: below it
+        from mvgnn.pipeline.build import build_pipeline  # here: build imports this module
 
         if matcher is not None and preset is not None:
             raise ValueError("PosePipeline.shipped: give a preset or a matcher, not both")
