@@ -234,7 +234,7 @@ def test_bad_settings_name_the_argument():
 
 
 def test_pair_hypotheses_equal_the_dense_enumeration_in_its_order():
-    from mvgnn.models.initial_pose import _pair_hypotheses
+    from mvgnn.models.initial_pose.triangulation import _pair_hypotheses
 
     generator = torch.Generator().manual_seed(0)
     for shape, density in (((3, 4, 5, 6), 0.3), ((2, 5, 15, 3), 0.7), ((1, 2, 1, 1), 1.0)):

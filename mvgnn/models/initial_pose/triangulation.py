@@ -1,236 +1,24 @@
-"""Initial 3D poses of localised people (the first stage of paper section 3.4).
-
-:class:`TriangulationPoseEstimator` is the learning-free estimator. It has two ways to the
-joints of a person centre:
-
-* **From parsed 2D people**, where the evidence has them (``Evidence2D.keypoint_group``,
-  e.g. the PAF parse of real OpenPose detections, :mod:`mvgnn.data.paf_parse`). The centres
-  are first put back on the people the 2D centres support (:func:`_centre_clusters`: a
-  matcher's centre can be pulled far off by one wrong view in its cluster); each centre
-  takes, per view, the 2D person whose centre lies nearest its projection, every joint is
-  triangulated from those people robustly (pair-of-views hypotheses, inliers within
-  ``inlier_mm``, a confidence-weighted DLT on the inliers: outlier views are dropped); then
-  each centre takes, per view, the 2D person nearest the projection of that first pose and
-  the joints are triangulated again. A 2D person belongs to one 3D person.
-* **From the candidates one by one** (evidence without groups, e.g. synthetic scenes, and
-  the joints the first way finds in fewer than two views): every (pair of views, candidate
-  in each) near the person is a hypothesis; the one whose point reprojects within
-  ``threshold_px`` of a candidate in the most views (each weighted by the candidate's score
-  and by ``1 - distance / threshold_px``), within ``reach_mm`` of the centre, wins, and is
-  refitted by a score-weighted DLT on those inlier candidates. People claim joints
-  greedily, best hypothesis first (ties go to the person whose centre is nearer), and a
-  candidate goes to one person only. All hypotheses of a frame are scored in one batched
-  computation.
-
-:func:`complete_poses` fills the joints an estimator did not find, for scorers that need
-complete poses. The volumetric regressor and the heatmap-fusion estimator of issue 6 join
-this module.
+"""The learning-free estimator, :class:`TriangulationPoseEstimator` (see
+:mod:`mvgnn.models.initial_pose`), and its candidate tables and pair-of-views hypotheses.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
-from typing import NamedTuple
 
 import torch
 from torch import Tensor
 
 from mvgnn.data.frame import Frame, ranks_in_groups
-from mvgnn.geometry import pixel_rays, project, triangulate, triangulate_midpoint
-from mvgnn.geometry.projection import DEFAULT_UNDISTORT_ITERATIONS
+from mvgnn.geometry import project, triangulate_midpoint
+from mvgnn.models.initial_pose.people import (
+    _assign_people,
+    _centre_clusters,
+    _People,
+    _people_table,
+    _rays,
+    _triangulate,
+)
+from mvgnn.models.initial_pose.records import InitialPoses
 from mvgnn.skeletons import get_skeleton
-
-__all__ = ["InitialPoses", "TriangulationPoseEstimator", "complete_poses"]
-
-
-def _undistort_iterations(cams) -> int:
-    """None for cameras without distortion: undistortion is most of the time of a small
-    triangulation."""
-    return DEFAULT_UNDISTORT_ITERATIONS if bool((cams.dist != 0).any()) else 0
-
-
-def _triangulate(pixels: Tensor, cams, **kwargs):
-    """:func:`~mvgnn.geometry.triangulate` with :func:`_undistort_iterations`."""
-    return triangulate(pixels, cams, iterations=_undistort_iterations(cams), **kwargs)
-
-
-def _rays(pixels: Tensor, cams):
-    """World rays of pixels ``[V, N, 2]`` (origin, direction ``[V, N, 3]``)."""
-    return pixel_rays(pixels, cams, iterations=_undistort_iterations(cams))
-
-
-def complete_poses(poses: Tensor, joints: str) -> Tensor:
-    """``poses [P, J, 3]`` (mm, NaN where a joint was not found) with each missing joint
-    placed at its nearest found joint along the skeleton's limbs (fewest limbs, then the
-    lower index); a pose with no joint found stays NaN.
-
-    For scorers that take one complete pose per person (Shelf PCP3D takes the pose of least
-    mean joint error: one NaN joint would make a person's pose lose to any other person's):
-    a missing wrist at its elbow fails its own limb only.
-    """
-    skeleton = get_skeleton(joints)
-    num_joints = skeleton.num_joints
-    neighbours = [[] for _ in range(num_joints)]
-    for a, b in skeleton.limbs:
-        neighbours[a].append(b)
-        neighbours[b].append(a)
-    # Breadth-first order of every joint from each joint: its nearest joints first.
-    nearest = []
-    for start in range(num_joints):
-        order, seen, frontier = [], {start}, [start]
-        while frontier:
-            nxt = sorted({n for j in frontier for n in neighbours[j] if n not in seen})
-            seen.update(nxt)
-            order.extend(nxt)
-            frontier = nxt
-        nearest.append(order)
-    out = poses.clone()
-    found = torch.isfinite(poses).all(-1)  # [P, J]
-    for p, j in torch.nonzero(~found).tolist():
-        for k in nearest[j]:
-            if found[p, k]:
-                out[p, j] = poses[p, k]
-                break
-    return out
-
-
-class _People(NamedTuple):
-    """The parsed 2D people of a frame: ``joints [N, J, 3]`` (x px, y px, score; score 0
-    where the person has no candidate of the joint), ``view [N]``, ``centre [N, 3]`` (the
-    person's centre candidate, score 0 where it has none) and the 2D person of each keypoint
-    candidate ``of_keypoint [K]`` (``-1`` ungrouped)."""
-
-    joints: Tensor
-    view: Tensor
-    centre: Tensor
-    of_keypoint: Tensor
-
-
-def _people_table(ev, num_joints: int) -> _People:
-    """The 2D people of evidence with ``keypoint_group``; of two candidates of one joint in
-    one person, the better scoring. A person's centre is its centre candidate
-    (``centre_group``), else its hip_centre candidate."""
-    grouped = ev.keypoint_group >= 0
-    num_groups = int(ev.keypoint_group.max()) + 1 if ev.keypoint_group.numel() else 0
-    if ev.centre_group is not None and ev.centre_group.numel():
-        num_groups = max(num_groups, int(ev.centre_group.max()) + 1)
-    key = ev.keypoint_view[grouped] * num_groups + ev.keypoint_group[grouped]
-    keys, person = torch.unique(key, return_inverse=True)
-    rows = ev.keypoints[grouped]
-    slot = person * num_joints + ev.keypoint_joint[grouped]
-    # Best score first within each slot: sort by score, then (stably) by slot.
-    order = torch.argsort(rows[:, 2], descending=True, stable=True)
-    order = order[torch.argsort(slot[order], stable=True)]
-    rank, _ = ranks_in_groups(slot[order], keys.numel() * num_joints)
-    first = order[rank == 0]
-    joints = ev.keypoints.new_zeros(keys.numel() * num_joints, 3)
-    joints[slot[first]] = rows[first]
-    joints = joints.view(keys.numel(), num_joints, 3)
-    view = torch.div(keys, max(num_groups, 1), rounding_mode="floor")
-    centre = joints[:, get_skeleton(ev.joints).index("hip_centre")].clone()
-    if ev.centre_group is not None and ev.centre_group.numel() and keys.numel():
-        ok = ev.centre_group >= 0
-        ckey = ev.centre_view[ok] * num_groups + ev.centre_group[ok]
-        where = torch.searchsorted(keys, ckey).clamp_max(keys.numel() - 1)
-        known = keys[where] == ckey  # a centre of a person with no keypoint is left out
-        centre[where[known]] = ev.centres[ok][known].to(centre.dtype)
-    of_keypoint = torch.full_like(ev.keypoint_group, -1)
-    of_keypoint[grouped] = person
-    return _People(joints, view, centre, of_keypoint)
-
-
-def _centre_clusters(people: _People, cams, inlier_mm: float) -> Tensor:
-    """3D centres ``[Q, 3]`` (mm) supported by the parsed 2D people's centres, best first.
-
-    Every pair of 2D centres in two views is a hypothesis (the midpoint of their rays),
-    supported by the views whose best 2D centre lies within ``inlier_mm`` of its projection
-    (each by its score times ``1 - distance / inlier_mm``, the distance measured in mm at
-    the point's depth). The best supported hypothesis is refitted on its inliers (a
-    score-weighted DLT) and its 2D centres are claimed; the hypotheses are scored again
-    without them, until none has two views left: a 2D centre belongs to one 3D centre.
-    """
-    dtype = cams.dtype
-    num_views = int(cams.K.shape[0])
-    focal = cams.K[:, 0, 0].to(dtype)
-    index = torch.nonzero(people.centre[:, 2] > 0).flatten()
-    pix = people.centre[index].to(dtype)  # [n, 3]
-    view = people.view[index]
-    a, b = torch.triu_indices(index.numel(), index.numel(), offset=1)
-    other = view[a] != view[b]
-    a, b = a[other], b[other]
-    if a.numel() == 0:
-        return pix.new_zeros(0, 3)
-    rays = _rays(pix[:, None, :2], cams[view])  # [n, 1, 3] each
-    origin, direction = rays.origin[:, 0], rays.direction[:, 0]
-    hyp = triangulate_midpoint(origin[a], direction[a], origin[b], direction[b]).point
-    ok = torch.isfinite(hyp).all(-1)
-    points = torch.where(ok[:, None], hyp, 0.0)
-    proj, depth = project(points, cams, return_depth=True)  # [V, H, 2], [V, H]
-    d = (proj[view].transpose(0, 1) - pix[None, :, :2]).norm(dim=-1)  # [H, n]
-    d = d * depth[view].T / focal[view][None]
-    inlier = (d < inlier_mm) & (depth[view].T > 0) & ok[:, None]
-    gain = (1 - d / inlier_mm).clamp_min(0) * pix[None, :, 2] * inlier  # [H, n]
-    free = torch.ones(index.numel(), dtype=torch.bool)
-    alive = ok.clone()
-    members = []  # per found centre, its 2D centres [n] bool
-    while bool(alive.any()):
-        g = gain * free[None]
-        best_gain = g.new_zeros(g.shape[0], num_views).scatter_reduce(
-            1, view[None].expand(g.shape[0], -1), g, "amax"
-        )  # [H, V]
-        views = (best_gain > 0).sum(-1)
-        score = torch.where(alive & (views >= 2), best_gain.sum(-1), 0.0)
-        h = int(score.argmax())
-        if not score[h] > 0:
-            break
-        chosen = (g[h] > 0) & (g[h] >= best_gain[h][view])  # the best 2D centre per view
-        members.append(chosen)
-        free &= ~chosen
-        alive &= free[a] & free[b]
-        alive[h] = False
-    if not members:
-        return pix.new_zeros(0, 3)
-    member = torch.stack(members, 1)  # [n, Q]
-    fit_px = pix.new_zeros(num_views, member.shape[1], 2)
-    fit_w = pix.new_zeros(num_views, member.shape[1])
-    n, q = torch.nonzero(member, as_tuple=True)
-    fit_px[view[n], q] = pix[n, :2]
-    fit_w[view[n], q] = pix[n, 2]
-    refit = _triangulate(fit_px, cams, weights=fit_w, mask=fit_w > 0)
-    good = refit.valid & torch.isfinite(refit.points).all(-1)
-    return refit.points[good]
-
-
-def _assign_people(cost: Tensor, view: Tensor, num_views: int, gate: float) -> Tensor:
-    """Greedy exclusive matching of 3D people to 2D people, cheapest first.
-
-    ``cost [P, N]`` (inf: no match), ``view [N]`` the 2D people's views. Each 2D person goes
-    to at most one 3D person, each 3D person takes at most one 2D person per view, and only
-    pairs cheaper than ``gate``. Returns ``[P, V]``: the 2D person per view, ``-1`` none.
-    """
-    num_people = cost.shape[0]
-    chosen = torch.full((num_people, num_views), -1, dtype=torch.long)
-    p, n = torch.nonzero(cost < gate, as_tuple=True)
-    order = torch.argsort(cost[p, n], stable=True)
-    taken = set()
-    views = view.tolist()
-    table = chosen.tolist()
-    for i in order.tolist():
-        a, b = int(p[i]), int(n[i])
-        if b in taken or table[a][views[b]] >= 0:
-            continue
-        table[a][views[b]] = b
-        taken.add(b)
-    return torch.as_tensor(table, dtype=torch.long).view(num_people, num_views)
-
-
-@dataclass
-class InitialPoses:
-    """``poses [P, J, 3]`` (mm; NaN where a joint was not found) and ``confidence [P, J]`` in
-    [0, 1] (the inlier candidates' summed scores over the number of views)."""
-
-    poses: Tensor
-    confidence: Tensor
 
 
 def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor, Tensor]:
