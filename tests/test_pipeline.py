@@ -470,7 +470,7 @@ def _failing_compile(monkeypatch, *, at: str):
     """``torch.compile`` that raises when called (``at="compile"``: a platform dynamo does
     not run on) or whose compiled function raises at its first call (``at="call"``: what
     inductor does without a working compiler), for the network and the evidence reads."""
-    import mvgnn.data.heatmaps as heatmaps
+    import mvgnn.data.heatmaps.analytic as analytic
 
     def compiled(*args, **kwargs):
         raise RuntimeError("inductor: C++ compile error\nmore lines")
@@ -481,7 +481,7 @@ def _failing_compile(monkeypatch, *, at: str):
         return compiled
 
     monkeypatch.setattr(torch, "compile", fake_compile)
-    monkeypatch.setattr(heatmaps, "_COMPILED_READS", None)  # rebuilt with the fake
+    monkeypatch.setattr(analytic, "_COMPILED_READS", None)  # rebuilt with the fake
 
 
 def test_a_compile_that_raises_at_the_first_frame_falls_back_once(frames, monkeypatch):

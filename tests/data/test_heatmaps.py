@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 
-from mvgnn.data import heatmaps as heatmaps_module
 from mvgnn.data.features import FeatureMaps, FeatureSource
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.heatmaps import (
@@ -22,6 +21,7 @@ from mvgnn.data.heatmaps import (
     cut_exp,
     render_heatmaps,
 )
+from mvgnn.data.heatmaps import analytic as analytic_module
 
 SIZE = (160, 120)  # (width, height) px: 40 x 30 cells at stride 4
 
@@ -157,7 +157,7 @@ def test_sample_reads_is_sample_in_the_query_layout():
     want = _query_layout(source.sample(pixels.view(2, 21, 2)), 7, 3)
     assert torch.equal(source.sample_reads(pixels), want)
     # More than COMPILED_MAX_CANDIDATES a channel: the eager path, compiled or not.
-    assert source.max_candidates > heatmaps_module.COMPILED_MAX_CANDIDATES
+    assert source.max_candidates > analytic_module.COMPILED_MAX_CANDIDATES
     assert torch.equal(source.sample_reads(pixels, compiled=True), want)
     with pytest.raises(ValueError, match=r"sample_reads: pixels has shape \(2, 21, 2\)"):
         source.sample_reads(pixels.view(2, 21, 2))
@@ -203,7 +203,7 @@ def test_analytic_heatmaps_chunking_and_device_copy(monkeypatch):
     evidence = random_evidence(4)
     pixels = interior_points(2, 257, SIZE, seed=5).float()
     whole = AnalyticHeatmaps(evidence, SIZE).sample(pixels)
-    monkeypatch.setattr(heatmaps_module, "_SAMPLE_CHUNK_ELEMENTS", 2 * 16 * 3 * 10)  # 10 a chunk
+    monkeypatch.setattr(analytic_module, "_SAMPLE_CHUNK_ELEMENTS", 2 * 16 * 3 * 10)  # 10 a chunk
     chunked = AnalyticHeatmaps(evidence, SIZE).to(torch.float64).sample(pixels.double())
     torch.testing.assert_close(chunked.float(), whole)
     # With autograd the chunks' maxima are concatenated, without it written into one buffer.
