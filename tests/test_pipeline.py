@@ -130,7 +130,7 @@ def test_the_shipped_chain_runs_on_a_frame_of_another_view_count(frames):
 
 def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeypatch):
     import mvgnn.models.descriptors as descriptors
-    import mvgnn.pipeline as pipeline_module
+    import mvgnn.pipeline.chain as chain_module
 
     pipeline = PosePipeline.shipped(compile=False)  # the default chain, eagerly
     frame = frames[1]
@@ -147,7 +147,7 @@ def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeyp
     readers = ("mmg", "crg.module", "crg.inputs", "prg")
     for module in (f"mvgnn.models.{name}" for name in readers):
         monkeypatch.setattr(f"{module}.frame_features", counted)
-    monkeypatch.setattr(pipeline_module, "frame_features", counted)
+    monkeypatch.setattr(chain_module, "frame_features", counted)
     out = pipeline(frame)
     assert built == [frame]
     torch.testing.assert_close(out.centres, refined.centres.to(out.centres))
@@ -470,7 +470,7 @@ def _failing_compile(monkeypatch, *, at: str):
     """``torch.compile`` that raises when called (``at="compile"``: a platform dynamo does
     not run on) or whose compiled function raises at its first call (``at="call"``: what
     inductor does without a working compiler), for the network and the evidence reads."""
-    import mvgnn.data.heatmaps as heatmaps
+    import mvgnn.data.heatmaps.analytic as analytic
 
     def compiled(*args, **kwargs):
         raise RuntimeError("inductor: C++ compile error\nmore lines")
@@ -481,7 +481,7 @@ def _failing_compile(monkeypatch, *, at: str):
         return compiled
 
     monkeypatch.setattr(torch, "compile", fake_compile)
-    monkeypatch.setattr(heatmaps, "_COMPILED_READS", None)  # rebuilt with the fake
+    monkeypatch.setattr(analytic, "_COMPILED_READS", None)  # rebuilt with the fake
 
 
 def test_a_compile_that_raises_at_the_first_frame_falls_back_once(frames, monkeypatch):
