@@ -1,4 +1,4 @@
-"""The bad-input matrix of issue 9, as a table: what every bad input of
+"""The bad-input matrix, as a table: what every bad input of
 ``tests/test_bad_inputs.py`` produced at its public entry point.
 
 Each case builds its bad input in a fresh temporary folder and runs it; the table gives the
@@ -89,7 +89,7 @@ def main() -> None:
     seconds = time.perf_counter() - start
     fine = sum(row.endswith("| yes |") for row in rows)
     lines = [
-        "# Bad inputs (issue 9)",
+        "# Bad inputs",
         "",
         "Every bad input of `tests/test_bad_inputs.py` (its `CASES` table) through the public",
         "entry point a user hands it to, and what came out. Written by",

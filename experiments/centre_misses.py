@@ -1,4 +1,4 @@
-"""Where the realtime chain's centre search misses people (issue 8), against the volumetric
+"""Where the realtime chain's centre search misses people, against the volumetric
 detector: recall of both against the number of views whose 2D centre candidates include one
 within 40 px of the person's projected centre, on synthetic validation scenes (seed 1, never
 the test scenes). For the people the chain misses it also reports CRG's confidence at their

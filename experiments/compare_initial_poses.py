@@ -1,4 +1,4 @@
-"""Initial pose estimators side by side, from ground-truth centres (issue 6).
+"""Initial pose estimators side by side, from ground-truth centres.
 
 Each estimator gets every frame's ground-truth centres (the mid-hips of the ground truth) and
 returns canonical15 poses; they run round-robin in one process (the order rotates per frame),

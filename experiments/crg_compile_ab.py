@@ -1,4 +1,4 @@
-"""CRG compiled against eager (issue 8): the realtime chains' CRG with ``compile: true`` and
+"""CRG compiled against eager: the realtime chains' CRG with ``compile: true`` and
 with ``compile: false``, round-robin in one process.
 
 Both pipelines are built from the same preset; each round times CRG alone (its input

@@ -1,4 +1,4 @@
-"""The matmul ceiling of the graph stages (issue 8): how much of the machine's matmul rate
+"""The matmul ceiling of the graph stages: how much of the machine's matmul rate
 the CRG and PRG stages could reach if they were nothing but their own matrix products.
 
 ``mvgnn-bench`` reports each stage's share of the machine's measured ``torch.mm`` rate
@@ -108,7 +108,7 @@ def main() -> None:
                 matmul_ms[stage].append(sum(_timed(fn) for frame in replays[stage] for fn in frame))
     rate = matmul_gflops(2048) * 1e9
     lines = [
-        "# The matmul ceiling of CRG and PRG (issue 8)",
+        "# The matmul ceiling of CRG and PRG",
         "",
         f"`python experiments/matmul_ceiling.py`; {machine()}; one torch thread; torch "
         f"{torch.__version__}; `pipeline=realtime`, 4 people, {len(frames)} Shelf-rig scenes; "

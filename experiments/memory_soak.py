@@ -1,4 +1,4 @@
-"""10,000 frames of inference with flat memory (issue 9): the resident memory of one process
+"""10,000 frames of inference with flat memory: the resident memory of one process
 running the chain frame after frame.
 
 Synthetic Shelf-rig scenes (1-5 people, the data configs' sampler and noise model, made on

@@ -1,4 +1,4 @@
-"""The red-team pass of issue 22, rerunnable: bad inputs handed to the console scripts as a
+"""The red-team pass, rerunnable: bad inputs handed to the console scripts as a
 user types them, each in a fresh folder, and what the user sees.
 
 Every case is one command line (``mvgnn-infer ...``, ``mvgnn-eval ...``, ``mvgnn-train ...``,
@@ -16,7 +16,7 @@ one of:
 * ``ran``: it ran and its output is right (with a warning where the input deserved one).
 
 ``--code DIR`` runs the scripts of another checkout with the same cases, for the before /
-after counts: e.g. the commit the red-team pass of issue 22 was made on,
+after counts: e.g. the commit the first red-team pass was made on,
 
     git worktree add /tmp/before 3ab1a1f && ln -s ../conf /tmp/before/mvgnn/conf
     python experiments/red_team.py --code /tmp/before --out experiments/results/red_team_before.md
@@ -535,7 +535,7 @@ def main() -> None:
     seconds = time.perf_counter() - start
     which = "this checkout" if code is None else f"`{code}`"
     lines = [
-        "# The red-team pass of issue 22, as a user sees it",
+        "# The red-team pass, as a user sees it",
         "",
         f"Command: `python experiments/red_team.py{'' if code is None else ' --code ' + str(code)}`"
         f" ({which}; 2-core CPU, {len(rows)} cases in {seconds:.0f} s, each in a fresh folder, "

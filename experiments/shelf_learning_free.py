@@ -39,7 +39,7 @@ from mvgnn.skeletons import get_mapping
 RESULTS = Path(__file__).resolve().parent / "results"
 MAPPING = "canonical15_to_shelf14_4da"
 ANCHORS = (
-    "Anchors on the same detections and scorer (issue 6): 4D-Association 96.3, a greedy PAF "
+    "Anchors on the same detections and scorer: 4D-Association 96.3, a greedy PAF "
     "parse + epipolar clustering + DLT baseline 95.1."
 )
 
@@ -123,7 +123,7 @@ def main() -> None:
     )
 
     lines = [
-        "# Learning-free chain on the real Shelf detections (preliminary: issue 6 is open)",
+        "# Learning-free chain on the real Shelf detections",
         "",
         "Command: `python experiments/shelf_learning_free.py`"
         + (f" `--frames {args.frames}`" if args.frames else ""),
@@ -175,7 +175,7 @@ def main() -> None:
         "joins a wrong view) and the "
         "estimator's re-clustering hands that actor's cluster to another centre: the gap "
         "between the Epi and ground-truth-centre rows. Actor 1's lower arms (gt.txt id 1, "
-        "issue 6's actor 2) are missed by every method here, 4D-Association included.",
+        "actor 2) are missed by every method here, 4D-Association included.",
         *details,
     ]
     text = "\n".join(lines) + "\n"

@@ -1,4 +1,4 @@
-"""Shelf PCP3D of the whole chain: localisation, initial poses, PRG (issue 6's headline figure).
+"""Shelf PCP3D of the whole chain: localisation, initial poses, PRG (the headline figure).
 
 Chains, all trained (where trained) on synthetic Shelf-rig scenes only, all scored on the 301
 real Shelf frames with their PAF-parsed OpenPose detections: Epi + triangulated centres +

@@ -52,10 +52,15 @@ class RandomStateCheckpoint(L.Callback):
         version, python_state, gauss = random.getstate()
         return {
             "torch": torch.get_rng_state(),
-            "numpy": [str(kind), torch.from_numpy(keys.astype(np.int64)), int(position),
-                      int(has_gauss), float(cached)],
+            "numpy": [
+                str(kind),
+                torch.from_numpy(keys.astype(np.int64)),
+                int(position),
+                int(has_gauss),
+                float(cached),
+            ],
             "python": [int(version), list(python_state), gauss],
-        }  # fmt: skip
+        }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         missing = [k for k in _KEYS if k not in state_dict]
@@ -152,22 +157,34 @@ class LoggedProgress(ProgressBar):
         epochs = f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}"
         batches = f"batch {batch_idx + 1}/{self.total_train_batches}"
         metrics = self._metrics(trainer, pl_module)
-        log.info("training: %d%% (%s, %s), %s%s%s", round(100 * fraction), epochs,
-                 batches, _seconds(spent), left, f"; {metrics}" if metrics else "")  # fmt: skip
+        log.info(
+            "training: %d%% (%s, %s), %s%s%s",
+            round(100 * fraction),
+            epochs,
+            batches,
+            _seconds(spent),
+            left,
+            f"; {metrics}" if metrics else "",
+        )
 
     def on_train_end(self, trainer, pl_module) -> None:
         if not self._enabled or self._start is None:
             return
         metrics = self._metrics(trainer, pl_module)
         spent = time.perf_counter() - self._start
-        log.info("training: done, %d epoch(s) in %s%s", trainer.current_epoch, _seconds(spent),
-                 f"; {metrics}" if metrics else "")  # fmt: skip
+        log.info(
+            "training: done, %d epoch(s) in %s%s",
+            trainer.current_epoch,
+            _seconds(spent),
+            f"; {metrics}" if metrics else "",
+        )
 
     def on_test_start(self, trainer, pl_module) -> None:
         self._test_logged = 0
 
-    def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx,
-                          dataloader_idx=0) -> None:  # fmt: skip
+    def on_test_batch_end(
+        self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0
+    ) -> None:
         if self.has_dataloader_changed(dataloader_idx):
             self._test_logged = 0
         total = self.total_test_batches_current_dataloader
@@ -176,5 +193,9 @@ class LoggedProgress(ProgressBar):
         step = int((batch_idx + 1) * 100 / total // self.every)
         if step > getattr(self, "_test_logged", 0):
             self._test_logged = step
-            log.info("testing: %d%% (batch %d/%d)", round(100 * (batch_idx + 1) / total),
-                     batch_idx + 1, total)  # fmt: skip
+            log.info(
+                "testing: %d%% (batch %d/%d)",
+                round(100 * (batch_idx + 1) / total),
+                batch_idx + 1,
+                total,
+            )

@@ -43,8 +43,9 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate(cfg.data)
     settings = pipeline_settings(cfg)  # a checkpoints file is put in here
     pipeline = build_pipeline(settings, validation_frames=ValidationScenes.of_data(datamodule))
-    out = claim_outputs(cfg.paths.output_dir, files=run_outputs(cfg)[0],
-                        overwrite=bool(cfg.get("overwrite", False)))  # fmt: skip
+    out = claim_outputs(
+        cfg.paths.output_dir, files=run_outputs(cfg)[0], overwrite=bool(cfg.get("overwrite", False))
+    )
     matcher, refiner, estimator = pipeline.matcher, pipeline.refiner, pipeline.estimator
     datamodule.setup("test")
     frames = list(datamodule.test_dataloader().dataset)
@@ -59,9 +60,12 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     out.mkdir(parents=True, exist_ok=True)
     if estimator is not None:
         poses = pose_metrics(
-            frames, pipeline, mapping=cfg.get("pose_mapping"),
-            oracle_centres=bool(cfg.get("oracle_centres", False)), show_progress=bar,
-        )  # fmt: skip
+            frames,
+            pipeline,
+            mapping=cfg.get("pose_mapping"),
+            oracle_centres=bool(cfg.get("oracle_centres", False)),
+            show_progress=bar,
+        )
         metrics |= {k: v for k, v in poses.metrics.items() if k != "ms_per_frame"}
         metrics["pose_ms_per_frame"] = poses.metrics["ms_per_frame"]
         joints = frames[0].pose_joints if frames else "canonical15"

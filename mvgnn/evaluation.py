@@ -52,9 +52,12 @@ def with_centre_labels(frame: Frame, max_px: float = 50.0) -> Frame:
     if frame.evidence.centre_person is not None:
         return frame
     labels = label_centres_by_ground_truth(
-        frame.evidence.centres, frame.evidence.centre_view, ground_truth_centres(frame),
-        frame.cameras, max_px,
-    )  # fmt: skip
+        frame.evidence.centres,
+        frame.evidence.centre_view,
+        ground_truth_centres(frame),
+        frame.cameras,
+        max_px,
+    )
     return replace(frame, evidence=replace(frame.evidence, centre_person=labels))
 
 
@@ -89,8 +92,15 @@ def progress(frames, desc: str, enabled: bool, *, every: float = 10.0):
             if step > shown:
                 shown, spent = step, time.perf_counter() - start
                 left = spent / done * (total - done)
-                log.info("%s: %d/%d frames (%d%%), %.1f s, ~%.0f s left", desc, done, total,
-                         100 * done // total, spent, left)  # fmt: skip
+                log.info(
+                    "%s: %d/%d frames (%d%%), %.1f s, ~%.0f s left",
+                    desc,
+                    done,
+                    total,
+                    100 * done // total,
+                    spent,
+                    left,
+                )
 
     return logged()
 

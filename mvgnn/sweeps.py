@@ -24,8 +24,17 @@ import yaml
 __all__ = ["COLUMNS", "POSE_COLUMNS", "collect", "job_folders", "main", "table"]
 
 COLUMNS = ("AP@50", "AP@100", "AP@150", "mAP", "mAR", "MPJPE", "match_f1")
-POSE_COLUMNS = ("pose/AP@50", "pose/AP@100", "pose/mAP", "pose/mAR", "pose/MPJPE", "initial/MPJPE",
-                "PRG gain %", "initial_pcp/average", "pcp/average")  # fmt: skip
+POSE_COLUMNS = (
+    "pose/AP@50",
+    "pose/AP@100",
+    "pose/mAP",
+    "pose/mAR",
+    "pose/MPJPE",
+    "initial/MPJPE",
+    "PRG gain %",
+    "initial_pcp/average",
+    "pcp/average",
+)
 
 
 def _value(m: dict, column: str) -> float | None:
@@ -65,9 +74,12 @@ def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
         raise FileNotFoundError(f"{sweep}: no job folder with a metrics.json")
     metrics = [json.loads((job / "metrics.json").read_text())["metrics"] for job in jobs]
     pose = [c for c in POSE_COLUMNS if any(_value(m, c) is not None for m in metrics)]
-    every = [dict(o.split("=", 1) for o in yaml.safe_load(
-        (job / ".hydra" / "overrides.yaml").read_text()
-    )) for job in jobs]  # fmt: skip
+    every = [
+        dict(
+            o.split("=", 1) for o in yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text())
+        )
+        for job in jobs
+    ]
     swept = yaml.safe_load((sweep / "multirun.yaml").read_text())["hydra"]["sweeper"]["params"]
     # A sweep given on the command line (not in a config's sweeper.params): the overrides
     # that differ between the jobs.
@@ -85,9 +97,12 @@ def collect(sweep: Path) -> tuple[list[str], list[list[str]], list[str]]:
 
 
 def table(
-    sweep: Path, title: str = "mvgnn-eval sweep", command: str = "",
-    columns: list[str] | None = None, notes: str | None = None,
-) -> str:  # fmt: skip
+    sweep: Path,
+    title: str = "mvgnn-eval sweep",
+    command: str = "",
+    columns: list[str] | None = None,
+    notes: str | None = None,
+) -> str:
     """The markdown table of the multirun folder ``sweep``; ``columns``: only these metric
     columns (the swept keys always stay; an unknown one is a ValueError)."""
     keys, rows, pose = collect(sweep)

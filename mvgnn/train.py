@@ -62,9 +62,12 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, floa
                 f"stage_overrides: {sorted(unknown)} are not in stages {list(cfg.stages)}"
             )
         _, metrics = train_stages(
-            list(cfg.stages), overrides, cfg.paths.output_dir,
-            {k: list(v) for k, v in stage_overrides.items()}, int(cfg.get("stage_jobs") or 1),
-        )  # fmt: skip
+            list(cfg.stages),
+            overrides,
+            cfg.paths.output_dir,
+            {k: list(v) for k, v in stage_overrides.items()},
+            int(cfg.get("stage_jobs") or 1),
+        )
         return metrics
     import warnings
 
@@ -173,9 +176,9 @@ def run_record(cfg: DictConfig, overrides: list[str]) -> dict:
             continue
         try:
             value = cfg[key]
-            config[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(
-                value
-            ) else value  # fmt: skip
+            config[key] = (
+                OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+            )
         except Exception:  # an interpolation only another process can resolve: as written
             config[key] = raw[key]
     return {"config": config, "overrides": [str(o) for o in overrides]}
@@ -270,8 +273,13 @@ def _stage_overrides(
 
     kept = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") not in STAGE_KEYS]
     # The run's own overrides come last: they win over a stage's defaults.
-    return [f"model={stage}", *(stage_overrides or {}).get(stage, []), *kept,
-            "stages=null", f"paths.output_dir={Path(output_dir) / stage}"]  # fmt: skip
+    return [
+        f"model={stage}",
+        *(stage_overrides or {}).get(stage, []),
+        *kept,
+        "stages=null",
+        f"paths.output_dir={Path(output_dir) / stage}",
+    ]
 
 
 def _train_in_workers(

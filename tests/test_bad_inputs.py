@@ -1,4 +1,4 @@
-"""The bad-input matrix of issue 9: every bad calibration, detections file, config and view
+"""The bad-input matrix: every bad calibration, detections file, config and view
 count a user can hand mvgnn, through the public entry point they would hand it to.
 
 Each :class:`Case` builds one bad input from a valid one (``make``: rigs written by

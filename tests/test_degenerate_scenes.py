@@ -1,4 +1,4 @@
-"""Degenerate scenes through the shipped chains (issue 9): defined outputs, never NaN.
+"""Degenerate scenes through the shipped chains: defined outputs, never NaN.
 
 Each case runs :meth:`PosePipeline.shipped` ``"mmg"`` (MMG + CRG + triangulation + PRG) and
 ``"epipolar"`` (epipolar matching + triangulation + PRG) on synthetic Shelf-rig frames edited

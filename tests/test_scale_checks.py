@@ -1,7 +1,7 @@
 """Scale and budget checks where a user's rig meets their detections, in the data groups, and
-in the sizes CRG's search, the capture-space search and the volumetric grid would allocate
-(issue 22, points 2 and 3): a rig in metres read as mm, cameras and boxes out of human scale
-named, sizes over the budget refused with the number, fast."""
+in the sizes CRG's search, the capture-space search and the volumetric grid would allocate:
+a rig in metres read as mm, cameras and boxes out of human scale named, sizes over the budget
+refused with the number, fast."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 # @package _global_
-# The CRG search sweep of issue 5: accuracy and queries per frame against the initial step
+# The CRG search sweep: accuracy and queries per frame against the initial step
 # tau0 and the final step eps (the paper: 200 mm, 50 mm), on synthetic Panoptic scenes.
 #   mvgnn-eval -m experiment=crg_search_sweep pipeline=mmg_crg
 #   mvgnn-collect-sweep multirun/eval/<date>/<time>

@@ -1,5 +1,5 @@
 # @package _global_
-# The CRG search sweep of issue 5, second half: the shrink factors of the ball radius
+# The CRG search sweep, second half: the shrink factors of the ball radius
 # (gamma, the paper 0.6) and of the lattice step (gamma', the paper 0.25).
 #   mvgnn-eval -m experiment=crg_shrink_sweep pipeline=mmg_crg
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# The first 100 synthetic Panoptic test scenes: the setting the sweeps of issue 5 and the
+# The first 100 synthetic Panoptic test scenes: the setting the CRG search sweeps and the
 # views sweep start from (crg_search_sweep, crg_shrink_sweep, views_sweep), on its own e.g.
 #   mvgnn-eval experiment=panoptic_100 pipeline=mmg_crg
 defaults:

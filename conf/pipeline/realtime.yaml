@@ -16,9 +16,9 @@
 #   levels (with the 0.5 shrink of experiments/results/crg_search_sweep.md: 200 -> 100 -> 50
 #   mm);
 # - the triangulation estimator and the shipped PRG;
-# - CRG's network and evidence reads through torch.compile (compile: true; 1.5-1.6x faster
-#   CRG at 4 people, the same results; its first frames compile, 10-40 s here;
-#   compile=false runs eagerly).
+# - CRG's network and evidence reads through torch.compile (compile: true; faster CRG, the
+#   same results, experiments/results/bench.md; its first frames compile; compile=false
+#   runs eagerly).
 matcher: learned
 mmg_checkpoint: shipped:mmg_long
 threshold: auto

@@ -7,11 +7,11 @@
 # rejects most ghosts where two people's rays cross, which is why the threshold can be this
 # low. Gap, threshold and refinement were chosen on synthetic validation scenes (seed 1,
 # never the test frames), centre mAP there:
-#   crg_fused, the 2026-12-18 morning settings (gap 150, from 0.5, unrefined): 46.4;
+#   crg_fused, the earlier settings (gap 150, from 0.5, unrefined): 46.4;
 #   crg_fused_seeds, same settings: 51.9;
 #   crg_fused_seeds, from 0.2: 53.1; + refined: 54.7; + gap 200 (these settings): 55.2;
 #   crg_fused_seeds trained on 6,000 scenes instead of 4,000 (shipped): 56.4.
-# Refining costs 1.14x in CRG (10.8 -> 12.4 ms at 4 people).
+# Refining the seeds costs CRG queries (experiments/results/bench.md has the times).
 defaults:
   - realtime
   - _self_

@@ -10,8 +10,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ASSETS_DIR", "SHIPPED_CHECKPOINTS", "SHIPPED_RIGS", "ShippedRig", "checkpoint_path",
-           "rig_path"]  # fmt: skip
+__all__ = [
+    "ASSETS_DIR",
+    "SHIPPED_CHECKPOINTS",
+    "SHIPPED_RIGS",
+    "ShippedRig",
+    "checkpoint_path",
+    "rig_path",
+]
 
 ASSETS_DIR = Path(__file__).resolve().parent
 
@@ -28,14 +34,18 @@ class ShippedRig:
 
 SHIPPED_RIGS: dict[str, ShippedRig] = {
     "shelf": ShippedRig(
-        "shelf.json", "voxelpose", (1032, 776),
+        "shelf.json",
+        "voxelpose",
+        (1032, 776),
         "microsoft/voxelpose-pytorch data/Shelf/calibration_shelf.json (MIT)",
     ),
     "campus": ShippedRig(
-        "campus.json", "voxelpose", (360, 288),
+        "campus.json",
+        "voxelpose",
+        (360, 288),
         "microsoft/voxelpose-pytorch data/CampusSeq1/calibration_campus.json (MIT)",
     ),
-}  # fmt: skip
+}
 
 
 def rig_path(name: str) -> Path:

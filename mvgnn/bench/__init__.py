@@ -15,7 +15,7 @@ Also measured: CRG queries per frame, the process's peak resident memory, each s
 capture space (the same people, a larger box; the detector at a fixed voxel size).
 
 ``bench(cfg)`` is a plain function; ``main`` the ``@hydra.main`` console script. The output
-``bench.json`` follows the schema of issue 8: ``{"machine", "threads", "stages": {stage:
+``bench.json`` has the schema ``{"machine", "threads", "stages": {stage:
 {people: median_ms}}, "total_graph_ms": {people: ms}, "crg_queries": {people: n},
 "volumetric_ms": {people: ms}, ...}``.
 
@@ -148,10 +148,11 @@ def bench(cfg: DictConfig) -> dict:
         "crg_queries": {str(n): statistics.mean(queries[n]) for n in people},
         "people_found": {str(n): statistics.mean(found[n]) for n in people},
         "volumetric_ms": {str(n): median["volumetric", n] for n in people}
-        if detector is not None else {},
+        if detector is not None
+        else {},
         "matmul_gflops": rate,
         "peak_rss_mb": peak_rss_mb(),
-    }  # fmt: skip
+    }
     report["paper_comparison"] = paper_comparison(report)
     if cfg.flops:
         report["gflop"] = {
@@ -194,9 +195,11 @@ def _detector(value):
     if value == "untrained":
         return VolumetricPersonDetector().eval()
     return load_module(
-        value, VolumetricPersonDetector, "volumetric_detector",
+        value,
+        VolumetricPersonDetector,
+        "volumetric_detector",
         shipped_default="volumetric_detector",
-    ).eval()  # fmt: skip
+    ).eval()
 
 
 def _check_space_sizes(cfg, rig, detector) -> None:
@@ -226,9 +229,11 @@ def _check_space_sizes(cfg, rig, detector) -> None:
         bins = grid_bins([float(side), float(side), height], voxel, detector.net.pooling_factor)
         if math.prod(bins) <= limit:  # larger ones are skipped (and reported so)
             check_grid_budget(
-                bins, len(rig), f"space_sizes: {float(side):g} mm at voxel_mm {voxel:g} mm",
+                bins,
+                len(rig),
+                f"space_sizes: {float(side):g} mm at voxel_mm {voxel:g} mm",
                 f"lower volumetric_max_voxels ({limit}), raise voxel_mm or drop that size",
-            )  # fmt: skip
+            )
 
 
 def _space_scaling(cfg, rig, detector, stages, device) -> dict:

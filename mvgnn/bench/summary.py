@@ -32,10 +32,15 @@ def paper_comparison(report: dict, people: str | None = None) -> list[dict]:
         "volumetric": (report.get("volumetric_ms") or {}).get(people),
     }
     return [
-        {"stage": stage, "people": people, "paper_ms": paper, "ms": ours[stage],
-         "ratio": None if ours[stage] is None else ours[stage] / paper}
+        {
+            "stage": stage,
+            "people": people,
+            "paper_ms": paper,
+            "ms": ours[stage],
+            "ratio": None if ours[stage] is None else ours[stage] / paper,
+        }
         for stage, paper in PAPER_MS.items()
-    ]  # fmt: skip
+    ]
 
 
 def to_markdown(report: dict) -> str:
@@ -62,37 +67,58 @@ def to_markdown(report: dict) -> str:
     lines.append(per_count("CRG queries / frame", report["crg_queries"], "{:.0f}"))
     lines.append(per_count("people found", report["people_found"]))
     if "machine_fraction" in report:
-        lines += ["", "Share of the machine's matmul rate reached (FLOPs / time / rate):", "",
-                  _row("stage", [f"{n} people" for n in people]),
-                  "| --- |" + " ---: |" * len(people)]  # fmt: skip
+        lines += [
+            "",
+            "Share of the machine's matmul rate reached (FLOPs / time / rate):",
+            "",
+            _row("stage", [f"{n} people" for n in people]),
+            "| --- |" + " ---: |" * len(people),
+        ]
         for stage, row in report["machine_fraction"].items():
             if row:
                 lines.append(per_count(stage, {n: 100 * v for n, v in row.items()}, "{:.1f} %"))
     rows = paper_comparison(report)
-    lines += ["", f"Beside the paper's Titan X figures, {rows[0]['people']} people (PRG per "
-              "person found):", "", "| stage | paper (ms) | here (ms) | here / paper |",
-              "| --- | ---: | ---: | ---: |"]  # fmt: skip
+    lines += [
+        "",
+        f"Beside the paper's Titan X figures, {rows[0]['people']} people (PRG per person found):",
+        "",
+        "| stage | paper (ms) | here (ms) | here / paper |",
+        "| --- | ---: | ---: | ---: |",
+    ]
     for row in rows:
         if row["ms"] is not None:
-            lines.append(f"| {row['stage']} | {row['paper_ms']:.1f} | {row['ms']:.1f} | "
-                         f"{row['ratio']:.2f} |")  # fmt: skip
-    for key, where in (("centre_accuracy", "synthetic test scenes"),
-                       ("centre_accuracy_shelf", "real Shelf test frames")):  # fmt: skip
+            lines.append(
+                f"| {row['stage']} | {row['paper_ms']:.1f} | {row['ms']:.1f} | {row['ratio']:.2f} |"
+            )
+    for key, where in (
+        ("centre_accuracy", "synthetic test scenes"),
+        ("centre_accuracy_shelf", "real Shelf test frames"),
+    ):
         table = report.get(key)
         if not table:
             continue
         if "skipped" in table:
             lines += ["", f"Centres on the {where}: skipped ({table['skipped']})."]
             continue
-        lines += ["", f"| centres, {where} | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+        lines += [
+            "",
+            f"| centres, {where} | AP@100 | AP@150 | mAP | mAR | MPJPE (mm) | frames |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        ]
         for name, row in table.items():
-            lines.append(_row(name, [f"{row[k]:.1f}" for k in ("AP@100", "AP@150", "mAP",
-                                                                "mAR", "MPJPE")]
-                              + [str(row["frames"])]))  # fmt: skip
+            lines.append(
+                _row(
+                    name,
+                    [f"{row[k]:.1f}" for k in ("AP@100", "AP@150", "mAP", "mAR", "MPJPE")]
+                    + [str(row["frames"])],
+                )
+            )
     if report.get("space_scaling"):
-        lines += ["", "| space (mm on a side) | CRG ms | volumetric ms | voxels |",
-                  "| ---: | ---: | ---: | ---: |"]  # fmt: skip
+        lines += [
+            "",
+            "| space (mm on a side) | CRG ms | volumetric ms | voxels |",
+            "| ---: | ---: | ---: | ---: |",
+        ]
         for side, row in report["space_scaling"].items():
             vol = "skipped" if row["volumetric_ms"] is None else f"{row['volumetric_ms']:.1f}"
             lines.append(f"| {side} | {row['crg_ms']:.1f} | {vol} | {row['volumetric_voxels']} |")
@@ -119,13 +145,21 @@ def _plot_scaling(report: dict, path: Path) -> None:
     if scaling:
         sides = [int(s) / 1000 for s in scaling]
         ax.plot(sides, [r["crg_ms"] for r in scaling.values()], marker="o", label="CRG")
-        vol = [(s, r["volumetric_ms"]) for s, r in zip(sides, scaling.values(), strict=True)
-               if r["volumetric_ms"] is not None]  # fmt: skip
+        vol = [
+            (s, r["volumetric_ms"])
+            for s, r in zip(sides, scaling.values(), strict=True)
+            if r["volumetric_ms"] is not None
+        ]
         if vol:
             ax.plot(*zip(*vol, strict=True), marker="s", label="volumetric")
         ax.legend()
     title = f"cost against space size ({report.get('views')} views)"
-    ax.set(xlabel="capture space (m on a side)", ylabel="ms per frame", xscale="log",
-           yscale="log", title=title)  # fmt: skip
+    ax.set(
+        xlabel="capture space (m on a side)",
+        ylabel="ms per frame",
+        xscale="log",
+        yscale="log",
+        title=title,
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=100)

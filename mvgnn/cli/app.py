@@ -143,8 +143,15 @@ def _earlier_run(cfg, outputs: Callable) -> str | None:
 def _log_to_files(prog: str, message: str, err: BaseException) -> list[str]:
     """``message`` and the traceback of ``err`` into the run's log files (Hydra's job log),
     not the console; their paths."""
-    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, "%s: error: %s",
-                            (prog, message), (type(err), err, err.__traceback__))  # fmt: skip
+    record = log.makeRecord(
+        log.name,
+        logging.ERROR,
+        __file__,
+        0,
+        "%s: error: %s",
+        (prog, message),
+        (type(err), err, err.__traceback__),
+    )
     paths = []
     for handler in logging.getLogger().handlers:
         if isinstance(handler, logging.FileHandler) and record.levelno >= handler.level:
@@ -229,8 +236,14 @@ def run_app(config_name: str, function: Callable, outputs: Callable | None = Non
         return
     # Another config (-cn, -cp, -cd) is not the one this app's keys and types come from.
     other = bool(args.config_name or args.config_path or args.config_dir)
-    hydra_only = (other, args.hydra_help, args.cfg, args.info, args.shell_completion,
-                  args.experimental_rerun)  # fmt: skip
+    hydra_only = (
+        other,
+        args.hydra_help,
+        args.cfg,
+        args.info,
+        args.shell_completion,
+        args.experimental_rerun,
+    )
     if not any(hydra_only):
         _check_command_line(app, config_name, args, outputs)
     import hydra

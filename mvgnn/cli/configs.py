@@ -257,8 +257,13 @@ def app_config(name: str) -> AppConfig:
             sub_text = _config_text(entry)
             sub_comments, _ = yaml_comments(sub_text)
             for key, default in (yaml.safe_load(sub_text) or {}).items():
-                add(key, default, sub_comments.get(key, ""), f"{entry}.yaml",
-                    entry not in CHECKED_ELSEWHERE)  # fmt: skip
+                add(
+                    key,
+                    default,
+                    sub_comments.get(key, ""),
+                    f"{entry}.yaml",
+                    entry not in CHECKED_ELSEWHERE,
+                )
                 included[key] = entry
         elif isinstance(entry, dict):
             for group, option in entry.items():
@@ -316,8 +321,11 @@ def config_problems(cfg, app: AppConfig) -> list[str]:
     if missing:
         names = [k.name for k in missing]
         verb = "is" if len(names) == 1 else "are"
-        said = "; ".join(f"{k.name}: {k.comment}" if len(missing) > 1 else k.comment
-                         for k in missing if k.comment)  # fmt: skip
+        said = "; ".join(
+            f"{k.name}: {k.comment}" if len(missing) > 1 else k.comment
+            for k in missing
+            if k.comment
+        )
         text = f"{' and '.join(names)} {verb} required" + (f": {said}" if said else "")
         if app.examples:
             text += f"; e.g. {app.examples[0]}"

@@ -44,8 +44,14 @@ def one_line(text: str) -> str:
 def _is_user_error(err: BaseException) -> bool:
     from omegaconf.errors import OmegaConfBaseException
 
-    user = (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
-            PermissionError, OmegaConfBaseException)  # fmt: skip
+    user = (
+        ValueError,
+        FileNotFoundError,
+        IsADirectoryError,
+        NotADirectoryError,
+        PermissionError,
+        OmegaConfBaseException,
+    )
     if isinstance(err, user):
         return True
     if isinstance(err, OSError) and err.filename is not None:
@@ -95,8 +101,10 @@ def _composition_message(err: BaseException, suggest: Callable[[str], list[str]]
     ambiguous = re.match(r"Ambiguous value for argument '([^'=]+)=([^']*)'", text)
     if ambiguous:
         key, value = ambiguous.groups()
-        return (f"{key}={value}: a list is {key}=[{value}], a string '{key}=\"{value}\"', "
-                "a sweep over the values needs -m")  # fmt: skip
+        return (
+            f"{key}={value}: a list is {key}=[{value}], a string '{key}=\"{value}\"', "
+            "a sweep over the values needs -m"
+        )
     missing = re.search(r"Could not find '([^']+)/([^'/]+)'", text)
     if missing:
         group, option = missing.groups()
@@ -138,9 +146,11 @@ def _parse_problem(overrides: Sequence[str]) -> str | None:
             reason = one_line(err.message if hasattr(err, "message") else str(err))
             split = "=" not in arg and any("=" in o for o in overrides[:index])
             why = "a value with spaces that the shell split?" if split else reason
-            return (f"cannot read {arg!r} ({why}): quote a value with spaces or any of "
-                    f"()[]{{}},=:'\"#$ for Hydra, and the argument for the shell, e.g. "
-                    f"{_quote_hint(overrides, index)}")  # fmt: skip
+            return (
+                f"cannot read {arg!r} ({why}): quote a value with spaces or any of "
+                f"()[]{{}},=:'\"#$ for Hydra, and the argument for the shell, e.g. "
+                f"{_quote_hint(overrides, index)}"
+            )
     return None
 
 

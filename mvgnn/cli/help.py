@@ -45,16 +45,22 @@ def _help_value(cfg, key: Key) -> tuple[str, str]:
     return f"{key.name}={_flow(value)}", ""
 
 
-def help_text(app: AppConfig, cfg=None, choices: dict | None = None,
-              options: dict[str, list[str]] | None = None) -> str:  # fmt: skip
+def help_text(
+    app: AppConfig,
+    cfg=None,
+    choices: dict | None = None,
+    options: dict[str, list[str]] | None = None,
+) -> str:
     """The ``--help`` of ``app``: its description, usage, examples, keys (as ``cfg``, the
     composed config, sets them; default: the YAML defaults), config groups (``choices``:
     the option chosen per group; ``options``: each group's options) and Hydra's flags."""
     choices, options = choices or {}, options or {}
     prog = app.prog
     out = [f"{prog}: " + " ".join(app.description), ""]
-    out.append(f"usage: {prog} [KEY=VALUE | GROUP=OPTION | +NEW.KEY=VALUE | ~KEY]... "
-               "[-m] [--cfg job] [--hydra-help]")  # fmt: skip
+    out.append(
+        f"usage: {prog} [KEY=VALUE | GROUP=OPTION | +NEW.KEY=VALUE | ~KEY]... "
+        "[-m] [--cfg job] [--hydra-help]"
+    )
     if app.examples:
         out += ["", "examples:", *(f"  {line}" for line in app.examples)]
 
@@ -71,22 +77,34 @@ def help_text(app: AppConfig, cfg=None, choices: dict | None = None,
         return lines
 
     own = [k for k in app.keys.values() if k.name not in app.included]
-    out += ["", "keys (KEY=VALUE, the value as this command line sets it; ??? = required):",
-            *rows(own)]  # fmt: skip
+    out += [
+        "",
+        "keys (KEY=VALUE, the value as this command line sets it; ??? = required):",
+        *rows(own),
+    ]
     for source in dict.fromkeys(app.included.values()):
         keys = [k for k in app.keys.values() if app.included.get(k.name) == source]
-        out += ["", f"keys of conf/{source}.yaml (the config group pipeline sets them together):",
-                *rows(keys)]  # fmt: skip
+        out += [
+            "",
+            f"keys of conf/{source}.yaml (the config group pipeline sets them together):",
+            *rows(keys),
+        ]
     if app.groups:
-        out += ["", "config groups (GROUP=OPTION picks a config of conf/GROUP/; "
-                "GROUP.KEY=VALUE sets one of its keys):"]  # fmt: skip
+        out += [
+            "",
+            "config groups (GROUP=OPTION picks a config of conf/GROUP/; "
+            "GROUP.KEY=VALUE sets one of its keys):",
+        ]
         for group in [*app.groups, Group("hydra/launcher", "basic", "where the jobs of -m run")]:
             shown = f"{group.name}={_flow(choices.get(group.name, group.default))}"
             listed = ", ".join(options.get(group.name, []))
             about = "; ".join(part for part in (group.comment, f"options: {listed}") if part)
             shown = f"{shown:<28}" if len(shown) <= 28 else f"{shown} "
             out.append(f"  {shown} {about}")
-    out += ["", f"Hydra: {prog} --hydra-help (its flags: -m sweeps, --cfg job prints the "
-            f"composed config, --info, ...); {prog} --help KEY=VALUE... shows the keys as "
-            "those overrides set them."]  # fmt: skip
+    out += [
+        "",
+        f"Hydra: {prog} --hydra-help (its flags: -m sweeps, --cfg job prints the "
+        f"composed config, --info, ...); {prog} --help KEY=VALUE... shows the keys as "
+        "those overrides set them.",
+    ]
     return "\n".join(out) + "\n"

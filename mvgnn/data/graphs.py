@@ -225,9 +225,11 @@ def matching_graph(
     essential = essential_matrix(cameras[:, None], cameras[None, :])  # [V, V, 3, 3]
     s, d = edge_index
     distance = epipolar_distance_from_matrix(
-        normalized[s, None], normalized[d, None], essential[view_index[s], view_index[d]],
+        normalized[s, None],
+        normalized[d, None],
+        essential[view_index[s], view_index[d]],
         symmetric=symmetric,
-    )[:, 0]  # fmt: skip
+    )[:, 0]
 
     graph = MultiViewGraph(
         pixel=pixel,

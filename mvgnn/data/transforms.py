@@ -127,8 +127,9 @@ class TransformedFrames(Dataset):
     whole set draws for them. ``epoch`` stays 0 unless :meth:`set_epoch` moves it.
     """
 
-    def __init__(self, frames: Dataset, transform: GraphTransform, *, seed: int = 0,
-                 epoch: int = 0):  # fmt: skip
+    def __init__(
+        self, frames: Dataset, transform: GraphTransform, *, seed: int = 0, epoch: int = 0
+    ):
         self.frames, self.transform = frames, transform
         self.seed, self.epoch = int(seed), int(epoch)
 

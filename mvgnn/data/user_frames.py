@@ -155,10 +155,14 @@ class UserRig:
 
         # Units (a rig in metres is converted), cameras, the capture box: before any frame.
         checked = check_rig(
-            rig.cameras[torch.as_tensor(used)].to(dtype), self.names, source=rig_source,
-            space_center=space_center, space_size=space_size, derive_space=derive,
+            rig.cameras[torch.as_tensor(used)].to(dtype),
+            self.names,
+            source=rig_source,
+            space_center=space_center,
+            space_size=space_size,
+            derive_space=derive,
             where="load_user_frames",
-        )  # fmt: skip
+        )
         for message in checked.warnings:
             warnings.warn(message, RigWarning, stacklevel=3)
         self.cameras = checked.cameras
@@ -208,10 +212,13 @@ class UserRig:
                 ]
             extra.append(found)
         evidence = evidence_from_people(
-            per_view, self.skeleton, min_score=self.min_score,
-            source=f"{self.source}: frame {number}", dtype=self.dtype,
+            per_view,
+            self.skeleton,
+            min_score=self.min_score,
+            source=f"{self.source}: frame {number}",
+            dtype=self.dtype,
             candidates=extra if candidates else None,
-        )  # fmt: skip
+        )
         return Frame(
             cameras=self.cameras[torch.as_tensor(present, dtype=torch.long)],
             evidence=evidence,
@@ -298,14 +305,21 @@ class UserFrames(UserRig):
             detections = open_detections(detections, skeleton=skeleton)
         self.detections = detections
         super().__init__(
-            rig, detections.views, detections.skeleton, min_score=min_score,
-            space_center=space_center, space_size=space_size, source=detections.source,
-            rig_source=rig_source, dtype=dtype,
-        )  # fmt: skip
+            rig,
+            detections.views,
+            detections.skeleton,
+            min_score=min_score,
+            space_center=space_center,
+            space_size=space_size,
+            source=detections.source,
+            rig_source=rig_source,
+            dtype=dtype,
+        )
         for line in detections.report():
             if not line.split(": ", 1)[1].startswith("all "):
-                warnings.warn(f"{detections.source}: {line}; those frames have the other views",
-                              stacklevel=2)  # fmt: skip
+                warnings.warn(
+                    f"{detections.source}: {line}; those frames have the other views", stacklevel=2
+                )
 
     def __len__(self) -> int:
         return len(self.detections)
@@ -348,9 +362,13 @@ def load_user_frames(
     """
     if not isinstance(detections, DetectionSequence):
         user = UserFrames(
-            rig, open_detections(detections, strict=True), min_score=min_score,
-            space_center=space_center, space_size=space_size, dtype=dtype,
-        )  # fmt: skip
+            rig,
+            open_detections(detections, strict=True),
+            min_score=min_score,
+            space_center=space_center,
+            space_size=space_size,
+            dtype=dtype,
+        )
         out = list(user)
     else:
         rig_source = "the rig"
@@ -358,10 +376,16 @@ def load_user_frames(
             rig_source = str(rig)
             rig = read_rig_or_shipped(rig, dtype=dtype)
         user = UserRig(
-            rig, detections.views, detections.skeleton, min_score=min_score,
-            space_center=space_center, space_size=space_size, source=detections.source,
-            rig_source=rig_source, dtype=dtype,
-        )  # fmt: skip
+            rig,
+            detections.views,
+            detections.skeleton,
+            min_score=min_score,
+            space_center=space_center,
+            space_size=space_size,
+            source=detections.source,
+            rig_source=rig_source,
+            dtype=dtype,
+        )
         out = [
             user.frame(index, dict(zip(detections.views, people, strict=True)))
             for index, people in zip(detections.indices, detections.frames, strict=True)

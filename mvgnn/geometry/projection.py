@@ -80,8 +80,8 @@ def world_to_camera(points: Tensor, camera: Camera) -> Tensor:
     _check_last_dim(torch.as_tensor(points), 3, "points", "world_to_camera")
     points, camera = _common(points, camera, "points", "world_to_camera")
     if points.dim() == 2 and camera.R.dim() == 3:
-        # Every point in every view: one [N, 3] x [3, 3 V] product, 2.5x faster here than
-        # the batched [V, N, 3] x [V, 3, 3] one (float64 has no fast path for the latter).
+        # Every point in every view: one [N, 3] x [3, 3 V] product rather than the batched
+        # [V, N, 3] x [V, 3, 3] one, which has no fast path in float64.
         views = camera.R.shape[0]
         x_cam = torch.addmm(camera.t.reshape(3 * views), points, camera.R.reshape(3 * views, 3).T)
         return x_cam.view(-1, views, 3).transpose(0, 1)  # [V, N, 3], a view

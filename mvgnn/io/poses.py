@@ -128,8 +128,14 @@ class PosesWriter:
         )
         self._temp = Path(temp)
         self._file = os.fdopen(fd, "w", encoding="utf-8")
-        head = {"format": FORMAT, "version": VERSION, "skeleton": self.skeleton.name,
-                "joints": list(self.skeleton.joints), "units": UNITS, **dict(header)}  # fmt: skip
+        head = {
+            "format": FORMAT,
+            "version": VERSION,
+            "skeleton": self.skeleton.name,
+            "joints": list(self.skeleton.joints),
+            "units": UNITS,
+            **dict(header),
+        }
         text = json.dumps(head, allow_nan=False)
         self._file.write(text[:-1] + ',\n "frames": [')
 
@@ -161,10 +167,15 @@ class PosesWriter:
         unseen = np.zeros(poses.shape[:2], dtype=bool) if unseen is None else unseen
         unseen = np.asarray(unseen, dtype=bool).reshape(poses.shape[:2])
         people = [
-            {"id": None if i is None else int(i), "score": float(s), "joints": _joint_rows(p),
-             "confidence": c.tolist(), "unseen": np.flatnonzero(u).tolist()}
+            {
+                "id": None if i is None else int(i),
+                "score": float(s),
+                "joints": _joint_rows(p),
+                "confidence": c.tolist(),
+                "unseen": np.flatnonzero(u).tolist(),
+            }
             for i, s, p, c, u in zip(ids, scores, poses, confidence, unseen, strict=True)
-        ]  # fmt: skip
+        ]
         entry = {"frame": int(frame), "views": [str(v) for v in views], "people": people}
         with writing(self.path):
             self._file.write(("\n  " if self.frames == 0 else ",\n  ") + json.dumps(entry))
@@ -305,10 +316,15 @@ def _read_v2(document: dict, path) -> PosesFile:
     if fps is not None:
         fps = _number(fps, "field 'fps'", path)
     return PosesFile(
-        version=VERSION, skeleton=skeleton.name, frames=tuple(frames),
-        mapping=document.get("mapping"), fps=fps, chain=dict(document.get("chain") or {}),
-        source=dict(document.get("source") or {}), summary=dict(document.get("summary") or {}),
-    )  # fmt: skip
+        version=VERSION,
+        skeleton=skeleton.name,
+        frames=tuple(frames),
+        mapping=document.get("mapping"),
+        fps=fps,
+        chain=dict(document.get("chain") or {}),
+        source=dict(document.get("source") or {}),
+        summary=dict(document.get("summary") or {}),
+    )
 
 
 def _reject_constant(token: str):
@@ -335,11 +351,15 @@ def read_poses(path: str | os.PathLike) -> PosesFile:
     num_joints = get_skeleton(old.joints).num_joints
     frames = tuple(
         PersonPoses(
-            frame=f.frame, views=None, poses=f.poses, scores=f.scores,
-            confidence=(np.ones(f.poses.shape[:2]) if f.joint_confidence is None
-                        else f.joint_confidence).reshape(-1, num_joints),
+            frame=f.frame,
+            views=None,
+            poses=f.poses,
+            scores=f.scores,
+            confidence=(
+                np.ones(f.poses.shape[:2]) if f.joint_confidence is None else f.joint_confidence
+            ).reshape(-1, num_joints),
             ids=(None,) * len(f.poses),
         )
         for f in old.frames
-    )  # fmt: skip
+    )
     return PosesFile(version=1, skeleton=old.joints, frames=frames)

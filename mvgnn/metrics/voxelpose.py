@@ -164,9 +164,11 @@ def pose_ap(
         thresholds: MPJPE thresholds (mm) of the AP / recall columns.
     """
     frames = _same_length(
-        ("predictions", predictions), ("scores", scores), ("ground_truth", ground_truth),
+        ("predictions", predictions),
+        ("scores", scores),
+        ("ground_truth", ground_truth),
         ("visible", visible),
-    )  # fmt: skip
+    )
     errors, confidences, gt_ids = [], [], []
     num_gt = num_pred = 0
     for f in range(frames):

@@ -54,9 +54,9 @@ MODEL_SIGMA = SigmaRule(adaptive=False)
 def frame_features(frame: Frame) -> FeatureSource:
     """The frame's evidence as analytic heatmaps (the fast, rasterisation-free source), with
     the same fixed Gaussian width for synthetic and real candidates, in float32: the models'
-    dtype, exponents 3.6-7x faster than in float64, each feature within 4e-4 of its value
-    at this width (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`); the shipped models score
-    the same centre mAP as with float64 features, to 0.01."""
+    dtype, whose exponents take the fast matmul path float64 lacks, each feature within 4e-4
+    of its value at this width (:class:`~mvgnn.data.heatmaps.AnalyticHeatmaps`); the shipped
+    models score the same centre mAP as with float64 features, to 0.01."""
     return AnalyticHeatmaps(
         frame.evidence, frame.cameras.image_size, sigma=MODEL_SIGMA, dtype=torch.float32
     )

@@ -79,9 +79,11 @@ def volumetric_estimator(checkpoint: str | None = None) -> Callable[[Frame, Tens
     from mvgnn.models.volumetric import VolumetricPoseModule
 
     module = load_module(
-        checkpoint, VolumetricPoseModule, "initial_estimator.checkpoint",
+        checkpoint,
+        VolumetricPoseModule,
+        "initial_estimator.checkpoint",
         shipped_default="volumetric",
-    )  # fmt: skip
+    )
     return module.eval().estimate
 
 

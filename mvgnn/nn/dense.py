@@ -91,8 +91,17 @@ class DenseEdgeConvE(torch.nn.Module):
         hidden, nn, edge_nn = edge_conv_stacks(
             in_channels, out_channels, edge_dim, hidden_channels, edge_out_channels, act_last
         )
-        self._setup(nn, edge_nn, in_channels, out_channels, edge_dim, hidden, edge_out_channels,
-                    act_last, aggr)  # fmt: skip
+        self._setup(
+            nn,
+            edge_nn,
+            in_channels,
+            out_channels,
+            edge_dim,
+            hidden,
+            edge_out_channels,
+            act_last,
+            aggr,
+        )
         self.reset_parameters()
 
     @classmethod
@@ -101,9 +110,17 @@ class DenseEdgeConvE(torch.nn.Module):
         one set of parameters for both paths)."""
         dense = cls.__new__(cls)
         torch.nn.Module.__init__(dense)
-        dense._setup(conv.nn, conv.edge_nn, conv.in_channels, conv.out_channels,
-                     conv.edge_dim, conv.hidden_channels, conv.edge_out_channels,
-                     conv.act_last, str(conv.aggr))  # fmt: skip
+        dense._setup(
+            conv.nn,
+            conv.edge_nn,
+            conv.in_channels,
+            conv.out_channels,
+            conv.edge_dim,
+            conv.hidden_channels,
+            conv.edge_out_channels,
+            conv.act_last,
+            str(conv.aggr),
+        )
         return dense
 
     def _setup(

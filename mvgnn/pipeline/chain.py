@@ -237,8 +237,12 @@ class PosePipeline:
     def modules(self) -> list:
         """The pipeline's networks (``torch.nn.Module``): matcher, refiner, the estimator's
         module where it has one (the volumetric estimator), PRG."""
-        owners = (self.matcher, self.refiner, getattr(self.estimator, "__self__", self.estimator),
-                  self.prg)  # fmt: skip
+        owners = (
+            self.matcher,
+            self.refiner,
+            getattr(self.estimator, "__self__", self.estimator),
+            self.prg,
+        )
         return [m for m in owners if isinstance(m, torch.nn.Module)]
 
     def to(self, device) -> PosePipeline:

@@ -19,10 +19,20 @@ DEFAULT_PIPELINE = "default"
 #: mvgnn-eval, mvgnn-infer, mvgnn-demo and mvgnn-bench; the ``pipeline`` config group sets
 #: them together). ``torch_threads`` is the apps' own key (one thread: their default).
 PIPELINE_KEYS = (
-    "matcher", "mmg_checkpoint", "threshold", "refiner", "refiner_checkpoint", "search",
-    "estimator", "prg_checkpoint", "person_threshold", "device", "compile", "checkpoints",
+    "matcher",
+    "mmg_checkpoint",
+    "threshold",
+    "refiner",
+    "refiner_checkpoint",
+    "search",
+    "estimator",
+    "prg_checkpoint",
+    "person_threshold",
+    "device",
+    "compile",
+    "checkpoints",
     "torch_threads",
-)  # fmt: skip
+)
 
 #: The refiner classes by name (``refiner``).
 REFINERS = {

@@ -75,20 +75,29 @@ class ValidationScenes:
         """The scenes ``datamodule.validation_scenes(num_scenes)`` makes: its rig, capture
         space, validation seed, and its own sampler and noise model where it has them."""
         return cls(
-            datamodule.rig.cameras, datamodule.space_center, datamodule.space_size,
-            tuple(datamodule.view_names), num_scenes,
+            datamodule.rig.cameras,
+            datamodule.space_center,
+            datamodule.space_size,
+            tuple(datamodule.view_names),
+            num_scenes,
             getattr(datamodule, "seeds", {}).get("val", 1),
-            getattr(datamodule, "sampler", None), getattr(datamodule, "noise_model", None),
-        )  # fmt: skip
+            getattr(datamodule, "sampler", None),
+            getattr(datamodule, "noise_model", None),
+        )
 
     def __call__(self) -> list[Frame]:
         from mvgnn.data.synthetic import validation_scenes
 
         return validation_scenes(
-            self.cameras, self.space_center, self.space_size, num_scenes=self.num_scenes,
-            seed=self.seed, view_names=self.view_names, sampler=self.sampler,
+            self.cameras,
+            self.space_center,
+            self.space_size,
+            num_scenes=self.num_scenes,
+            seed=self.seed,
+            view_names=self.view_names,
+            sampler=self.sampler,
             noise_model=self.noise_model,
-        )  # fmt: skip
+        )
 
     def fingerprint(self) -> dict:
         """Everything the scenes depend on, as plain values (tensors by their digests)."""
@@ -198,8 +207,11 @@ def _read_threshold(entry: Path) -> float | None:
     except (FileNotFoundError, NotADirectoryError):  # not cached yet (the write says why)
         return None
     except OSError as error:
-        warnings.warn(f"threshold cache: {entry} unreadable ({error}); choosing again",
-                      RuntimeWarning, stacklevel=4)  # fmt: skip
+        warnings.warn(
+            f"threshold cache: {entry} unreadable ({error}); choosing again",
+            RuntimeWarning,
+            stacklevel=4,
+        )
         return None
     try:
         value = json.loads(text)["threshold"]
@@ -207,8 +219,11 @@ def _read_threshold(entry: Path) -> float | None:
             raise ValueError(f"threshold {value!r} is not of the grid")
         return float(value)
     except (ValueError, KeyError, TypeError) as error:
-        warnings.warn(f"threshold cache: {entry} is corrupt ({error}); choosing again and "
-                      "rewriting it", RuntimeWarning, stacklevel=4)  # fmt: skip
+        warnings.warn(
+            f"threshold cache: {entry} is corrupt ({error}); choosing again and rewriting it",
+            RuntimeWarning,
+            stacklevel=4,
+        )
         return None
 
 
@@ -228,8 +243,12 @@ def _write_threshold(entry: Path, value: float, summary: dict) -> None:
                 os.unlink(temporary)
             raise
     except OSError as error:
-        warnings.warn(f"threshold cache: cannot write {entry} ({error}); set {CACHE_ENV} to a "
-                      f"writable folder or to off", RuntimeWarning, stacklevel=4)  # fmt: skip
+        warnings.warn(
+            f"threshold cache: cannot write {entry} ({error}); set {CACHE_ENV} to a "
+            f"writable folder or to off",
+            RuntimeWarning,
+            stacklevel=4,
+        )
 
 
 def choose_threshold(matcher, scenes: Callable[[], Sequence[Frame]], checkpoint: str | None):

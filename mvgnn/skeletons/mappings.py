@@ -354,10 +354,13 @@ def _register_canonical(source, shoulders, head, hips, note):
     skel = get_skeleton(source)
     _register(f"{source}_to_canonical15", source, "canonical15", note=note)(
         _to_canonical(
-            source, skel.indices(shoulders), skel.indices(head), skel.indices(hips),
+            source,
+            skel.indices(shoulders),
+            skel.indices(head),
+            skel.indices(hips),
             _CANONICAL_LIMBS,
         )
-    )  # fmt: skip
+    )
 
 
 _SHOULDERS = ("left_shoulder", "right_shoulder")

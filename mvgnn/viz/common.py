@@ -18,9 +18,17 @@ __all__ = ["PERSON_COLOURS", "TRUTH_COLOUR", "person_colour"]
 #: matplotlib's qualitative ``tab10`` colours, written out so that no matplotlib import is
 #: needed to name them; person ``k`` gets ``PERSON_COLOURS[k % 10]``.
 PERSON_COLOURS: tuple[str, ...] = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
-)  # fmt: skip
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+)
 TRUTH_COLOUR = "#000000"
 
 _DPI = 100

@@ -24,13 +24,26 @@ def plot_found(stem, frame, found, *, truth=None, evidence="candidates", title=N
     else:
         truth, truth_joints = (None if truth is False else truth), None
     scene = plot_scene(
-        f"{stem}_scene.png", frame.cameras, found.poses, found.joints, truth=truth,
-        truth_joints=truth_joints, scores=found.scores, space_center=frame.space_center,
-        space_size=frame.space_size, camera_names=frame.view_names, title=title,
-    )  # fmt: skip
-    views = plot_views(
-        f"{stem}_views.png", frame, found.poses, found.joints,
-        truth=False if truth is None else truth, truth_joints=truth_joints, evidence=evidence,
+        f"{stem}_scene.png",
+        frame.cameras,
+        found.poses,
+        found.joints,
+        truth=truth,
+        truth_joints=truth_joints,
+        scores=found.scores,
+        space_center=frame.space_center,
+        space_size=frame.space_size,
+        camera_names=frame.view_names,
         title=title,
-    )  # fmt: skip
+    )
+    views = plot_views(
+        f"{stem}_views.png",
+        frame,
+        found.poses,
+        found.joints,
+        truth=False if truth is None else truth,
+        truth_joints=truth_joints,
+        evidence=evidence,
+        title=title,
+    )
     return scene, views

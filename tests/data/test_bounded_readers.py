@@ -1,4 +1,4 @@
-"""A user's file can neither hang a reader nor exhaust its memory (issue 22).
+"""A user's file can neither hang a reader nor exhaust its memory.
 
 Every reader opens files through :mod:`mvgnn.data.readers._common`: regular files only (a
 FIFO, a device, a folder refused by name, never opened), a size limit per kind of file, JSON

@@ -20,8 +20,8 @@ from mvgnn.data.heatmaps.candidates import (
 )
 
 # ... and of the [V, 16 Kmax, chunk] exponents of an analytic sample: 2 MB, so that the
-# product and the max over candidates that reads it stay in cache (1.2-1.4x faster CRG
-# than 64 MB chunks, round-robin on this 2-core machine).
+# product and the max over candidates that reads it stay in cache (64 MB chunks measured
+# slower, round-robin on a 2-core machine).
 _SAMPLE_CHUNK_ELEMENTS = 1 << 18
 
 #: The most candidates of one (view, channel) that :meth:`AnalyticHeatmaps.sample_reads`
@@ -90,9 +90,8 @@ class AnalyticHeatmaps:
     The product runs in ``dtype``. Its terms are ``|u|^2 / (2 sigma^2)`` large and cancel, so
     pixels are taken relative to the centre of their image: inside a 1920 x 1080 image,
     float32 keeps a feature to 1.4e-3 of its value at sigma = 8.5 px and to 4e-4 (median
-    3e-5) at the models' 17 px (``tests/data/test_heatmaps.py``), and runs the product
-    3.6-7x faster than float64 on this CPU (a float64 ``bmm`` with an inner dimension of 4
-    takes no fast path).
+    3e-5) at the models' 17 px (``tests/data/test_heatmaps.py``), and runs the product on
+    the fast path (a float64 ``bmm`` with an inner dimension of 4 takes none).
 
     Args:
         evidence: canonical15 evidence of ``V`` views.
@@ -180,9 +179,9 @@ class AnalyticHeatmaps:
         ``torch.compile`` kernel of the exponents ``log s - |u - p|^2 / (2 sigma^2)`` with
         the max over the padded candidate slots unrolled: element-wise work that inductor
         fuses with the ``exp`` and the transpose into the query layout, where the eager
-        path writes and re-reads ``[V, 16 Kmax, N]`` products (2.2x faster at 486 queries
-        of 18 reads, measured). Its exponents do not cancel (no lifted terms), so it is
-        closer to the float64 values than the eager float32 path.
+        path writes and re-reads ``[V, 16 Kmax, N]`` products (the compiled chain's times:
+        ``experiments/results/bench.md``). Its exponents do not cancel (no lifted terms), so
+        it is closer to the float64 values than the eager float32 path.
         """
         if pixels.dim() != 4 or pixels.shape[0] != self.num_views or pixels.shape[-1] != 2:
             raise ValueError(
@@ -195,7 +194,7 @@ class AnalyticHeatmaps:
             and pixels.dtype == torch.float32
             and self.max_candidates <= COMPILED_MAX_CANDIDATES
         ):
-            # Contiguous coordinates: strided ones made the kernel 5x slower (measured).
+            # Contiguous coordinates: the kernel's loads vectorise only over those.
             qx, qy = (c.contiguous() for c in pixels.reshape(v, q * r, 2).unbind(-1))
             size = self.image_size.to(device=pixels.device, dtype=pixels.dtype)
             tables = [t.to(pixels.device) for t in self._slot_tables()]

@@ -27,8 +27,8 @@ VOXELPOSE_SIGMA_PX = 12.0 * math.sqrt(2.0)
 VOXELPOSE_EXTENT_PX = 384.0
 #: A Gaussian is cut to 0 where its exponent falls below -EXPONENT_CUTOFF (exp(-30) = 9e-14,
 #: at 7.7 sigma): far below any feature's resolution, and it keeps ``exp`` off its
-#: underflow path, which is ~50x slower on CPUs (the bulk of the query-candidate pairs of a
-#: frame lie there). Rendering cuts each axis' factor, the analytic path the sum, so the
+#: underflow path, slow on CPUs (the bulk of the query-candidate pairs of a frame lie
+#: there). Rendering cuts each axis' factor, the analytic path the sum, so the
 #: two supports differ (square vs disc) by values under exp(-30).
 EXPONENT_CUTOFF = 30.0
 
@@ -42,9 +42,9 @@ def cut_exp(exponent: Tensor, *, inplace: bool = False) -> Tensor:
     """``exp(exponent)``, 0 where ``exponent < -EXPONENT_CUTOFF`` (and within 1e-3 above it).
 
     Clamped to the cut, exponentiated, then thresholded at its value: ``exp`` never sees the
-    exponents far below the cut (its underflow path, ~50x slower) nor ``-inf`` (slow too),
-    and no boolean mask is built (a ``torch.where`` over one cost 4x the ``exp`` of a CRG
-    frame's heatmap sample here). Differentiable; ``inplace`` overwrites ``exponent``.
+    exponents far below the cut (its slow underflow path) nor ``-inf`` (slow too), and no
+    boolean mask is built (a ``torch.where`` over one would cost more than the ``exp``
+    itself). Differentiable; ``inplace`` overwrites ``exponent``.
     """
     if inplace:
         return F.threshold_(exponent.clamp_(min=-EXPONENT_CUTOFF).exp_(), _CUT_VALUE, 0.0)

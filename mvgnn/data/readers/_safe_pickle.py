@@ -332,8 +332,18 @@ def safe_load(file: io.BufferedIOBase, source: str):
         return value
     except _Refused as err:
         raise ReaderError(f"{source}: {err}") from None
-    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError,
-            IndexError, KeyError, MemoryError, struct.error, RecursionError) as err:  # fmt: skip
+    except (
+        pickle.UnpicklingError,
+        EOFError,
+        ValueError,
+        TypeError,
+        AttributeError,
+        IndexError,
+        KeyError,
+        MemoryError,
+        struct.error,
+        RecursionError,
+    ) as err:
         raise ReaderError(
             f"{source}: not a readable pickle ({type(err).__name__}: {err}); truncated file?"
         ) from None

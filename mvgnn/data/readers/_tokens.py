@@ -1,8 +1,8 @@
 """A stream of the whitespace-separated numbers of a text file, read all at once.
 
 The 4D-Association text formats are streams of numbers whose line breaks carry no meaning
-(C++ ``>>`` reads them). Converting every token with numpy in one call and walking an index
-is ~50x faster than parsing line by line; the line of a token is only worked out when an
+(C++ ``>>`` reads them). Every token is converted with numpy in one call and read by an
+index, rather than line by line in Python; the line of a token is only worked out when an
 error needs it.
 """
 

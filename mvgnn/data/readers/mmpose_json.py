@@ -290,10 +290,16 @@ def _parsed(instances, prefix: str, choice: SkeletonChoice, max_score: float):
 # --- images -----------------------------------------------------------------------------------
 def _open_images(folder: Path, skeleton, views, max_score: float) -> DetectionStream:
     return camera_files_stream(
-        folder, views, _SUFFIX, "expected one MMPose prediction file per image", skeleton,
-        _first_image_count, MMPOSE_JOINTS, "keypoints",
+        folder,
+        views,
+        _SUFFIX,
+        "expected one MMPose prediction file per image",
+        skeleton,
+        _first_image_count,
+        MMPOSE_JOINTS,
+        "keypoints",
         lambda path, choice: read_image_predictions(path, choice, max_score),
-    )  # fmt: skip
+    )
 
 
 def _first_image_count(path: Path) -> int | None:

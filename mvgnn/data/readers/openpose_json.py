@@ -100,10 +100,16 @@ def open_openpose_folder(
             f"OpenPose's {_GLOB} files"
         )
     return camera_files_stream(
-        folder, views, OPENPOSE_SUFFIX, "expected one per frame (OpenPose --write_json output)",
-        skeleton, _first_count, OPENPOSE_VALUES, "values",
+        folder,
+        views,
+        OPENPOSE_SUFFIX,
+        "expected one per frame (OpenPose --write_json output)",
+        skeleton,
+        _first_count,
+        OPENPOSE_VALUES,
+        "values",
         lambda path, choice: read_openpose_file(path, choice, max_score),
-    )  # fmt: skip
+    )
 
 
 def load_json(path: Path):
@@ -231,9 +237,11 @@ def write_openpose_folder(
                 }
                 if view in frame.candidates:
                     entry["part_candidates"] = [
-                        {str(j): np.asarray(c).reshape(-1).tolist()
-                         for j, c in enumerate(frame.candidates[view])}
-                    ]  # fmt: skip
+                        {
+                            str(j): np.asarray(c).reshape(-1).tolist()
+                            for j, c in enumerate(frame.candidates[view])
+                        }
+                    ]
                 name = f"{prefix}_{frame.number:012d}{OPENPOSE_SUFFIX}"
                 (staging / view / name).write_text(json.dumps(entry), encoding="utf-8")
         staging.rename(folder)

@@ -35,8 +35,9 @@ def _corner_radius(camera: Camera) -> float | None:
     K = camera.K.detach().cpu().double()
     fx, skew, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
     right, bottom = width - 1, height - 1
-    corners = torch.tensor([[0.0, 0.0], [right, 0.0], [0.0, bottom], [right, bottom]],
-                           dtype=torch.float64)  # fmt: skip
+    corners = torch.tensor(
+        [[0.0, 0.0], [right, 0.0], [0.0, bottom], [right, bottom]], dtype=torch.float64
+    )
     y = (corners[:, 1] - cy) / fy
     x = (corners[:, 0] - cx - skew * y) / fx
     return float(torch.sqrt(x * x + y * y).max())
@@ -155,8 +156,10 @@ def camera_warnings(cameras: Camera, names: Sequence[str], *, source: str = "rig
 
 
 def _box_points(center: np.ndarray, size: np.ndarray) -> np.ndarray:
-    axes = [np.linspace(c - s / 2, c + s / 2, n) for c, s, n in zip(center, size, BOX_SAMPLES,
-                                                                      strict=True)]  # fmt: skip
+    axes = [
+        np.linspace(c - s / 2, c + s / 2, n)
+        for c, s, n in zip(center, size, BOX_SAMPLES, strict=True)
+    ]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
@@ -205,10 +208,10 @@ def unseen_space_warnings(
     blind = [v for v in range(len(names)) if not _sees(cameras[v], points)]
     box = (
         f"the capture space derived from the cameras (centre {_numbers(center)}, size "
-        f"{_numbers(size)} mm)" if derived
-        else f"the capture space ({keys[0]} = {_numbers(center)}, {keys[1]} = "
         f"{_numbers(size)} mm)"
-    )  # fmt: skip
+        if derived
+        else f"the capture space ({keys[0]} = {_numbers(center)}, {keys[1]} = {_numbers(size)} mm)"
+    )
     if blind and len(blind) == len(names):
         centres = _centres(cameras)
         gap = np.linalg.norm(np.maximum(np.abs(centres - center) - size / 2, 0.0), axis=-1)

@@ -82,6 +82,13 @@ def check_rig(
             size = derived_size
             out += check_space(size, where=where, keys=keys, derived=True)
     if center is not None and size is not None:
-        out += unseen_space_warnings(cameras, names, center, size, source=source, keys=keys,
-                                     derived=derived and space_center is None)  # fmt: skip
+        out += unseen_space_warnings(
+            cameras,
+            names,
+            center,
+            size,
+            source=source,
+            keys=keys,
+            derived=derived and space_center is None,
+        )
     return RigCheck(cameras, scale, center, size, out)

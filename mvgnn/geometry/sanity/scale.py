@@ -47,10 +47,14 @@ def rig_units(
     if 2 * members[best] <= count or spread < MIN_SPAN:
         return 1.0, None
     t = cameras.t.detach().cpu().double().reshape(-1, 3).norm(dim=-1).numpy()
-    which = f"all {count} cameras" if len(group) == count else (
-        f"{len(group)} of the {count} cameras"
-        + ("" if names is None else f" ({', '.join(repr(names[i]) for i in group)})")
-    )  # fmt: skip
+    which = (
+        f"all {count} cameras"
+        if len(group) == count
+        else (
+            f"{len(group)} of the {count} cameras"
+            + ("" if names is None else f" ({', '.join(repr(names[i]) for i in group)})")
+        )
+    )
     return 1000.0, (
         f"{source}: the camera centres lie within {spread:.3g} units of each other ({which}; "
         f"|t| {t.min():.3g} to {t.max():.3g}): a rig in metres, not millimetres (in mm its "
@@ -63,8 +67,9 @@ def in_millimetres(cameras: Camera, scale: float) -> Camera:
     """``cameras`` with ``t`` multiplied by ``scale`` (mm per unit); the same object at 1."""
     if scale == 1.0:
         return cameras
-    return Camera(cameras.K, cameras.R, cameras.t * scale, cameras.dist, cameras.image_size,
-                  name=cameras.name)  # fmt: skip
+    return Camera(
+        cameras.K, cameras.R, cameras.t * scale, cameras.dist, cameras.image_size, name=cameras.name
+    )
 
 
 def check_space(
@@ -85,8 +90,9 @@ def check_space(
     size = np.asarray(torch.as_tensor(size, dtype=torch.float64).reshape(3))
     label = (
         f"the capture space derived from the cameras (size {_numbers(size)} mm)"
-        if derived else f"{keys[1]} = {_numbers(size)} mm"
-    )  # fmt: skip
+        if derived
+        else f"{keys[1]} = {_numbers(size)} mm"
+    )
     largest = float(size.max())
     if derived and float(size[:2].max()) < MIN_SPACE_MM:
         raise RigScaleError(
@@ -122,8 +128,9 @@ def _space_in_metres(center, size, scale, *, where, keys):
     elif center is None or float(center.abs().max()) > METRES_SPAN:
         return None
     prefix = f"{where}: " if where else ""
-    given = [(key, value) for key, value in zip(keys, (center, size), strict=True)
-             if value is not None]  # fmt: skip
+    given = [
+        (key, value) for key, value in zip(keys, (center, size), strict=True) if value is not None
+    ]
     before = ", ".join(f"{key} = {_numbers(value)}" for key, value in given)
     after = ", ".join(f"{key} = {_numbers(value * scale)}" for key, value in given)
     return (

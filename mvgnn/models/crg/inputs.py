@@ -54,9 +54,12 @@ def query_batch(
     """
     points = torch.as_tensor(points, dtype=frame.cameras.dtype).reshape(-1, 3)
     graphs = query_graphs(
-        points, frame.cameras, space_center=frame.space_center, space_size=frame.space_size,
+        points,
+        frame.cameras,
+        space_center=frame.space_center,
+        space_size=frame.space_size,
         edges=edges,
-    )  # fmt: skip
+    )
     x, _, score, _ = query_tensors(frame, points, offsets, source, body_offsets)
     graphs.x = x.reshape(graphs.num_nodes, x.shape[-1])
     graphs.score = score.reshape(graphs.num_nodes, 1)

@@ -176,7 +176,8 @@ class CRGNet(nn.Module):
         for conv, skip in zip(self.dense_convs, self.skips, strict=True):
             h = skip(h) + conv(h, mask=mask)
         seen = mask.any(dim=1)
-        # -inf added at the unseen views (exact for finite rows, ~10x faster than masked_fill).
+        # -inf added at the unseen views: exact for finite rows, and one fused add where
+        # masked_fill would allocate and write a copy of h.
         unseen = torch.zeros_like(mask, dtype=h.dtype).masked_fill_(~mask, -math.inf)
         pooled = (h + unseen[..., None]).amax(dim=1)
         pooled = torch.where(seen[:, None], pooled, torch.zeros_like(pooled))

@@ -23,7 +23,7 @@ joints of a person centre:
   computation.
 
 :func:`complete_poses` fills the joints an estimator did not find, for scorers that need
-complete poses. The volumetric regressor and the heatmap-fusion estimator of issue 6 join
+complete poses. The volumetric regressor and the heatmap-fusion estimator join
 this modu
 
 The package's modules: :mod:`~mvgnn.models.initial_pose.records` (:class:`InitialPoses`,

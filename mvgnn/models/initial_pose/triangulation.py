@@ -101,10 +101,13 @@ class TriangulationPoseEstimator:
         inlier_mm: float = 100.0,
     ):
         lengths = {
-            "radius_mm": radius_mm, "threshold_px": threshold_px, "reach_mm": reach_mm,
-            "centre_match_mm": centre_match_mm, "pose_match_mm": pose_match_mm,
+            "radius_mm": radius_mm,
+            "threshold_px": threshold_px,
+            "reach_mm": reach_mm,
+            "centre_match_mm": centre_match_mm,
+            "pose_match_mm": pose_match_mm,
             "inlier_mm": inlier_mm,
-        }  # fmt: skip
+        }
         bad = {k: v for k, v in lengths.items() if not v > 0}
         if bad:
             raise ValueError(f"TriangulationPoseEstimator: {bad} must be positive")
@@ -316,8 +319,9 @@ class TriangulationPoseEstimator:
         # Second match: 2D people against the first poses' projections.
         flat = poses.reshape(-1, 3)
         finite = torch.isfinite(flat).all(-1)
-        joint_px, joint_depth = project(torch.where(finite[:, None], flat, 0.0), cams,
-                                        return_depth=True)  # fmt: skip
+        joint_px, joint_depth = project(
+            torch.where(finite[:, None], flat, 0.0), cams, return_depth=True
+        )
         joint_px = joint_px.view(num_views, num_people, num_joints, 2)[people.view]
         joint_depth = joint_depth.view(num_views, num_people, num_joints)[people.view]
         # [N, P, J]: each 2D person's joints against each pose's projection, in mm.

@@ -18,19 +18,36 @@ import importlib
 
 _ROOMS = {
     "lattice": (
-        "MAX_SEARCH_LEVELS", "ball_lattice", "ball_lattice_size", "cube_lattice", "nms_3d",
-        "search_level_count", "search_levels",
+        "MAX_SEARCH_LEVELS",
+        "ball_lattice",
+        "ball_lattice_size",
+        "cube_lattice",
+        "nms_3d",
+        "search_level_count",
+        "search_levels",
     ),
     "searches": (
-        "Scorer", "SearchResult", "coarse_to_fine_search", "cube_search", "ray_pair_seeds",
-        "ray_points", "weighted_mean_refinement",
+        "Scorer",
+        "SearchResult",
+        "coarse_to_fine_search",
+        "cube_search",
+        "ray_pair_seeds",
+        "ray_points",
+        "weighted_mean_refinement",
     ),
     "settings": (
-        "MAX_QUERIES_PER_PROPOSAL", "MEAN_CANDIDATE_FRACTION", "RAY_LENGTH_MM",
-        "SEARCH_DEFAULTS", "SEARCH_MODES", "SEED_RAYS", "SearchSettings",
-        "check_search_settings", "check_search_size", "register_configs",
+        "MAX_QUERIES_PER_PROPOSAL",
+        "MEAN_CANDIDATE_FRACTION",
+        "RAY_LENGTH_MM",
+        "SEARCH_DEFAULTS",
+        "SEARCH_MODES",
+        "SEED_RAYS",
+        "SearchSettings",
+        "check_search_settings",
+        "check_search_size",
+        "register_configs",
     ),
-}  # fmt: skip
+}
 _ROOM_OF = {name: room for room, names in _ROOMS.items() for name in names}
 
 __all__ = sorted(_ROOM_OF)

@@ -178,7 +178,7 @@ def nms_3d(centres: Tensor, scores: Tensor, distance: float) -> Tensor:
     ordered = centres[order].detach().double()
     close = (torch.cdist(ordered, ordered) <= distance).cpu().numpy()
     # M is the number of proposals and seeds (tens per frame): the greedy pass is a short loop,
-    # over numpy rows (a torch op per step cost ~0.5 ms a CRG frame at 4 people, seeded).
+    # over numpy rows, where a torch op per step would cost its dispatch overhead M times.
     alive = np.ones(order.numel(), dtype=bool)
     kept = []
     for i in range(order.numel()):

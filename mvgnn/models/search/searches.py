@@ -159,8 +159,9 @@ def coarse_to_fine_search(
         elif seeds.shape[0]:
             seed_scores = _score(scorer, seeds, func)
             queries += seeds.shape[0]
-            centres = torch.cat([centres, _kept_seeds(seeds, seed_scores, seed_threshold,
-                                                      nms_distance)[0]])  # fmt: skip
+            centres = torch.cat(
+                [centres, _kept_seeds(seeds, seed_scores, seed_threshold, nms_distance)[0]]
+            )
     scores = centres.new_zeros(centres.shape[0])
     if centres.shape[0] == 0 and pending is None:
         return SearchResult(centres.reshape(0, 3), scores, queries)
@@ -237,9 +238,8 @@ def ray_pair_seeds(
     center = torch.as_tensor(space_center, dtype=origins.dtype, device=origins.device)
     half = torch.as_tensor(space_size, dtype=origins.dtype, device=origins.device) / 2
     keep = (
-        ~parallel & (t > 0) & (u > 0) & (gap < max_gap)
-        & ((mid - center).abs() <= half).all(dim=-1)
-    )  # fmt: skip
+        ~parallel & (t > 0) & (u > 0) & (gap < max_gap) & ((mid - center).abs() <= half).all(dim=-1)
+    )
     return mid[keep][torch.sort(gap[keep], stable=True).indices]
 
 
@@ -313,9 +313,12 @@ def cube_search(
     queries = 0
     if ray_origins is not None and ray_directions is not None and ray_origins.shape[0] > 0:
         points, ray = ray_points(
-            ray_origins.to(centres), ray_directions.to(centres), space_center, space_size,
+            ray_origins.to(centres),
+            ray_directions.to(centres),
+            space_center,
+            space_size,
             ray_step,
-        )  # fmt: skip
+        )
         if points.shape[0] > 0:
             scores = _score(scorer, points, func)
             queries += points.shape[0]
@@ -359,8 +362,9 @@ def weighted_mean_refinement(
     """
     func = "weighted_mean_refinement"
     if not (radius > 0 and step > 0 and power > 0):
-        raise ValueError(f"{func}: need radius, step > 0 mm and power > 0, got {radius}, {step}, "
-                         f"{power}")  # fmt: skip
+        raise ValueError(
+            f"{func}: need radius, step > 0 mm and power > 0, got {radius}, {step}, {power}"
+        )
     centres = _check_points(result.centres, "centres", func)
     if centres.shape[0] == 0:
         return result

@@ -83,9 +83,9 @@ class SearchSettings:
     nms_distance: float = _setting(300.0, "mm between refined centres of one person")
     score_threshold: float = _setting(0.5, "a centre is kept at this confidence")
     pair_seed_gap: float = _setting(
-        0.0, "mm; > 0: also seed where two candidates' rays pass this close (0: off; not in "
-        "the paper)"
-    )  # fmt: skip
+        0.0,
+        "mm; > 0: also seed where two candidates' rays pass this close (0: off; not in the paper)",
+    )
     pair_seed_threshold: float = _setting(0.3, "a seed becomes a proposal at this confidence")
     pair_seed_rays: str = _setting(
         "unmatched", "unmatched: the candidates the matcher left alone | all"
@@ -94,9 +94,10 @@ class SearchSettings:
         True, "false: the seeds kept skip the search levels (one scorer call fewer)"
     )
     mean_radius: float = _setting(
-        0.0, "mm; > 0: each centre moves to the confidence-weighted mean of a ball of this "
-        "radius around it (not in the paper)"
-    )  # fmt: skip
+        0.0,
+        "mm; > 0: each centre moves to the confidence-weighted mean of a ball of this "
+        "radius around it (not in the paper)",
+    )
     mean_step: float = _setting(100.0, "mm, that ball's lattice step")
     mean_power: float = _setting(3.0, "weights confidence ** power")
 
@@ -159,27 +160,50 @@ class SearchSettings:
                 ray_origin, ray_direction = all_rays
             if s.pair_seed_gap > 0 and ray_origin is not None and ray_direction is not None:
                 seeds = ray_pair_seeds(
-                    ray_origin.to(proposals), ray_direction.to(proposals), space_center,
-                    space_size, s.pair_seed_gap,
-                )  # fmt: skip
+                    ray_origin.to(proposals),
+                    ray_direction.to(proposals),
+                    space_center,
+                    space_size,
+                    s.pair_seed_gap,
+                )
             found = coarse_to_fine_search(
-                scorer, proposals, r0=s.r0, tau0=s.tau0, radius_factor=s.radius_factor,
-                step_factor=s.step_factor, eps=s.eps, nms_distance=s.nms_distance,
-                score_threshold=threshold, seeds=seeds, seed_threshold=s.pair_seed_threshold,
+                scorer,
+                proposals,
+                r0=s.r0,
+                tau0=s.tau0,
+                radius_factor=s.radius_factor,
+                step_factor=s.step_factor,
+                eps=s.eps,
+                nms_distance=s.nms_distance,
+                score_threshold=threshold,
+                seeds=seeds,
+                seed_threshold=s.pair_seed_threshold,
                 refine_seeds=s.pair_seed_refine,
-            )  # fmt: skip
+            )
         else:
             found = cube_search(
-                scorer, proposals, half_width=s.cube_half_width, points_per_axis=s.cube_points,
-                ray_origins=ray_origin, ray_directions=ray_direction, space_center=space_center,
-                space_size=space_size, ray_step=s.ray_step, nms_distance=s.nms_distance,
+                scorer,
+                proposals,
+                half_width=s.cube_half_width,
+                points_per_axis=s.cube_points,
+                ray_origins=ray_origin,
+                ray_directions=ray_direction,
+                space_center=space_center,
+                space_size=space_size,
+                ray_step=s.ray_step,
+                nms_distance=s.nms_distance,
                 score_threshold=threshold,
-            )  # fmt: skip
+            )
         if s.mean_radius > 0:
             found = weighted_mean_refinement(
-                scorer, found, s.mean_radius, s.mean_step, s.mean_power,
-                nms_distance=s.nms_distance, score_threshold=final_threshold,
-            )  # fmt: skip
+                scorer,
+                found,
+                s.mean_radius,
+                s.mean_step,
+                s.mean_power,
+                nms_distance=s.nms_distance,
+                score_threshold=final_threshold,
+            )
         return found
 
 
@@ -229,15 +253,18 @@ def check_search_settings(settings: Mapping, where: str = "model.search") -> Non
         ("nms_distance", s["nms_distance"] >= 0, ">= 0 mm"),
         ("radius_factor", 0 < s["radius_factor"] <= 1, "in (0, 1]"),
         ("step_factor", 0 < s["step_factor"] < 1, "in (0, 1)"),
-        ("cube_points", s["cube_points"] >= 1 and s["cube_points"] == int(s["cube_points"]),
-         "a whole number >= 1"),
+        (
+            "cube_points",
+            s["cube_points"] >= 1 and s["cube_points"] == int(s["cube_points"]),
+            "a whole number >= 1",
+        ),
         ("score_threshold", 0 <= s["score_threshold"] <= 1, "in [0, 1] (a confidence)"),
         ("pair_seed_gap", s["pair_seed_gap"] >= 0, ">= 0 mm (0: no seeds)"),
         ("pair_seed_threshold", 0 <= s["pair_seed_threshold"] <= 1, "in [0, 1] (a confidence)"),
         ("mean_radius", s["mean_radius"] >= 0, ">= 0 mm (0: no weighted mean)"),
         ("mean_step", s["mean_step"] > 0, "> 0 mm"),
         ("mean_power", s["mean_power"] > 0, "> 0"),
-    ]  # fmt: skip
+    ]
     for key, ok, expected in rules:
         if not ok:
             raise ValueError(f"{where}.{key}: {s[key]:g}, expected {expected}")

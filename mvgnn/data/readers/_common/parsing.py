@@ -102,7 +102,7 @@ def _bounded_yaml_loader():
     from yaml.constructor import SafeConstructor
     from yaml.resolver import Resolver
 
-    try:  # libyaml's parser: its scanner's look-ahead costs ~1000x less than Python's
+    try:  # libyaml's parser: Python's scanner looks ahead character by character
         from yaml.cyaml import CParser
     except ImportError:  # pragma: no cover (a PyYAML built without libyaml)
         CParser = None
@@ -149,9 +149,10 @@ def _bounded_yaml_loader():
                 size = self._anchored.get(id(node))
                 if size is None:  # the anchor is still being composed: a node inside itself
                     raise self._fault(
-                        event, f"the alias *{event.anchor} is inside the node it names "
+                        event,
+                        f"the alias *{event.anchor} is inside the node it names "
                         "(a recursive structure); refused",
-                    )  # fmt: skip
+                    )
                 self._count(size, event)
                 return node
             self._depth += 1

@@ -221,5 +221,6 @@ def camera_files_stream(
     else:
         ordered = {name: list(index[name].values()) for name in names}
         choice = sniff_skeleton(ordered, count_of, table, unit, folder)
-    return DetectionStream(choice.name, names, index, lambda path: read(path, choice),
-                           source=folder)  # fmt: skip
+    return DetectionStream(
+        choice.name, names, index, lambda path: read(path, choice), source=folder
+    )
