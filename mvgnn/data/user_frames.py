@@ -265,6 +265,25 @@ class UserRig:
         )
 
 
+def _read_rig(rig, image_size, dtype) -> tuple[Rig, str]:
+    """The rig (read where it is a file or a shipped name) and how messages name it."""
+    if isinstance(rig, Rig):
+        return rig, "the rig"
+    return read_rig_or_shipped(rig, image_size=image_size, dtype=dtype), str(rig)
+
+
+def _rig_settings(detections, rig_source: str, min_score, space_center, space_size) -> dict:
+    """The keyword arguments of a :class:`UserRig` over ``detections``: the settings, and how
+    its messages name the files (the detections' source and the rig's)."""
+    return {
+        "min_score": min_score,
+        "space_center": space_center,
+        "space_size": space_size,
+        "source": detections.source,
+        "rig_source": rig_source,
+    }
+
+
 class UserFrames(UserRig):
     """A user's sequence as :class:`~mvgnn.data.frame.Frame` s, read one frame at a time as
     it is iterated (a recording of any length holds one frame in memory): the lazy twin of
@@ -297,24 +316,12 @@ class UserFrames(UserRig):
         space_size=None,
         dtype: torch.dtype = torch.float32,
     ):
-        rig_source = "the rig"
-        if not isinstance(rig, Rig):
-            rig_source = str(rig)
-            rig = read_rig_or_shipped(rig, image_size=rig_image_size, dtype=dtype)
         if not isinstance(detections, DetectionStream):
             detections = open_detections(detections, skeleton=skeleton)
         self.detections = detections
-        super().__init__(
-            rig,
-            detections.views,
-            detections.skeleton,
-            min_score=min_score,
-            space_center=space_center,
-            space_size=space_size,
-            source=detections.source,
-            rig_source=rig_source,
-            dtype=dtype,
-        )
+        rig, rig_source = _read_rig(rig, rig_image_size, dtype)
+        settings = _rig_settings(detections, rig_source, min_score, space_center, space_size)
+        super().__init__(rig, detections.views, detections.skeleton, **settings, dtype=dtype)
         for line in detections.report():
             if not line.split(": ", 1)[1].startswith("all "):
                 warnings.warn(
@@ -371,21 +378,9 @@ def load_user_frames(
         )
         out = list(user)
     else:
-        rig_source = "the rig"
-        if not isinstance(rig, Rig):
-            rig_source = str(rig)
-            rig = read_rig_or_shipped(rig, dtype=dtype)
-        user = UserRig(
-            rig,
-            detections.views,
-            detections.skeleton,
-            min_score=min_score,
-            space_center=space_center,
-            space_size=space_size,
-            source=detections.source,
-            rig_source=rig_source,
-            dtype=dtype,
-        )
+        rig, rig_source = _read_rig(rig, None, dtype)
+        settings = _rig_settings(detections, rig_source, min_score, space_center, space_size)
+        user = UserRig(rig, detections.views, detections.skeleton, **settings, dtype=dtype)
         out = [
             user.frame(index, dict(zip(detections.views, people, strict=True)))
             for index, people in zip(detections.indices, detections.frames, strict=True)

@@ -16,51 +16,27 @@ from __future__ import annotations
 
 import importlib
 
-_ROOMS = {
-    "lattice": (
-        "MAX_SEARCH_LEVELS",
-        "ball_lattice",
-        "ball_lattice_size",
-        "cube_lattice",
-        "nms_3d",
-        "search_level_count",
-        "search_levels",
-    ),
-    "searches": (
-        "Scorer",
-        "SearchResult",
-        "coarse_to_fine_search",
-        "cube_search",
-        "ray_pair_seeds",
-        "ray_points",
-        "weighted_mean_refinement",
-    ),
-    "settings": (
-        "MAX_QUERIES_PER_PROPOSAL",
-        "MEAN_CANDIDATE_FRACTION",
-        "RAY_LENGTH_MM",
-        "SEARCH_DEFAULTS",
-        "SEARCH_MODES",
-        "SEED_RAYS",
-        "SearchSettings",
-        "check_search_settings",
-        "check_search_size",
-        "register_configs",
-    ),
-}
-_ROOM_OF = {name: room for room, names in _ROOMS.items() for name in names}
+#: The rooms, in the order a name is looked for: the settings first, which load no torch.
+_ROOMS = ("settings", "lattice", "searches")
 
-__all__ = sorted(_ROOM_OF)
+
+def _room_of(name: str):
+    for room in _ROOMS:
+        module = importlib.import_module(f"{__name__}.{room}")
+        if name in module.__all__:
+            return module
+    return None
 
 
 def __getattr__(name: str):
-    room = _ROOM_OF.get(name)
-    if room is None:
+    module = _room_of(name) if not name.startswith("_") else None
+    if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{room}"), name)
+    value = getattr(module, name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    names = (importlib.import_module(f"{__name__}.{room}").__all__ for room in _ROOMS)
+    return sorted(set(globals()).union(*names))
