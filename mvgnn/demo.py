@@ -48,13 +48,9 @@ def synthetic_demo(num_people: int, noise_px: float, outlier_rate: float, seed: 
     rng = np.random.default_rng(seed)
     center, size = capture_space_from_cameras(rig.cameras)
     sampler = SceneSampler(
-        rig.cameras,
-        space_center=center,
-        space_size=size,
-        min_people=num_people,
-        max_people=num_people,
-        min_distance=1000.0,
-    )
+        rig.cameras, space_center=center, space_size=size, min_people=num_people,
+        max_people=num_people, min_distance=1000.0,
+    )  # fmt: skip
     scene = sampler.sample(rng)  # canonical15 poses from the shipped bank
     to_shelf = get_mapping("canonical15_to_shelf14_4da")
     people = to_shelf(scene.poses.double().numpy())  # [P, 14, 3] mm
@@ -228,12 +224,10 @@ def trained_modules(cfg: DictConfig) -> tuple[dict, str]:
     start = time.perf_counter()
     run = Path(cfg.paths.output_dir) / "train"
     checkpoints, _ = train_stages(
-        list(plan.stages),
-        overrides,
-        str(run),
+        list(plan.stages), overrides, str(run),
         {k: list(v) for k, v in (plan.stage_overrides or {}).items()},
         int(plan.get("stage_jobs") or 1),
-    )
+    )  # fmt: skip
     minutes = (time.perf_counter() - start) / 60
     missing = [stage for stage, path in checkpoints.items() if path is None]
     if missing:

@@ -16,17 +16,11 @@ def scenes_with(rig, people: int, count: int, seed: int, space=None):
 
     center, size = capture_space_from_cameras(rig.cameras) if space is None else space
     sampler = SceneSampler(
-        rig.cameras,
-        space_center=center,
-        space_size=size,
-        min_people=people,
-        max_people=people,
-        near_probability=0.0,
-        tries_per_person=256,
-    )
-    frames = SyntheticFrames(
-        sampler, num_scenes=count, seed=seed, advance_epochs=False, view_names=list(rig.names)
-    )
+        rig.cameras, space_center=center, space_size=size, min_people=people,
+        max_people=people, near_probability=0.0, tries_per_person=256,
+    )  # fmt: skip
+    frames = SyntheticFrames(sampler, num_scenes=count, seed=seed, advance_epochs=False,
+                             view_names=list(rig.names))  # fmt: skip
     return list(frames)
 
 
@@ -57,13 +51,9 @@ class _Stages:
                 pairs, scores, graph.view_index, p.matcher.hparams.threshold
             )
             state["proposals"] = triangulate_clusters(
-                graph.pixel,
-                graph.view_index,
-                labels,
-                frame.cameras,
-                pair_scores=(pairs, scores),
-                weights=graph.score,
-            )
+                graph.pixel, graph.view_index, labels, frame.cameras,
+                pair_scores=(pairs, scores), weights=graph.score,
+            )  # fmt: skip
             state["centres"] = state["proposals"].centres.to(frame.cameras.dtype).reshape(-1, 3)
 
         def crg():
@@ -78,12 +68,9 @@ class _Stages:
         def prg():
             if p.prg is not None:
                 p.prg.refine(
-                    frame,
-                    state["centres"],
-                    state["initial"],
-                    drop_unsure=False,
+                    frame, state["centres"], state["initial"], drop_unsure=False,
                     source=state["source"],
-                )
+                )  # fmt: skip
 
         steps = {
             "evidence": evidence,
@@ -102,6 +89,5 @@ def validation_scenes_of(rig, count: int, seed: int):
     from mvgnn.data.synthetic import capture_space_from_cameras, validation_scenes
 
     center, size = capture_space_from_cameras(rig.cameras)
-    return validation_scenes(
-        rig.cameras, center, size, num_scenes=count, seed=seed, view_names=list(rig.names)
-    )
+    return validation_scenes(rig.cameras, center, size, num_scenes=count, seed=seed,
+                             view_names=list(rig.names))  # fmt: skip

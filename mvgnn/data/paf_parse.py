@@ -29,33 +29,10 @@ NUM_BODY25 = 25
 #: the trunk and the limbs from the neck outwards, then the head, then the two redundant
 #: shoulder-ear links, then the feet).
 PARSE_ORDER: tuple[tuple[int, int], ...] = (
-    (1, 8),
-    (1, 2),
-    (1, 5),
-    (2, 3),
-    (3, 4),
-    (5, 6),
-    (6, 7),
-    (8, 9),
-    (9, 10),
-    (10, 11),
-    (8, 12),
-    (12, 13),
-    (13, 14),
-    (1, 0),
-    (0, 15),
-    (15, 17),
-    (0, 16),
-    (16, 18),
-    (2, 17),
-    (5, 18),
-    (14, 19),
-    (19, 20),
-    (14, 21),
-    (11, 22),
-    (22, 23),
-    (11, 24),
-)
+    (1, 8), (1, 2), (1, 5), (2, 3), (3, 4), (5, 6), (6, 7), (8, 9), (9, 10), (10, 11),
+    (8, 12), (12, 13), (13, 14), (1, 0), (0, 15), (15, 17), (0, 16), (16, 18), (2, 17),
+    (5, 18), (14, 19), (19, 20), (14, 21), (11, 22), (22, 23), (11, 24),
+)  # fmt: skip
 
 _PAF_INDEX = {pair: i for i, pair in enumerate(BODY25_PAF_PAIRS)}
 if sorted(PARSE_ORDER) != sorted(BODY25_PAF_PAIRS):  # pragma: no cover - a typo guard
@@ -195,9 +172,8 @@ def parsed_people(joints: Sequence[np.ndarray], parse: PafParse) -> np.ndarray:
     return people
 
 
-def openpose_frames(
-    views, numbers: Sequence[int], names: Sequence[str], *, part_candidates: bool = False, **options
-):
+def openpose_frames(views, numbers: Sequence[int], names: Sequence[str], *,
+                    part_candidates: bool = False, **options):  # fmt: skip
     """Bottom-up BODY_25 candidates with PAF scores (``views[v][f]``:
     :class:`~mvgnn.data.readers.OpenPoseFrame`, e.g. the Shelf files of 4D-Association)
     turned into what OpenPose's ``--write_json`` would write for them: per frame a

@@ -24,11 +24,8 @@ from mvgnn.skeletons import get_skeleton
 
 __all__ = ["DetectorJoints", "triangulate_detector_joints"]
 
-_LIMBS = tuple(
-    f"{side}_{part}"
-    for side in ("left", "right")
-    for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
-)
+_LIMBS = tuple(f"{side}_{part}" for side in ("left", "right")
+               for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle"))  # fmt: skip
 
 
 class DetectorJoints:
@@ -47,15 +44,8 @@ class DetectorJoints:
             pose is not the person's (two views' detections of someone else that agree).
     """
 
-    def __init__(
-        self,
-        skeleton: str,
-        *,
-        min_score: float = 0.05,
-        match: float = 0.15,
-        threshold_px: float = 20.0,
-        reach_mm: float = 300.0,
-    ):
+    def __init__(self, skeleton: str, *, min_score: float = 0.05, match: float = 0.15,
+                 threshold_px: float = 20.0, reach_mm: float = 300.0):  # fmt: skip
         skel = get_skeleton(skeleton)
         missing = [j for j in _LIMBS if j not in skel.joints]
         if missing:
@@ -107,12 +97,10 @@ class DetectorJoints:
                 pixels[p, v, seen] = detections[d, seen, :2]
                 weights[p, v, seen] = detections[d, seen, 2]
         found = triangulate_robust(
-            torch.as_tensor(pixels, dtype=dtype),
-            cameras.to(dtype)[None],
-            torch.as_tensor(weights, dtype=dtype),
-            torch.as_tensor(weights > 0),
+            torch.as_tensor(pixels, dtype=dtype), cameras.to(dtype)[None],
+            torch.as_tensor(weights, dtype=dtype), torch.as_tensor(weights > 0),
             threshold=self.threshold_px,
-        )
+        )  # fmt: skip
         joints = found.points.numpy()  # [P, J, 3]
         used = found.inliers.numpy()  # [P, V, J]
         count = used.sum(1)

@@ -91,21 +91,10 @@ class TrainingQueries(GraphTransform):
             of them), for a validation that runs the search on it.
     """
 
-    def __init__(
-        self,
-        stage: str,
-        *,
-        offsets: Tensor,
-        body_offsets: Tensor,
-        queries_per_frame: int,
-        positive_fraction: float,
-        positive_sigma: float,
-        target_sigma: float,
-        seed_fraction: float = 0.0,
-        seed_sigma: float = 100.0,
-        seed_gap: float = 150.0,
-        keep_frame: bool = False,
-    ):
+    def __init__(self, stage: str, *, offsets: Tensor, body_offsets: Tensor,
+                 queries_per_frame: int, positive_fraction: float, positive_sigma: float,
+                 target_sigma: float, seed_fraction: float = 0.0, seed_sigma: float = 100.0,
+                 seed_gap: float = 150.0, keep_frame: bool = False):  # fmt: skip
         super().__init__(stage)
         self.offsets, self.body_offsets = offsets.detach().cpu(), body_offsets.detach().cpu()
         self.queries_per_frame, self.positive_fraction = int(queries_per_frame), positive_fraction
@@ -125,17 +114,10 @@ class TrainingQueries(GraphTransform):
                 *candidate_rays(frame), frame.space_center, frame.space_size, self.seed_gap
             )
         points = sample_training_queries(
-            centres,
-            frame.space_center,
-            frame.space_size,
-            self.queries_per_frame,
-            self.positive_fraction,
-            self.positive_sigma,
-            generator,
-            seeds,
-            self.seed_fraction,
+            centres, frame.space_center, frame.space_size, self.queries_per_frame,
+            self.positive_fraction, self.positive_sigma, generator, seeds, self.seed_fraction,
             self.seed_sigma,
-        )
+        )  # fmt: skip
         graphs = query_batch(
             frame, points, self.offsets, edges=False, body_offsets=self.body_offsets
         )
