@@ -331,7 +331,7 @@ def test_dataset_arguments_are_checked(shelf_sampler):
 
 
 def test_ranks_and_workers_take_whole_blocks(shelf_sampler, monkeypatch):
-    import mvgnn.data.synthetic as synthetic
+    import mvgnn.data.synthetic.frames as synthetic
 
     data = SyntheticFrames(shelf_sampler, DetectionNoiseModel(), num_scenes=11, block_size=2)
     assert len(data) == 11

@@ -10,7 +10,7 @@ import torch
 from torch.utils.data import DataLoader, DistributedSampler
 from torch_geometric.data import Batch
 
-import mvgnn.data.synthetic as synthetic
+import mvgnn.data.synthetic.frames as synthetic
 from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.data.transforms import TransformedFrames, sample_generator, sample_seed
 from mvgnn.models.crg import CRGModule
