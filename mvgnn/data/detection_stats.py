@@ -16,16 +16,14 @@ import torch
 from torch import Tensor
 
 from mvgnn.data.frame import Evidence2D
-from mvgnn.data.noise import (
+from mvgnn.data.noise.model import (
     _MIN_DEPTH_MM,
     _SKELETON,
     JOINTS,
     NUM_JOINTS,
     DetectionNoiseModel,
-    _image_mask,
-    _project_np,
-    occlusion_mask,
 )
+from mvgnn.data.noise.occlusion import _image_mask, _project_np, occlusion_mask
 from mvgnn.geometry import Camera
 
 __all__ = ["DEPTH_BINS_MM", "HIGH_SCORE", "DetectionStatistics", "detection_statistics"]
