@@ -1,7 +1,7 @@
 # mvgnn-train: train one module (model=mmg | crg | ...) on a data group (default: synthetic
 # scenes through the Shelf rig). Every group can be swapped on the command line, e.g.
 #   mvgnn-train model=crg data=synthetic_campus trainer.max_epochs=5
-#   mvgnn-train -m model.hidden_channels=32,64        (a multirun sweep)
+#   mvgnn-train -m model.net.hidden_channels=32,64    (a multirun sweep)
 #   mvgnn-train stages=[mmg,crg,prg]                  (all three, one after the other)
 #   mvgnn-train experiment=shipped_modules            (retrain the shipped modules)
 #   mvgnn-train experiment=realtime_modules           (retrain the realtime chains', 2 at once)

@@ -66,13 +66,14 @@ SAFE_GLOBALS: tuple[type, ...] = ()
 #: The checkpoint entry where mvgnn's modules record their class (:func:`record_module`).
 MODULE_KEY = "mvgnn_module"
 
-# The class of a checkpoint saved before MODULE_KEY existed (the shipped ones), told by
-# hyperparameters that only that class takes.
+# The class of a checkpoint saved before MODULE_KEY existed, told by system hyperparameters
+# that only that class takes (the network's settings are in its ``net``, and a CRG and an
+# MLP-Baseline are one class). The shipped checkpoints record their class
+# (experiments/convert_checkpoints.py).
 _HPARAMS_OF = {
     "mvgnn.models.mmg.MMGModule": ("matcher", "symmetric_distance", "balanced_bce"),
-    "mvgnn.models.crg.CRGModule": ("edge_hidden", "score_embed"),
-    "mvgnn.models.mlp_baseline.MLPBaselineModule": ("num_views", "crg"),
-    "mvgnn.models.prg.PRGModule": ("initial_estimator", "skeleton_layers", "joint_embed"),
+    "mvgnn.models.crg.CRGModule": ("queries_per_frame", "positive_sigma"),
+    "mvgnn.models.prg.PRGModule": ("initial_estimator", "confidence_sigma", "offset_scale"),
     "mvgnn.models.volumetric.VolumetricPoseModule": ("cube_size", "softmax_beta"),
     "mvgnn.models.volumetric_detector.VolumetricPersonDetector": ("max_people", "nms_voxels"),
 }

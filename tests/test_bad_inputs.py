@@ -956,9 +956,9 @@ CASES: list[Case] = [
          config_case("train", "data=synthetic_shelf", "data.cameras=[0,9]"),
          run_instantiate_data,
          Raises(InstantiationException, r"rig has no camera 9; it has 5 \(indices 0\.\.4")),
-    Case("views: MLP-Baseline for fewer than 2 views (model.num_views=1)",
+    Case("views: MLP-Baseline for fewer than 2 views (model.net.num_views=1)",
          "hydra compose train + instantiate",
-         config_case("train", "model=mlp_baseline", "model.num_views=1"), run_instantiate_model,
+         config_case("train", "model=mlp_baseline", "model.net.num_views=1"), run_instantiate_model,
          Raises(InstantiationException, r"num_views"),),
     # --- outputs: nothing half-written ----------------------------------------------------
     Case("output: write_rig_yaml of an unreadable rig keeps the old file", "write_rig_yaml",

@@ -30,7 +30,6 @@ from mvgnn.checkpoints import (
     resume_checkpoint,
 )
 from mvgnn.models.crg import CRGModule
-from mvgnn.models.mlp_baseline import MLPBaselineModule
 from mvgnn.models.mmg import MMGModule
 from mvgnn.models.prg import PRGModule
 from mvgnn.models.volumetric import VolumetricPoseModule
@@ -41,7 +40,7 @@ URL_REFUSED = "is a URL; a checkpoint is a local file or a shipped name (shipped
 
 SHIPPED_CLASSES = {
     "mmg": MMGModule, "mmg_long": MMGModule, "crg": CRGModule, "crg_fused": CRGModule,
-    "crg_fused_seeds": CRGModule, "prg": PRGModule, "mlp_baseline": MLPBaselineModule,
+    "crg_fused_seeds": CRGModule, "prg": PRGModule, "mlp_baseline": CRGModule,
     "volumetric": VolumetricPoseModule, "prg_heatmap_fusion": PRGModule,
     "prg_volumetric": PRGModule, "volumetric_detector": VolumetricPersonDetector,
 }  # fmt: skip
@@ -351,14 +350,15 @@ def test_the_recorded_class_wins_over_the_hyperparameters(tmp_path):
     torch.save(checkpoint, tmp_path / "x.ckpt")
     with pytest.raises(ValueError, match=r"x\.ckpt holds an MMGModule, expected a CRGModule$"):
         load_module(tmp_path / "x.ckpt", CRGModule, "refiner_checkpoint")
-    with pytest.raises(ValueError, match=r"^refiner_checkpoint: .*mlp_baseline\.ckpt holds an ML"):
-        build_pipeline({"matcher": "epipolar", "threshold": 0.5, "refiner": "crg",
-                        "refiner_checkpoint": "shipped:mlp_baseline"})  # fmt: skip
+    # The MLP-Baseline is CRG's system with another net: either refiner name loads it.
+    pipeline = build_pipeline({"matcher": "epipolar", "threshold": 0.5, "refiner": "crg",
+                               "refiner_checkpoint": "shipped:mlp_baseline"})  # fmt: skip
+    assert type(pipeline.refiner.net).__name__ == "MLPBaselineNet"
 
 
 def test_weights_that_do_not_fit_name_the_file(tmp_path):
     checkpoint = torch.load(checkpoint_path("prg"), weights_only=True)
-    checkpoint["hyper_parameters"]["hidden_channels"] = 8
+    checkpoint["hyper_parameters"]["net"]["hidden_channels"] = 8
     torch.save(checkpoint, tmp_path / "narrow.ckpt")
     with pytest.raises(ValueError, match=r"prg_checkpoint: .*narrow.ckpt does not fit a PRGModule"):
         load_module(tmp_path / "narrow.ckpt", PRGModule, "prg_checkpoint")
@@ -456,3 +456,90 @@ def test_a_resume_reads_only_weights_and_ends_as_the_uninterrupted_run(trained, 
     assert all(weights_only is True for _, weights_only in calls), calls
     assert resumed == runs["two"][1]  # bit for bit
     assert torch.load(last, weights_only=True)["epoch"] == 1  # it went on in its own folder
+
+
+# --- the shipped checkpoints, converted to injected networks ------------------------------------
+
+# experiments/convert_checkpoints.py's probe (a seeded input through each network) computed
+# with the code the files were saved with, before their conversion: the first three finite
+# outputs and the sum of them all. The script checked the converted modules bit for bit.
+PROBED_BEFORE_CONVERSION = {
+    "crg": ([-59.09126663208008, -44.10111999511719, -58.14956283569336], -289.7614450454712),
+    "crg_fused": ([-17.503355026245117, -21.573041915893555, -8.48595905303955],
+                  -113.5996527671814),
+    "crg_fused_seeds": ([-24.16214370727539, -39.230098724365234, -37.5120964050293],
+                        -285.43502044677734),
+    "mlp_baseline": ([-22.722576141357422, -19.84279441833496, -14.024584770202637],
+                     -92.51931607723236),
+    "mmg": ([-5.981517791748047, -34.19216537475586, -36.907020568847656], -616.6916968673468),
+    "mmg_long": ([-34.43048095703125, -42.246917724609375, -13.274696350097656],
+                 -940.2817039489746),
+    "prg": ([-43.24932861328125, 6.81898307800293, 6.820176124572754], -1108.045945059508),
+    "prg_heatmap_fusion": ([-0.04128918796777725, 0.1435116082429886, 3.165876626968384],
+                           -81.19162216968834),
+    "prg_volumetric": ([0.48642903566360474, 0.7886896729469299, 1.5730451345443726],
+                       -30.40622141957283),
+    "volumetric": ([-1.5479133129119873, -3.5050458908081055, -2.5023486614227295],
+                   6059.2467911219865),
+    "volumetric_detector": ([0.02546619065105915, 0.034711334854364395, 0.035363707691431046],
+                            3.930340099730529),
+}  # fmt: skip
+
+
+def _convert_script():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "convert_checkpoints.py"
+    spec = importlib.util.spec_from_file_location("convert_checkpoints", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_every_shipped_checkpoint_holds_its_net_config_and_loads_with_nothing_passed():
+    from hydra.utils import get_class
+
+    assert sorted(PROBED_BEFORE_CONVERSION) == sorted(SHIPPED_CLASSES)
+    for name, cls in SHIPPED_CLASSES.items():
+        checkpoint = read_checkpoint(f"shipped:{name}", "checkpoint")  # weights_only
+        hparams = checkpoint["hyper_parameters"]
+        assert checkpoint[MODULE_KEY].rsplit(".", 1)[-1] == cls.__name__, name
+        net = hparams["net"]
+        assert set(net) >= {"_target_"} and "hidden_channels" not in hparams, name
+        module = cls.load_from_checkpoint(checkpoint_path(name), weights_only=True)
+        assert isinstance(module.net, get_class(net["_target_"])), name
+        assert sorted(module.state_dict()) == sorted(checkpoint["state_dict"]), name
+
+
+@pytest.mark.parametrize("name", sorted(PROBED_BEFORE_CONVERSION))
+def test_converted_shipped_modules_compute_what_they_did_before(name):
+    script = _convert_script()
+    module = SHIPPED_CLASSES[name].load_from_checkpoint(checkpoint_path(name)).eval()
+    values = script.probe(module)
+    finite = values[torch.isfinite(values)]
+    first, total = PROBED_BEFORE_CONVERSION[name]
+    torch.testing.assert_close(finite[:3], torch.tensor(first), rtol=1e-6, atol=1e-6)
+    assert float(finite.double().sum()) == pytest.approx(total, rel=1e-6, abs=1e-5)
+
+
+def test_the_conversion_moves_the_network_keys_into_net():
+    script = _convert_script()
+    old = {"hidden_channels": 24, "prior_features": False, "camera_features": True,
+           "initial_estimator": {"name": "triangulation"}}  # fmt: skip
+    new = script.converted_hparams("mvgnn.models.prg.PRGModule", old)
+    assert new == {"initial_estimator": {"name": "triangulation"}, "net": {
+        "_target_": "mvgnn.models.prg.PRGNet", "hidden_channels": 24, "prior_embed": 0,
+        "camera_embed": 16}}  # fmt: skip
+    epi = script.converted_hparams("mvgnn.models.mmg.MMGModule", {"matcher": "epipolar"})
+    assert epi == {"matcher": "epipolar", "net": None}
+
+
+def test_a_baseline_matcher_builds_no_network_and_loads_an_old_file_with_one(tmp_path):
+    epi = MMGModule(matcher="epipolar")
+    assert epi.net is None and epi.hparams.net is None and not list(epi.parameters())
+    checkpoint = torch.load(checkpoint_path("mmg"), weights_only=True)
+    checkpoint["hyper_parameters"]["matcher"] = "ground_truth"
+    torch.save(checkpoint, tmp_path / "gt.ckpt")  # a baseline saved with the network's weights
+    with pytest.warns(UserWarning, match="no parameters"):  # Lightning's, for a weightless module
+        oracle = load_module(tmp_path / "gt.ckpt", MMGModule, "mmg_checkpoint")
+    assert oracle.net is None and oracle.hparams.matcher == "ground_truth"

@@ -64,7 +64,7 @@ def test_baseline_matchers_score_and_write_metrics(tmp_path):
 
 
 def test_refiner_with_search_overrides_counts_queries(tmp_path):
-    ckpt = _checkpoint(CRGModule(hidden_channels=8), tmp_path / "crg.ckpt")
+    ckpt = _checkpoint(CRGModule(net={"hidden_channels": 8}), tmp_path / "crg.ckpt")
     base = [*TINY, "matcher=ground_truth", f"refiner_checkpoint={ckpt}"]
     coarse = evaluate(_compose([*base, "search.tau0=300", "search.eps=100"], tmp_path))
     fine = evaluate(_compose([*base, "search.tau0=200", "search.eps=50"], tmp_path))
@@ -74,7 +74,7 @@ def test_refiner_with_search_overrides_counts_queries(tmp_path):
 
 
 def test_poses_with_prg_are_scored_and_written(tmp_path):
-    prg = PRGModule(hidden_channels=8, visual_embed=8, head_hidden=8,
+    prg = PRGModule(net={"hidden_channels": 8, "visual_embed": 8, "head_hidden": 8},
                     initial_estimator={"name": "ground_truth"})  # fmt: skip
     ckpt = _checkpoint(prg, tmp_path / "prg.ckpt")
     overrides = [*TINY, "matcher=ground_truth", f"prg_checkpoint={ckpt}"]
@@ -135,7 +135,7 @@ def test_bad_settings_name_the_key(overrides, message, tmp_path):
 
 
 def test_search_eps_larger_than_tau0_is_refused(tmp_path):
-    ckpt = _checkpoint(CRGModule(hidden_channels=8), tmp_path / "crg.ckpt")
+    ckpt = _checkpoint(CRGModule(net={"hidden_channels": 8}), tmp_path / "crg.ckpt")
     cfg = _compose(
         [*TINY, "matcher=epipolar", f"refiner_checkpoint={ckpt}", "search.eps=400"], tmp_path
     )

@@ -23,7 +23,6 @@ def test_pyproject_lists_every_package_and_maps_conf():
 def test_shipped_checkpoints_load_as_their_modules():
     from mvgnn.assets import SHIPPED_CHECKPOINTS, checkpoint_path
     from mvgnn.models.crg import CRGModule
-    from mvgnn.models.mlp_baseline import MLPBaselineModule
     from mvgnn.models.mmg import MMGModule
     from mvgnn.models.prg import PRGModule
     from mvgnn.models.volumetric import VolumetricPoseModule
@@ -32,7 +31,7 @@ def test_shipped_checkpoints_load_as_their_modules():
     classes = {
         "mmg": MMGModule, "mmg_long": MMGModule, "crg": CRGModule, "crg_fused": CRGModule,
         "crg_fused_seeds": CRGModule,
-        "prg": PRGModule, "mlp_baseline": MLPBaselineModule, "volumetric": VolumetricPoseModule,
+        "prg": PRGModule, "mlp_baseline": CRGModule, "volumetric": VolumetricPoseModule,
         "prg_heatmap_fusion": PRGModule, "prg_volumetric": PRGModule,
         "volumetric_detector": VolumetricPersonDetector,
     }  # fmt: skip

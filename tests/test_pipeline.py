@@ -19,8 +19,8 @@ from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
-SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=16,
-             visual_embed=16, head_hidden=16)  # fmt: skip
+SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4,
+             net={"hidden_channels": 16, "visual_embed": 16, "head_hidden": 16})  # fmt: skip
 
 
 @pytest.fixture(autouse=True)
@@ -685,7 +685,7 @@ def test_every_stage_of_the_chain_maps_by_its_model_config(tmp_path):
         "estimator": {"name": "volumetric", "checkpoint": entries["volumetric"]},
     }
     pipeline = build_pipeline({"matcher": "epipolar", "threshold": 0.5, "checkpoints": str(file)})
-    assert type(pipeline.refiner).__name__ == "MLPBaselineModule"
+    assert type(pipeline.refiner.net).__name__ == "MLPBaselineNet"
     assert _same_weights(pipeline.estimator.__self__, "volumetric")
 
 

@@ -56,11 +56,29 @@ def test_train_fast_dev_run_for_every_model(model, tmp_path):
     assert "train/loss" in metrics
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_a_fast_dev_run_checkpoint_loads_with_nothing_passed(model, tmp_path):
+    import torch
+
+    cfg = _compose([f"model={model}", *TINY_DATA])
+    module = instantiate(cfg.model)
+    trainer = L.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False,
+                        enable_model_summary=False, default_root_dir=str(tmp_path))  # fmt: skip
+    trainer.fit(module, datamodule=instantiate(cfg.data))
+    trainer.save_checkpoint(tmp_path / "run.ckpt")
+    hparams = torch.load(tmp_path / "run.ckpt", weights_only=True)["hyper_parameters"]
+    assert hparams["net"] == dict(cfg.model.net)  # the net config, as plain values
+    again = type(module).load_from_checkpoint(tmp_path / "run.ckpt", weights_only=True)
+    assert type(again.net) is type(module.net) and again.hparams.net == hparams["net"]
+    for key, value in module.state_dict().items():
+        assert torch.equal(value, again.state_dict()[key]), key
+
+
 def test_the_checkpoint_and_the_logger_record_the_command_line_values(tmp_path):
     import torch
     import yaml
 
-    overrides = ["model=mmg", "model.optimizer.lr=0.003", "model.hidden_channels=16",
+    overrides = ["model=mmg", "model.optimizer.lr=0.003", "model.net.hidden_channels=16",
                  *TINY_DATA, "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
                  "trainer.log_every_n_steps=1", f"paths.output_dir={tmp_path}"]  # fmt: skip
     cfg = _compose(overrides)
@@ -69,7 +87,7 @@ def test_the_checkpoint_and_the_logger_record_the_command_line_values(tmp_path):
     checkpoint = torch.load(path, weights_only=True)  # plain values only
     # The module's own hyperparameters (what load_from_checkpoint passes back) leave out
     # the optimizer, a partial constructor: the run's record has it.
-    assert checkpoint["hyper_parameters"]["hidden_channels"] == 16
+    assert checkpoint["hyper_parameters"]["net"]["hidden_channels"] == 16
     assert "optimizer" not in checkpoint["hyper_parameters"]
     run = checkpoint["run"]
     assert run["overrides"] == overrides
@@ -78,9 +96,11 @@ def test_the_checkpoint_and_the_logger_record_the_command_line_values(tmp_path):
     assert run["config"]["trainer"]["default_root_dir"] == str(tmp_path)  # resolved
     assert "hydra" not in run["config"]
     logged = yaml.safe_load((tmp_path / "csv" / "version_0" / "hparams.yaml").read_text())
-    assert logged["hidden_channels"] == 16 and logged["config"]["model"]["optimizer"]["lr"] == 0.003
+    assert logged["net"]["hidden_channels"] == 16
+    assert logged["config"]["model"]["optimizer"]["lr"] == 0.003
     assert logged["overrides"] == overrides and logged["config"]["data"]["val_size"] == 2
-    assert hydra_class(cfg.model._target_).load_from_checkpoint(path).hparams.hidden_channels == 16
+    again = hydra_class(cfg.model._target_).load_from_checkpoint(path)
+    assert again.hparams.net["hidden_channels"] == 16
 
 
 def test_a_training_sweep_names_its_folders_by_the_overrides_and_records_them(
@@ -94,7 +114,7 @@ def test_a_training_sweep_names_its_folders_by_the_overrides_and_records_them(
 
     GlobalHydra.instance().clear()
     monkeypatch.setattr(sys, "argv", [
-        "mvgnn-train", "-m", "model.hidden_channels=8,16", *TINY_DATA, "trainer.max_epochs=1",
+        "mvgnn-train", "-m", "model.net.hidden_channels=8,16", *TINY_DATA, "trainer.max_epochs=1",
         "+trainer.limit_train_batches=1", "+trainer.limit_val_batches=1", "logger=none",
         "trainer.enable_progress_bar=false", "seed=3", f"hydra.sweep.dir={tmp_path}",
     ])  # fmt: skip
@@ -105,14 +125,14 @@ def test_a_training_sweep_names_its_folders_by_the_overrides_and_records_them(
     common = ("+trainer.limit_train_batches=1,+trainer.limit_val_batches=1,data.batch_size=2,"
               "data.test_size=2,data.train_size=4,data.val_size=2,logger=none,{},seed=3,"
               "trainer.enable_progress_bar=False,trainer.max_epochs=1")  # fmt: skip
-    jobs = [f"0_{common.format('model.hidden_channels=8')}",
-            f"1_{common.format('model.hidden_channels=16')}"]  # fmt: skip
+    jobs = [f"0_{common.format('model.net.hidden_channels=8')}",
+            f"1_{common.format('model.net.hidden_channels=16')}"]  # fmt: skip
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == jobs
     for job, width in zip(jobs, (8, 16)):
         (path,) = (tmp_path / job / "checkpoints").glob("epoch_*.ckpt")
         checkpoint = torch.load(path, weights_only=True)
-        assert checkpoint["hyper_parameters"]["hidden_channels"] == width
-        assert f"model.hidden_channels={width}" in checkpoint["run"]["overrides"]
+        assert checkpoint["hyper_parameters"]["net"]["hidden_channels"] == width
+        assert f"model.net.hidden_channels={width}" in checkpoint["run"]["overrides"]
         assert checkpoint["run"]["config"]["paths"]["output_dir"] == str(tmp_path / job)
 
 

@@ -7,17 +7,20 @@ defaults:
 
 _target_: mvgnn.models.crg.CRGModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
-hidden_channels: 48            # EdgeConv width
-visual_embed: 32               # FC widths of the three vertex inputs
-coord_embed: 8
-score_embed: 8
-num_layers: 3                  # residual EdgeConv layers (the paper: 3)
-edge_hidden: []                # hidden widths of each EdgeConv's h_theta ([]: one layer)
-head_hidden: 0                 # 0: the paper's single FC after the view max-pool
+_recursive_: false             # net: and optimizer: reach the module as configs (it builds them)
+net:                           # the scorer (its visual input width comes from the module)
+  _target_: mvgnn.models.crg.CRGNet
+  hidden_channels: 48          # EdgeConv width
+  visual_embed: 32             # FC widths of the three vertex inputs
+  coord_embed: 8
+  score_embed: 8
+  num_layers: 3                # residual EdgeConv layers (the paper: 3)
+  edge_hidden: []              # hidden widths of each EdgeConv's h_theta ([]: one layer)
+  head_hidden: 0               # 0: the paper's single FC after the view max-pool
+  view_mean_embed: 0           # > 0: embed the views' mean descriptor into every node (0: the paper)
 descriptor_radii_px: [24.0, 48.0]
 descriptor_directions: 8
 body_offsets_mm: []            # [[dx, dy, dz], ...] mm: the evidence is also read at query + offset
-view_mean_embed: 0             # > 0: embed the views' mean descriptor into every node (0: the paper)
 queries_per_frame: 256         # training queries per frame
 positive_fraction: 0.8         # the paper: positives : negatives = 4 : 1
 positive_sigma: 400.0          # mm per axis around a ground-truth centre

@@ -27,7 +27,8 @@ body_offsets_mm:
   - [-106.0, -106.0, 0.0]
   - [0.0, -150.0, 0.0]
   - [106.0, -106.0, 0.0]
-view_mean_embed: 16
+net:
+  view_mean_embed: 16
 queries_per_frame: 1024
 positive_sigma: 250.0
 target_sigma: 120.0

@@ -2,9 +2,12 @@
 # baseline and matcher=ground_truth the "GT" oracle, through the same clustering.
 _target_: mvgnn.models.mmg.MMGModule
 _convert_: all                 # plain lists in the checkpoint's hyperparameters
-hidden_channels: 64
-num_layers: 2                  # EdgeConv-E layers
-edge_in_classifier: true       # also feed s_corr to the edge classifier
+_recursive_: false             # net: and optimizer: reach the module as configs (it builds them)
+net:                           # the learned matcher's network (matcher epipolar / ground_truth: none)
+  _target_: mvgnn.models.mmg.MMGNet
+  hidden_channels: 64
+  num_layers: 2                # EdgeConv-E layers
+  edge_in_classifier: true     # also feed s_corr to the edge classifier
 descriptor_radii_px: [24.0, 48.0]
 descriptor_directions: 8
 m: 10.0                        # s_corr = exp(-m d), d in normalised image units

@@ -7,15 +7,18 @@
 #   mvgnn-train model=prg model.initial_estimator.name=volumetric +model.initial_estimator.checkpoint=V.ckpt
 _target_: mvgnn.models.prg.PRGModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
-hidden_channels: 64            # EdgeConv-E width
-visual_embed: 64               # FC widths of the node inputs
-joint_embed: 16
-coord_embed: 16
-prior_features: true           # beyond the paper: the estimator's confidence + "missing" flag
-camera_features: true          # beyond the paper: the view's image axes and mm per px
-cross_layers: 2                # EdgeConv-E over joints x views (the paper: 2)
-skeleton_layers: 3             # EdgeConv-E over the pooled skeleton (the paper: 3)
-head_hidden: 64                # the two-layer offset and confidence MLPs
+_recursive_: false             # net: and optimizer: reach the module as configs (it builds them)
+net:
+  _target_: mvgnn.models.prg.PRGNet
+  hidden_channels: 64          # EdgeConv-E width
+  visual_embed: 64             # FC widths of the node inputs
+  joint_embed: 16
+  coord_embed: 16
+  prior_embed: 8               # beyond the paper: the estimator's confidence + "missing" flag (0: off)
+  camera_embed: 16             # beyond the paper: the view's image axes and mm per px (0: off)
+  cross_layers: 2              # EdgeConv-E over joints x views (the paper: 2)
+  skeleton_layers: 3           # EdgeConv-E over the pooled skeleton (the paper: 3)
+  head_hidden: 64              # the two-layer offset and confidence MLPs
 descriptor_radii_px: [8.0, 16.0, 32.0]
 descriptor_directions: 8
 initial_estimator:

@@ -6,12 +6,15 @@
 # grid; these defaults fit a CPU (train_crop, norm: see the module docstring).
 _target_: mvgnn.models.volumetric_detector.VolumetricPersonDetector
 _convert_: all                 # plain lists in the checkpoint's hyperparameters
+_recursive_: false             # net: and optimizer: reach the module as configs (it builds them)
 bins: [80, 80, 20]             # voxel centres per axis over the box (Shelf: ~109 x 86 x 105 mm apart)
 voxel_mm: null                 # set (mm): fixed voxel size, bins = ceil(space / voxel_mm) (overrides bins)
 input_channels: all            # all: 15 joint channels + the centre channel | centre: that one alone
-widths: [16, 32]               # V2V channels per resolution: bins must divide by 2^(len - 1)
-front_kernel: 3                # first convolution's kernel (VoxelPose: 7)
-norm: none                     # none | batch (VoxelPose; learns far slower here) | group (no crops)
+net:
+  _target_: mvgnn.nn.v2v.V2VNet
+  widths: [16, 32]             # V2V channels per resolution: bins must divide by 2^(len - 1)
+  front_kernel: 3              # first convolution's kernel (VoxelPose: 7)
+  norm: none                   # none | batch (VoxelPose; learns far slower here) | group (no crops)
 sigma_mm: 200.0                # target exp(-d^2 / (2 sigma^2)), d to the nearest ground-truth root
 max_people: 10                 # detections per frame at most (top-k after NMS)
 threshold: 0.3                 # detections below this output are dropped

@@ -5,21 +5,22 @@ confidence) concatenated over a fixed view order into an MLP of about CRG's para
 A view that does not see the point is zero-filled and flagged by a mask input, so the MLP
 knows what it cannot see, but it has no way to weigh views by content, and it is built for
 one view count (``num_views``): by construction it can do no better than CRG, and it cannot
-run on another rig. Everything else (training queries, target, loss, search) is CRG's
-(:class:`~mvgnn.models.crg.CentreScorerModule`): it is just another scorer.
+run on another rig. Everything else (training queries, target, loss, search) is CRG's: the
+MLP-Baseline is :class:`~mvgnn.models.crg.CRGModule` with ``net:`` this module's
+:class:`MLPBaselineNet` (``conf/model/mlp_baseline.yaml``), just another scorer.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping
 
 import torch
 from torch import Tensor, nn
 
-from mvgnn.models.crg import CentreScorerModule, CRGNet
+from mvgnn.models.crg import CRGNet
 
-__all__ = ["MLPBaselineModule", "MLPBaselineNet", "matched_hidden_channels", "num_parameters"]
+__all__ = ["MLPBaselineNet", "matched_hidden_channels", "num_parameters"]
 
 # Per view: visual features, xyz (3), centre score (1), mask (1).
 _EXTRA_PER_VIEW = 5
@@ -49,18 +50,34 @@ class MLPBaselineNet(nn.Module):
     """Centre logits from the per-view inputs concatenated in a fixed view order.
 
     Args:
-        num_views: ``V``, fixed at construction.
-        visual_channels: width of each view's visual input.
-        hidden_channels: width of the hidden layers.
+        num_views: ``V``, fixed at construction (the rig's view count; at least 2).
+        visual_channels: width of each view's visual input (the system passes it).
+        hidden_channels: width of the hidden layers; ``None`` to match the parameter count of
+            the CRG network built from ``crg`` (:class:`~mvgnn.models.crg.CRGNet` keyword
+            arguments, its defaults if ``None``) on the same visual input.
         num_layers: hidden layers (ReLU after each).
+        crg: see ``hidden_channels``.
     """
 
     def __init__(
-        self, num_views: int, visual_channels: int, hidden_channels: int, num_layers: int = 2
+        self,
+        num_views: int,
+        visual_channels: int,
+        hidden_channels: int | None = None,
+        num_layers: int = 2,
+        crg: Mapping | None = None,
     ):
         super().__init__()
         self.num_views = int(num_views)
+        if self.num_views < 2:
+            raise ValueError(
+                f"MLPBaselineNet: num_views {num_views}, expected >= 2 (a centre needs two "
+                "views to be seen from)"
+            )
         in_channels = self.num_views * (visual_channels + _EXTRA_PER_VIEW)
+        if hidden_channels is None:
+            reference = num_parameters(CRGNet(visual_channels, **dict(crg or {})))
+            hidden_channels = matched_hidden_channels(reference, in_channels, num_layers)
         layers: list[nn.Module] = []
         width = in_channels
         for _ in range(num_layers):
@@ -83,53 +100,3 @@ class MLPBaselineNet(nn.Module):
         inputs = torch.cat([per_view, keep], dim=-1).flatten(1)
         logits = self.mlp(inputs).squeeze(-1)
         return logits.masked_fill(~mask.any(dim=1), -math.inf)
-
-
-class MLPBaselineModule(CentreScorerModule):
-    """The MLP-Baseline as a Lightning system: CRG's training and search, another network.
-
-    Args:
-        num_views: the rig's view count (fixed: the MLP cannot take another).
-        hidden_channels: hidden width; ``None`` to match the parameter count of the CRG
-            network built from ``crg`` (:class:`~mvgnn.models.crg.CRGNet` keyword arguments,
-            its defaults if ``None``) on the same visual input.
-        num_layers: hidden layers.
-        descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
-            positive_sigma, target_sigma, val_proposal_noise, search, optimizer, lr_schedule: as for
-            :class:`~mvgnn.models.crg.CRGModule`.
-    """
-
-    def __init__(
-        self,
-        num_views: int = 5,
-        hidden_channels: int | None = None,
-        num_layers: int = 2,
-        crg: Mapping | None = None,
-        descriptor_radii_px: Sequence[float] = (24.0, 48.0),
-        descriptor_directions: int = 8,
-        queries_per_frame: int = 256,
-        positive_fraction: float = 0.8,
-        positive_sigma: float = 400.0,
-        target_sigma: float = 200.0,
-        val_proposal_noise: float = 0.0,
-        search: Mapping | None = None,
-        optimizer: Callable | None = None,
-        lr_schedule: str = "constant",
-    ):
-        super().__init__()
-        if int(num_views) < 2:
-            raise ValueError(
-                f"MLPBaselineModule: num_views {num_views}, expected >= 2 (a centre needs two "
-                "views to be seen from)"
-            )
-        self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        visual = self._setup(
-            descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
-            positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
-        )  # fmt: skip
-        if hidden_channels is None:
-            reference = num_parameters(CRGNet(visual, **dict(crg or {})))
-            in_channels = num_views * (visual + _EXTRA_PER_VIEW)
-            hidden_channels = matched_hidden_channels(reference, in_channels, num_layers)
-        self.net = MLPBaselineNet(num_views, visual, hidden_channels, num_layers)

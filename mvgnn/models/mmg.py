@@ -16,7 +16,7 @@ and the localiser; ``matcher="epipolar"`` and ``matcher="ground_truth"`` give th
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import torch
@@ -38,15 +38,19 @@ from mvgnn.models.association import (
 )
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
+from mvgnn.models.nets import build_net, net_config, optimizer_factory
 from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import mid_hip
 
 #: The clustering thresholds :meth:`MMGModule.choose_threshold` tries.
 THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
-__all__ = ["MATCHERS", "Association", "MMGModule", "MMGNet", "MatchingGraphs"]
+__all__ = ["DEFAULT_NET", "MATCHERS", "Association", "MMGModule", "MMGNet", "MatchingGraphs"]
 
 MATCHERS = ("learned", "epipolar", "ground_truth")
+#: The learned matcher's network when ``net`` is not given (:class:`MMGNet`'s defaults).
+DEFAULT_NET = {"_target_": "mvgnn.models.mmg.MMGNet", "hidden_channels": 64, "num_layers": 2,
+               "edge_in_classifier": True}  # fmt: skip
 CENTRE_SOURCES = ("gt_jitter", "evidence")
 
 
@@ -198,7 +202,10 @@ class MMGModule(FrameGraphModule):
     """MMG as a Lightning system over PyG batches of matching graphs.
 
     Args:
-        hidden_channels, num_layers, edge_in_classifier: of :class:`MMGNet`.
+        net: the network, a config ``{_target_: mvgnn.models.mmg.MMGNet, hidden_channels: 64,
+            ...}`` built with the node feature width as ``in_channels``; None:
+            :data:`DEFAULT_NET`; without ``_target_``: settings over it. Only
+            ``matcher="learned"`` has one: the baselines build none (``net`` saved as None).
         descriptor_radii_px, descriptor_directions: the node feature is the evidence heatmap
             (16 channels) at the candidate and at ``directions`` points on each ring of
             these radii (px), plus the candidate's detection score.
@@ -223,9 +230,7 @@ class MMGModule(FrameGraphModule):
 
     def __init__(
         self,
-        hidden_channels: int = 64,
-        num_layers: int = 2,
-        edge_in_classifier: bool = True,
+        net: Mapping | None = None,
         descriptor_radii_px: Sequence[float] = (24.0, 48.0),
         descriptor_directions: int = 8,
         m: float = 10.0,
@@ -249,14 +254,24 @@ class MMGModule(FrameGraphModule):
             )
         if not 0.0 <= threshold <= 1.0:
             raise ValueError(f"model.threshold: {threshold} is outside [0, 1]")
+        # A baseline matcher scores pairs without a network: it builds none.
+        net = net_config(net, DEFAULT_NET, "MMGModule") if matcher == "learned" else None
         self.save_hyperparameters(ignore=["optimizer"])
         self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer
+        self.optimizer_factory = optimizer_factory(optimizer)
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
-        in_channels = 16 * self.offsets.shape[0] + 1
-        self.net = MMGNet(in_channels, hidden_channels, 1, num_layers, edge_in_classifier)
+        in_channels = 16 * int(self.offsets.shape[0]) + 1
+        self.net = None if net is None else build_net(net, "MMGModule", in_channels=in_channels)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        """A baseline matcher's checkpoint saved with a network it never used loads without
+        it (no network to fit)."""
+        if self.net is None:
+            state = checkpoint.get("state_dict", {})
+            for key in [k for k in state if k.startswith("net.")]:
+                del state[key]
 
     # --- graphs ------------------------------------------------------------------------------
     def graph_transform(self, stage: str) -> MatchingGraphs:
@@ -288,6 +303,8 @@ class MMGModule(FrameGraphModule):
     # --- training ----------------------------------------------------------------------------
     def forward(self, batch: Batch) -> Tensor:
         """Edge logits ``[E]`` of a batch of matching graphs."""
+        if self.net is None:
+            raise RuntimeError(f"MMGModule(matcher={self.hparams.matcher!r}) has no network")
         return self.net(batch.x, batch.edge_index, batch.edge_attr)
 
     def _loss(self, logits: Tensor, labels: Tensor) -> Tensor:

@@ -51,10 +51,12 @@ from mvgnn.data.transforms import GraphTransform
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
 from mvgnn.models.initial_pose import InitialPoses, complete_poses
+from mvgnn.models.nets import build_net, net_config, optimizer_factory
 from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import get_skeleton, mid_hip
 
 __all__ = [
+    "DEFAULT_NET",
     "PRGModule",
     "PRGNet",
     "RefinedPoses",
@@ -66,6 +68,13 @@ __all__ = [
 ]
 
 ROOT = get_skeleton("canonical15").index("hip_centre")
+
+#: PRG's network when ``net`` is not given (:class:`PRGNet`'s defaults).
+DEFAULT_NET = {
+    "_target_": "mvgnn.models.prg.PRGNet", "hidden_channels": 64, "visual_embed": 64,
+    "joint_embed": 16, "coord_embed": 16, "prior_embed": 8, "camera_embed": 16,
+    "cross_layers": 2, "skeleton_layers": 3, "head_hidden": 64,
+}  # fmt: skip
 
 
 @dataclass
@@ -384,9 +393,11 @@ class PRGModule(FrameGraphModule):
     """PRG as a Lightning system (see the module docstring).
 
     Args:
-        hidden_channels, visual_embed, joint_embed, coord_embed, cross_layers,
-            skeleton_layers, head_hidden: of :class:`PRGNet`.
-        prior_features, camera_features: the two inputs beyond the paper (module docstring).
+        net: the network, a config ``{_target_: mvgnn.models.prg.PRGNet, hidden_channels:
+            64, ...}`` built with the visual input width (``visual_channels``) and the
+            skeleton's ``num_joints``; None: :data:`DEFAULT_NET`; without ``_target_``:
+            settings over it. Its ``prior_embed`` and ``camera_embed`` (0: off) switch the
+            two inputs beyond the paper (module docstring).
         descriptor_radii_px, descriptor_directions: the visual feature is the evidence
             heatmap (16 channels) at the projection and at ``directions`` points on each ring
             of these radii (px).
@@ -414,15 +425,7 @@ class PRGModule(FrameGraphModule):
 
     def __init__(
         self,
-        hidden_channels: int = 64,
-        visual_embed: int = 64,
-        joint_embed: int = 16,
-        coord_embed: int = 16,
-        prior_features: bool = True,
-        camera_features: bool = True,
-        cross_layers: int = 2,
-        skeleton_layers: int = 3,
-        head_hidden: int = 64,
+        net: Mapping | None = None,
         descriptor_radii_px: Sequence[float] = (8.0, 16.0, 32.0),
         descriptor_directions: int = 8,
         initial_estimator: Mapping | None = None,
@@ -449,19 +452,19 @@ class PRGModule(FrameGraphModule):
                 f"PRGModule: offset_scale {offset_scale} and confidence_sigma "
                 f"{confidence_sigma} must be positive (mm)"
             )
+        net = net_config(net, DEFAULT_NET, "PRGModule")
         self.save_hyperparameters(ignore=["optimizer"])
         self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer
+        self.optimizer_factory = optimizer_factory(optimizer)
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
         self.register_buffer("template", joint_height_template().float(), persistent=False)
         skeleton = get_skeleton("canonical15")
         self.limbs = [tuple(limb) for limb in skeleton.limbs]
-        self.net = PRGNet(
-            NUM_CHANNELS * int(self.offsets.shape[0]), skeleton.num_joints, hidden_channels,
-            visual_embed, joint_embed, coord_embed, 8 if prior_features else 0,
-            16 if camera_features else 0, cross_layers, skeleton_layers, head_hidden,
+        self.net = build_net(
+            net, "PRGModule", visual_channels=NUM_CHANNELS * int(self.offsets.shape[0]),
+            num_joints=skeleton.num_joints,
         )  # fmt: skip
         self._estimator = None
 
@@ -517,8 +520,8 @@ class PRGModule(FrameGraphModule):
         offsets, logits = self.net(
             batch.x, batch.joint_type, batch.xyz, batch.mask, batch.edge_index,
             batch.edge_attr, batch.pool_index, batch.skeleton_edge_index,
-            count(batch.num_pooled), batch.prior if hp.prior_features else None,
-            batch.camera if hp.camera_features else None,
+            count(batch.num_pooled), batch.prior if self.net.prior is not None else None,
+            batch.camera if self.net.camera is not None else None,
         )  # fmt: skip
         return offsets * hp.offset_scale, logits
 

@@ -27,7 +27,7 @@ than at a voxel centre. It lies in [0, 1] because the heatmaps do.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import torch
 from torch import Tensor
@@ -41,7 +41,8 @@ from mvgnn.geometry import in_image, project
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features
 from mvgnn.models.initial_pose import InitialPoses
-from mvgnn.nn.v2v import NORMS, V2VNet, cube_grid, soft_argmax_3d
+from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.nn.v2v import cube_grid, soft_argmax_3d
 from mvgnn.skeletons import get_skeleton, mid_hip
 
 __all__ = [
@@ -146,6 +147,12 @@ class TrainingCubes(GraphTransform):
                      num_nodes=int(roots.shape[0]))  # fmt: skip
 
 
+#: The volumetric regressor's network when ``net`` is not given (CPU-sized; VoxelPose's PRN:
+#: widths [32, 64, 128] and a 7^3 front kernel).
+DEFAULT_NET = {"_target_": "mvgnn.nn.v2v.V2VNet", "widths": [16, 32, 64], "front_kernel": 3,
+               "norm": "batch"}  # fmt: skip
+
+
 class VolumetricPoseModule(FrameGraphModule):
     """VoxelPose's PRN as a Lightning system (see the module docstring).
 
@@ -153,9 +160,10 @@ class VolumetricPoseModule(FrameGraphModule):
         bins: voxel centres per axis of the cube (VoxelPose: 64; the paper also 32). Must
             be divisible by the network's pooling factor ``2^(len(widths) - 1)``.
         cube_size: the cube's extent (mm), one value or ``[x, y, z]``.
-        widths: :class:`~mvgnn.nn.v2v.V2VNet` channels per resolution.
-        front_kernel: kernel of its first convolution (VoxelPose: 7).
-        norm: its normalisation, ``"batch"`` (VoxelPose), ``"group"`` or ``"none"``.
+        net: the network, a config ``{_target_: mvgnn.nn.v2v.V2VNet, widths: [16, 32, 64],
+            front_kernel: 3, norm: batch}`` (VoxelPose: a 7^3 front kernel) built with the
+            input channels (``in_channels``) and one output per joint (``out_channels``);
+            None: :data:`DEFAULT_NET`; without ``_target_``: settings over it.
         softmax_beta: inverse temperature of the soft-argmax (VoxelPose: 100).
         centre_jitter: spread (mm per axis) of the training cube's centre around the root.
         visibility_channel: also give the network, as a 16th input channel, the fraction of
@@ -174,9 +182,7 @@ class VolumetricPoseModule(FrameGraphModule):
         self,
         bins: int = 16,
         cube_size: float | Sequence[float] = 2000.0,
-        widths: Sequence[int] = (16, 32, 64),
-        front_kernel: int = 3,
-        norm: str = "batch",
+        net: Mapping | None = None,
         softmax_beta: float = 1.0,
         centre_jitter: float = 75.0,
         visibility_channel: bool = False,
@@ -186,8 +192,7 @@ class VolumetricPoseModule(FrameGraphModule):
         super().__init__()
         cube_size = [float(s) for s in torch.as_tensor(cube_size).reshape(-1)]
         cube_size = cube_size * 3 if len(cube_size) == 1 else cube_size
-        widths = [int(w) for w in widths]
-        bins, front_kernel, norm = int(bins), int(front_kernel), str(norm)
+        bins = int(bins)
         softmax_beta, centre_jitter = float(softmax_beta), float(centre_jitter)
         visibility_channel = bool(visibility_channel)
         if len(cube_size) != 3 or min(cube_size) <= 0:
@@ -200,18 +205,19 @@ class VolumetricPoseModule(FrameGraphModule):
                 f"VolumetricPoseModule: need centre_jitter >= 0 mm and softmax_beta > 0, got "
                 f"{centre_jitter}, {softmax_beta}"
             )
-        if norm not in NORMS:
-            raise ValueError(f"VolumetricPoseModule: norm {norm!r} is not one of {NORMS}")
-        factor = 2 ** (len(widths) - 1)
+        net = net_config(net, DEFAULT_NET, "VolumetricPoseModule")
+        self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
+        self.optimizer_factory = optimizer_factory(optimizer)
+        self.net = build_net(
+            net, "VolumetricPoseModule", in_channels=self.input_channels, out_channels=NUM_JOINTS
+        )
+        factor, widths = self.net.pooling_factor, self.net.widths
         if bins < 2 or bins % factor:
             raise ValueError(
                 f"VolumetricPoseModule: bins {bins} must be a multiple of {factor} (widths "
                 f"{widths} pool {len(widths) - 1} times) and at least 2"
             )
-        self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer
-        self.net = V2VNet(self.input_channels, NUM_JOINTS, widths, front_kernel, norm)
         # Voxel centres relative to the cube's centre, float64 for building the volumes.
         self.register_buffer("offsets", cube_grid(bins, cube_size, dtype=torch.float64),
                              persistent=False)  # fmt: skip

@@ -61,11 +61,11 @@ outside the grid or is not positive keeps the voxel centre's coordinate.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import torch
 import torch.nn.functional as F
-from torch import Tensor
+from torch import Tensor, nn
 from torch_geometric.data import Batch, Data
 
 from mvgnn.data.features import FeatureSource
@@ -75,8 +75,9 @@ from mvgnn.data.transforms import GraphTransform
 from mvgnn.geometry import BudgetError, check_budget
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg import centre_target
+from mvgnn.models.nets import build_net, net_config, optimizer_factory
 from mvgnn.models.volumetric import fused_evidence
-from mvgnn.nn.v2v import NORMS, V2VNet, cube_grid
+from mvgnn.nn.v2v import cube_grid
 from mvgnn.skeletons import mid_hip
 
 __all__ = [
@@ -357,6 +358,12 @@ class TrainingGrids(GraphTransform):
         return super().collate(samples)
 
 
+#: The detector's network when ``net`` is not given (CPU-sized; VoxelPose's CPN: widths
+#: [32, 64, 128], a 7^3 front kernel, batch norm).
+DEFAULT_NET = {"_target_": "mvgnn.nn.v2v.V2VNet", "widths": [16, 32], "front_kernel": 3,
+               "norm": "none"}  # fmt: skip
+
+
 class VolumetricPersonDetector(FrameGraphModule):
     """VoxelPose's CPN as a Lightning system (see the module docstring).
 
@@ -367,11 +374,12 @@ class VolumetricPersonDetector(FrameGraphModule):
             voxel_mm)`` per axis, rounded up to the pooling factor (overrides ``bins``).
         input_channels: ``"all"`` (the 15 joint channels and the centre channel) or
             ``"centre"`` (the person-centre channel alone).
-        widths: :class:`~mvgnn.nn.v2v.V2VNet` channels per resolution (VoxelPose: 32, 64,
-            128; the default is small enough to train on a CPU).
-        front_kernel: kernel of its first convolution (VoxelPose: 7).
-        norm: its normalisation, ``"none"`` (default, see the module docstring),
-            ``"batch"`` (VoxelPose) or ``"group"`` (full-grid training only).
+        net: the network, a config ``{_target_: mvgnn.nn.v2v.V2VNet, widths: [16, 32],
+            front_kernel: 3, norm: none}`` built with the input channels (``in_channels``)
+            and one output (``out_channels``); None: :data:`DEFAULT_NET`; without
+            ``_target_``: settings over it. VoxelPose: widths 32, 64, 128, a 7^3 front
+            kernel, ``norm: batch``; ``"none"`` is the default (see the module docstring),
+            ``"group"`` is for full-grid training only.
         sigma_mm: the target's Gaussian width (mm) around each ground-truth root.
         max_people: at most this many detections per frame.
         threshold: detections whose output is below this are dropped.
@@ -393,9 +401,7 @@ class VolumetricPersonDetector(FrameGraphModule):
         bins: Sequence[int] = (80, 80, 20),
         voxel_mm: float | None = None,
         input_channels: str = "all",
-        widths: Sequence[int] = (16, 32),
-        front_kernel: int = 3,
-        norm: str = "none",
+        net: Mapping | None = None,
         sigma_mm: float = 200.0,
         max_people: int = 10,
         threshold: float = 0.3,
@@ -408,35 +414,38 @@ class VolumetricPersonDetector(FrameGraphModule):
         super().__init__()
         name = type(self).__name__
         bins = [int(b) for b in torch.as_tensor(bins).reshape(-1)]
-        widths = [int(w) for w in widths]
         voxel_mm = None if voxel_mm is None else float(voxel_mm)
-        input_channels, norm = str(input_channels), str(norm)
-        front_kernel, max_people, nms_voxels = int(front_kernel), int(max_people), int(nms_voxels)
+        input_channels = str(input_channels)
+        max_people, nms_voxels = int(max_people), int(nms_voxels)
         sigma_mm, threshold = float(sigma_mm), float(threshold)
         if train_crop is not None:
             train_crop = [int(c) for c in torch.as_tensor(train_crop).reshape(-1)]
         crop_near_root = float(crop_near_root)
-        if not widths or min(widths) < 1:
-            raise ValueError(f"{name}: widths {widths} must be one or more positive widths")
-        factor = 2 ** (len(widths) - 1)
-        if len(bins) != 3 or min(bins) < 2 or any(b % factor for b in bins):
-            raise ValueError(
-                f"{name}: bins {bins} must be three voxel counts [x, y, z], each >= 2 and a "
-                f"multiple of {factor} (widths {widths} pool {len(widths) - 1} times)"
-            )
         if voxel_mm is not None and not voxel_mm > 0:
             raise ValueError(f"{name}: voxel_mm {voxel_mm} must be a positive length (mm) or null")
         if input_channels not in INPUT_CHANNELS:
             raise ValueError(
                 f"{name}: input_channels {input_channels!r} is not one of {INPUT_CHANNELS}"
             )
-        if norm not in NORMS:
-            raise ValueError(f"{name}: norm {norm!r} is not one of {NORMS}")
         if not sigma_mm > 0:
             raise ValueError(f"{name}: sigma_mm {sigma_mm} must be a positive length (mm)")
         if max_people < 1 or nms_voxels < 0:
             raise ValueError(
                 f"{name}: need max_people >= 1 and nms_voxels >= 0, got {max_people}, {nms_voxels}"
+            )
+        if not 0 <= crop_near_root <= 1:
+            raise ValueError(f"{name}: crop_near_root {crop_near_root} must be a share in [0, 1]")
+        net = net_config(net, DEFAULT_NET, name)
+        self.save_hyperparameters(ignore=["optimizer"])
+        self._set_lr_schedule(lr_schedule)
+        self.optimizer_factory = optimizer_factory(optimizer)
+        self.net = build_net(net, name, in_channels=self.num_input_channels, out_channels=1)
+        # The grid's checks need the network's pooling factor and norm.
+        factor, widths = self.net.pooling_factor, self.net.widths
+        if len(bins) != 3 or min(bins) < 2 or any(b % factor for b in bins):
+            raise ValueError(
+                f"{name}: bins {bins} must be three voxel counts [x, y, z], each >= 2 and a "
+                f"multiple of {factor} (widths {widths} pool {len(widths) - 1} times)"
             )
         if train_crop is not None and (
             len(train_crop) != 3 or min(train_crop) < 1 or any(c % factor for c in train_crop)
@@ -446,18 +455,13 @@ class VolumetricPersonDetector(FrameGraphModule):
                 f"each a positive multiple of {factor} (widths {widths} pool "
                 f"{len(widths) - 1} times)"
             )
-        if train_crop is not None and norm == "group":
+        group_norm = any(isinstance(m, nn.GroupNorm) for m in self.net.modules())
+        if train_crop is not None and group_norm:
             raise ValueError(
                 f"{name}: norm 'group' with train_crop {train_crop}: group norm normalises over "
                 "the volume, so crops would not train the full-grid network; use 'none' or "
                 "'batch', or train_crop null"
             )
-        if not 0 <= crop_near_root <= 1:
-            raise ValueError(f"{name}: crop_near_root {crop_near_root} must be a share in [0, 1]")
-        self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer
-        self.net = V2VNet(self.num_input_channels, 1, widths, front_kernel, norm)
 
     # --- the grid ----------------------------------------------------------------------------
     @property

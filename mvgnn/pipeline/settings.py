@@ -24,10 +24,11 @@ PIPELINE_KEYS = (
     "torch_threads",
 )  # fmt: skip
 
-#: The refiner classes by name (``refiner``).
+#: The refiner classes by name (``refiner``): the MLP-Baseline is CRG's system with its own
+#: ``net:``, so the name only picks the shipped default of ``refiner_checkpoint: shipped``.
 REFINERS = {
     "crg": "mvgnn.models.crg.CRGModule",
-    "mlp_baseline": "mvgnn.models.mlp_baseline.MLPBaselineModule",
+    "mlp_baseline": "mvgnn.models.crg.CRGModule",
 }
 
 
@@ -111,7 +112,7 @@ def _preset(name: str, outer: tuple[str, ...]):
 
 def _stage_keys(target: str, path: str) -> dict | None:
     """The settings a trained module of class ``target`` sets (None: no stage of the chain)."""
-    refiners = {cls: name for name, cls in REFINERS.items()}
+    refiners = {REFINERS["crg"]: "crg"}
     if target == "mvgnn.models.mmg.MMGModule":
         return {"matcher": "learned", "mmg_checkpoint": path}
     if target in refiners:

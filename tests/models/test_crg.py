@@ -21,19 +21,28 @@ from mvgnn.models.crg import (
     query_tensors,
     sample_training_queries,
 )
-from mvgnn.models.mlp_baseline import MLPBaselineModule, MLPBaselineNet, num_parameters
+from mvgnn.models.mlp_baseline import MLPBaselineNet, num_parameters
 from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 SMALL = dict(descriptor_radii_px=(24.0,), descriptor_directions=4)  # K = 5 offsets: 80 dims
 # + 2 body offsets (112 dims) and the views' mean descriptor embedded into every node.
-BODY = dict(SMALL, body_offsets_mm=[[0.0, 0.0, 500.0], [0.0, 0.0, -400.0]], view_mean_embed=8)
+BODY = dict(SMALL, body_offsets_mm=[[0.0, 0.0, 500.0], [0.0, 0.0, -400.0]],
+            net={"view_mean_embed": 8})  # fmt: skip
+
+
+#: The MLP-Baseline's net (conf/model/mlp_baseline.yaml): CRG's system with another network.
+MLP_NET = {"_target_": "mvgnn.models.mlp_baseline.MLPBaselineNet", "num_views": 5}
+
+
+def _mlp(**kw) -> CRGModule:
+    return CRGModule(net=MLP_NET, **kw)
 
 
 def _module(kind: str, **kw):
     if kind == "mlp":
-        return MLPBaselineModule(num_views=5, **SMALL, **kw)
-    return CRGModule(**(BODY if kind == "crg_body" else SMALL), **kw)
+        return _mlp(**SMALL, **kw)
+    return CRGModule(**{**(BODY if kind == "crg_body" else SMALL), **kw})
 
 
 def _datamodule(n: int = 4, batch_size: int = 2, **kw) -> SyntheticDataModule:
@@ -201,7 +210,7 @@ def test_view_order_invariance_and_another_view_count(frames, kind):
     three = frames[2].subset_views([0, 2, 4])
     out = model(query_batch(three, _mixed_points(frames[2]), model.offsets, body_offsets=body))
     assert out.shape == base.shape
-    mlp = MLPBaselineModule(num_views=5, **SMALL)
+    mlp = _mlp(**SMALL)
     with pytest.raises(ValueError, match="built for 5 views"):
         mlp(query_batch(three, _mixed_points(frames[2]), mlp.offsets))
 
@@ -321,7 +330,7 @@ def test_loss_ignores_unseen_queries_and_stays_finite(frames):
 
 
 def test_parameter_counts_match_for_the_ablation():
-    crg, mlp = CRGModule(), MLPBaselineModule(num_views=5)
+    crg, mlp = CRGModule(), _mlp()
     assert abs(num_parameters(mlp.net) - num_parameters(crg.net)) < 0.05 * num_parameters(crg.net)
     assert isinstance(mlp.net, MLPBaselineNet)
 
@@ -403,7 +412,9 @@ def test_search_with_the_network_as_scorer(frames):
 def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames, kind):
     dm = _datamodule(n=2)
     kw = dict(queries_per_frame=32, val_proposal_noise=100.0, search={"nms_distance": 250})
-    model = _module(kind, **kw, **({} if kind == "mlp" else {"hidden_channels": 16}))
+    if kind != "mlp":  # a narrower CRG, the body variant's view-mean embedding kept
+        kw["net"] = {**(BODY["net"] if kind == "crg_body" else {}), "hidden_channels": 16}
+    model = _module(kind, **kw)
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", logger=False, enable_progress_bar=False,
         enable_model_summary=False, default_root_dir=tmp_path,
@@ -467,8 +478,9 @@ def test_configs_compose_and_instantiate(name):
     with initialize_config_module(config_module="mvgnn.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"model={name}"])
     model = instantiate(cfg.model)
-    expected = MLPBaselineModule if name == "mlp_baseline" else CRGModule
-    assert type(model) is expected
+    assert type(model) is CRGModule  # the MLP-Baseline too: another net, the same system
+    net = MLPBaselineNet if name == "mlp_baseline" else CRGNet
+    assert type(model.net) is net
     assert model.search_settings.mode == ("official" if name == "crg_official" else "paper")
     if name.startswith("crg_fused"):  # as many reads a view as the paper's 17, so the same cost
         assert model.offsets.shape[0] + model.body_offsets.shape[0] == 18

@@ -69,7 +69,7 @@ def test_build_graph_features_labels_and_matchers(shelf_frames):
 
 def test_overfits_a_small_batch(shelf_frames):
     torch.manual_seed(0)
-    model = MMGModule(hidden_channels=32, centre_source="evidence")
+    model = MMGModule(net={"hidden_channels": 32}, centre_source="evidence")
     batch = Batch.from_data_list([model.build_graph(f, training=True) for f in shelf_frames])
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
     first = None
@@ -86,7 +86,7 @@ def test_fast_dev_run_checkpoint_round_trip_and_another_rig(tmp_path, shelf_fram
     import lightning as L
 
     dm = SyntheticDataModule(rig="shelf", train_size=8, val_size=4, test_size=4, batch_size=4)
-    model = MMGModule(hidden_channels=16)
+    model = MMGModule(net={"hidden_channels": 16})
     trainer = L.Trainer(
         max_epochs=1, accelerator="cpu", logger=False, enable_progress_bar=False,
         enable_model_summary=False, default_root_dir=tmp_path,
@@ -98,7 +98,7 @@ def test_fast_dev_run_checkpoint_round_trip_and_another_rig(tmp_path, shelf_fram
     graph = model.build_graph(shelf_frames[1])
     model.eval()
     torch.testing.assert_close(again(graph), model(graph))
-    assert again.hparams.hidden_channels == 16
+    assert again.hparams.net["hidden_channels"] == 16
     # Trained on the 5-view Shelf rig, the same model runs on Campus's 3 views.
     campus = _frames("campus", 1, seed=5)[0]
     assert campus.num_views == 3
@@ -114,4 +114,4 @@ def test_fast_dev_run_through_lightning():
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", enable_progress_bar=False, logger=False
     )
-    trainer.fit(MMGModule(hidden_channels=8, balanced_bce=True), datamodule=dm)
+    trainer.fit(MMGModule(net={"hidden_channels": 8}, balanced_bce=True), datamodule=dm)

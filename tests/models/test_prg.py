@@ -19,8 +19,8 @@ from mvgnn.models.prg import (
 )
 from mvgnn.skeletons import get_skeleton, mid_hip
 
-SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=32,
-             visual_embed=32, head_hidden=32)  # fmt: skip
+SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4,
+             net={"hidden_channels": 32, "visual_embed": 32, "head_hidden": 32})  # fmt: skip
 
 
 def _datamodule(n: int = 4, batch_size: int = 2) -> SyntheticDataModule:

@@ -22,7 +22,7 @@ from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 # 8^3 voxels and two levels: small enough to overfit in about a second.
-TINY = dict(bins=8, widths=(8, 16))
+TINY = dict(bins=8, net={"widths": (8, 16)})
 
 
 def _datamodule(n: int = 4, batch_size: int = 2) -> SyntheticDataModule:
@@ -128,11 +128,11 @@ def test_training_cubes_are_jittered_and_validation_cubes_reproducible(frames):
 
 def test_rejects_bad_settings():
     with pytest.raises(ValueError, match="multiple of 4"):
-        VolumetricPoseModule(bins=10, widths=(8, 16, 32))
+        VolumetricPoseModule(bins=10, net={"widths": (8, 16, 32)})
     with pytest.raises(ValueError, match="cube_size"):
         VolumetricPoseModule(cube_size=[2000.0, 0.0, 2000.0])
     with pytest.raises(ValueError, match="norm"):
-        VolumetricPoseModule(norm="layer")
+        VolumetricPoseModule(net={"norm": "layer"})
     with pytest.raises(ValueError, match="centre_jitter"):
         VolumetricPoseModule(centre_jitter=-1.0)
 
@@ -182,7 +182,7 @@ def test_estimate_interface(frames):
 def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames):
     torch.manual_seed(0)
     model = VolumetricPoseModule(cube_size=1800.0, **TINY)
-    assert model.hparams.cube_size == [1800.0] * 3 and model.hparams.widths == [8, 16]
+    assert model.hparams.cube_size == [1800.0] * 3 and model.hparams.net["widths"] == [8, 16]
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", logger=False, enable_checkpointing=False,
         enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path,
@@ -208,7 +208,7 @@ def test_config_instantiates():
     model = instantiate(cfg)
     assert isinstance(model, VolumetricPoseModule)
     assert model.hparams.bins == 16 and model.hparams.cube_size == [2000.0] * 3
-    assert type(model.hparams.widths) is list
+    assert type(model.hparams.net["widths"]) is list
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)

@@ -26,10 +26,11 @@ from mvgnn.skeletons import mid_hip
 # A 16 x 16 x 8 grid over the Shelf box (~570 x 450 x 290 mm voxels) and two levels: small
 # enough to overfit in a few seconds; a 400 mm target is still resolved by such voxels.
 # Full-grid training with batch norm (VoxelPose's recipe) unless a test asks for crops.
-TINY = dict(bins=[16, 16, 8], widths=[8, 16], sigma_mm=400.0, train_crop=None, norm="batch")
+TINY = dict(bins=[16, 16, 8], net={"widths": [8, 16], "norm": "batch"}, sigma_mm=400.0,
+            train_crop=None)  # fmt: skip
 # The defaults' recipe: no normalisation, crops of a quarter of the tiny grid's x-y area
 # (~4.0 x 3.2 x 2.0 m) at its full height.
-TINY_CROP = TINY | dict(train_crop=[8, 8, 8], norm="none")
+TINY_CROP = TINY | dict(train_crop=[8, 8, 8], net={"widths": [8, 16], "norm": "none"})
 
 
 def _datamodule(n: int = 4, batch_size: int = 2) -> SyntheticDataModule:
@@ -96,15 +97,17 @@ def test_grid_shapes_and_voxel_counts(frames):
     assert fixed.bins_for(wide) == [172, 136, 20]
     assert 3.8 < fixed.num_voxels(wide) / fixed.num_voxels(frame) < 4.2
     assert default.num_voxels(wide) == 128_000  # fixed bins: coarser voxels instead
-    three_levels = VolumetricPersonDetector(voxel_mm=300.0, widths=[8, 16, 32])
+    three_levels = VolumetricPersonDetector(voxel_mm=300.0, net={"widths": [8, 16, 32]})
     assert three_levels.bins_for(frame) == [32, 24, 8]  # ceil(28.7, 22.7, 6.7) up to x4
     # Non-cubic grids run through the network.
-    model = VolumetricPersonDetector(voxel_mm=600.0, widths=[8, 16])
+    model = VolumetricPersonDetector(voxel_mm=600.0, net={"widths": [8, 16]})
     assert model.bins_for(frame) == [16, 12, 4]
     volume = model.volume(frame)
     assert volume.shape == (16, 16, 12, 4) and volume.dtype == torch.float32
     assert model(volume[None]).shape == (1, 16, 12, 4)
-    centre_only = VolumetricPersonDetector(voxel_mm=600.0, widths=[8, 16], input_channels="centre")
+    centre_only = VolumetricPersonDetector(
+        voxel_mm=600.0, net={"widths": [8, 16]}, input_channels="centre"
+    )
     assert centre_only.volume(frame).shape == (1, 16, 12, 4)
     assert model.voxel_centres(frame).shape == (16 * 12 * 4, 3)
 
@@ -279,7 +282,7 @@ def test_detections_do_not_depend_on_the_view_order(trained):
 def test_fast_dev_run_and_checkpoint_round_trip(tmp_path, frames):
     torch.manual_seed(0)
     model = VolumetricPersonDetector(**TINY_CROP)  # crops in training, full grids in validation
-    assert model.hparams.bins == [16, 16, 8] and type(model.hparams.widths) is list
+    assert model.hparams.bins == [16, 16, 8] and type(model.hparams.net["widths"]) is list
     assert model.hparams.train_crop == [8, 8, 8] and type(model.hparams.train_crop) is list
     trainer = L.Trainer(
         fast_dev_run=True, accelerator="cpu", logger=False, enable_checkpointing=False,
@@ -306,7 +309,7 @@ def test_rejects_bad_settings(frames):
     with pytest.raises(ValueError, match="bins"):
         VolumetricPersonDetector(bins=[80, 80, 21])
     with pytest.raises(ValueError, match="bins"):
-        VolumetricPersonDetector(bins=[80, 80], widths=[8])
+        VolumetricPersonDetector(bins=[80, 80], net={"widths": [8]})
     with pytest.raises(ValueError, match="sigma_mm"):
         VolumetricPersonDetector(sigma_mm=-1.0)
     with pytest.raises(ValueError, match="voxel_mm"):
@@ -314,7 +317,7 @@ def test_rejects_bad_settings(frames):
     with pytest.raises(ValueError, match="input_channels"):
         VolumetricPersonDetector(input_channels="joints")
     with pytest.raises(ValueError, match="norm"):
-        VolumetricPersonDetector(norm="layer")
+        VolumetricPersonDetector(net={"norm": "layer"})
     with pytest.raises(ValueError, match="max_people"):
         VolumetricPersonDetector(max_people=0)
     with pytest.raises(ValueError, match="train_crop"):
@@ -322,13 +325,13 @@ def test_rejects_bad_settings(frames):
     with pytest.raises(ValueError, match="train_crop"):
         VolumetricPersonDetector(train_crop=[32, 32])
     with pytest.raises(ValueError, match="group"):
-        VolumetricPersonDetector(norm="group")  # with the default crops
-    VolumetricPersonDetector(norm="group", train_crop=None)  # full grids: fine
+        VolumetricPersonDetector(net={"norm": "group"})  # with the default crops
+    VolumetricPersonDetector(net={"norm": "group"}, train_crop=None)  # full grids: fine
     with pytest.raises(ValueError, match="crop_near_root"):
         VolumetricPersonDetector(crop_near_root=1.5)
     with pytest.raises(ValueError, match="train_crop"):
         VolumetricPersonDetector(**TINY).sample_crop(frames[0], _roots(frames[0]))
-    model = VolumetricPersonDetector(voxel_mm=1200.0, widths=[8, 16])
+    model = VolumetricPersonDetector(voxel_mm=1200.0, net={"widths": [8, 16]})
     wide = replace(frames[1], space_size=frames[1].space_size * 2)
     with pytest.raises(ValueError, match="grid shape"):
         model.frames_to_batch([frames[0], wide], training=True)
@@ -344,7 +347,7 @@ def test_config_composes_with_mvgnn_train():
     assert model.hparams.voxel_mm is None and model.hparams.input_channels == "all"
     assert model.hparams.sigma_mm == 200.0 and model.hparams.threshold == 0.3
     assert model.hparams.train_crop == [32, 32, 20] and type(model.hparams.train_crop) is list
-    assert model.hparams.norm == "none" and model.hparams.crop_near_root == 0.8
+    assert model.hparams.net["norm"] == "none" and model.hparams.crop_near_root == 0.8
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)

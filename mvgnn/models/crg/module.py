@@ -1,5 +1,6 @@
-"""CRG as a Lightning system: :class:`CRGModule`, and :class:`CentreScorerModule`, what it
-shares with the MLP-Baseline (:mod:`mvgnn.models.mlp_baseline`).
+"""CRG as a Lightning system: :class:`CRGModule`, and :class:`CentreScorerModule`, the
+system of any centre scorer. The MLP-Baseline (:mod:`mvgnn.models.mlp_baseline`) is this
+system with another ``net:`` (``conf/model/mlp_baseline.yaml``).
 
 The system gives the data side its transform
 (:class:`~mvgnn.models.crg.queries.TrainingQueries`: a frame's training queries, their inputs
@@ -27,13 +28,20 @@ from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.models.association import CentreProposals
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg.inputs import candidate_rays, query_tensors
-from mvgnn.models.crg.network import CRGNet
 from mvgnn.models.crg.queries import TrainingQueries
 from mvgnn.models.descriptors import frame_features, ring_offsets
+from mvgnn.models.nets import build_net, net_config, optimizer_factory
 from mvgnn.models.search import SearchResult, SearchSettings
 from mvgnn.skeletons import mid_hip
 
-__all__ = ["CRGModule", "CentreScorerModule"]
+__all__ = ["DEFAULT_NET", "CRGModule", "CentreScorerModule"]
+
+#: CRG's network when ``net`` is not given (:class:`CRGNet`'s defaults).
+DEFAULT_NET = {
+    "_target_": "mvgnn.models.crg.CRGNet", "hidden_channels": 48, "visual_embed": 32,
+    "coord_embed": 8, "score_embed": 8, "num_layers": 3, "edge_hidden": [], "head_hidden": 0,
+    "view_mean_embed": 0,
+}  # fmt: skip
 
 
 def _cpp_compiler() -> str | None:
@@ -58,16 +66,18 @@ class _CompiledOnFirstCall:
 
 # --- the Lightning systems ----------------------------------------------------------------
 class CentreScorerModule(FrameGraphModule):
-    """What CRG and the MLP-Baseline share: queries, targets, loss, optimiser and search.
+    """What any centre scorer's system does: queries, targets, loss, optimiser and search.
 
-    A subclass builds ``self.net`` (with ``forward_dense(x, xyz, score, mask) -> [B]``
-    logits) after :meth:`_setup`; see :class:`CRGModule` for the arguments.
+    :meth:`_setup` checks the settings and builds ``self.net`` from its ``net:`` config (a
+    network with ``forward_dense(x, xyz, score, mask) -> [B]`` logits: CRG's or the
+    MLP-Baseline's); see :class:`CRGModule` for the arguments.
     """
 
     net: nn.Module
 
     def _setup(
         self,
+        net: Mapping,
         descriptor_radii_px: Sequence[float],
         descriptor_directions: int,
         queries_per_frame: int,
@@ -82,7 +92,8 @@ class CentreScorerModule(FrameGraphModule):
         seed_sigma: float = 100.0,
         seed_gap: float = 150.0,
     ) -> int:
-        """Checks and stores the shared settings; returns the visual input width."""
+        """Checks and stores the settings and builds ``self.net`` from ``net``, with the visual
+        input width (``16`` channels per descriptor read) as ``visual_channels``."""
         name = type(self).__name__
         if not 0.0 <= positive_fraction <= 1.0:
             raise ValueError(f"{name}: positive_fraction {positive_fraction} is outside [0, 1]")
@@ -101,7 +112,7 @@ class CentreScorerModule(FrameGraphModule):
             self.search_settings = SearchSettings.from_mapping(search, "model.search")
         except ValueError as err:
             raise ValueError(f"{name}: {err}") from None
-        self.optimizer_factory = optimizer
+        self.optimizer_factory = optimizer_factory(optimizer)
         self._compiled_dense = None  # compile_scorer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
@@ -119,7 +130,8 @@ class CentreScorerModule(FrameGraphModule):
                 "them the origin (the descriptor already reads the query point itself)"
             )
         self.register_buffer("body_offsets", body, persistent=False)
-        return NUM_CHANNELS * int(self.offsets.shape[0] + body.shape[0])
+        visual = NUM_CHANNELS * int(self.offsets.shape[0] + body.shape[0])
+        self.net = build_net(net, name, visual_channels=visual)
 
     # --- batches -----------------------------------------------------------------------------
     def graph_transform(self, stage: str) -> TrainingQueries:
@@ -316,8 +328,11 @@ class CRGModule(CentreScorerModule):
     """CRG as a Lightning system (see the module docstring).
 
     Args:
-        hidden_channels, visual_embed, coord_embed, score_embed, num_layers, edge_hidden,
-            head_hidden: of :class:`CRGNet`.
+        net: the scoring network, a config ``{_target_: mvgnn.models.crg.CRGNet,
+            hidden_channels: 48, ...}`` (or the MLP-Baseline's
+            :class:`~mvgnn.models.mlp_baseline.MLPBaselineNet`) built with the visual input
+            width as ``visual_channels``; None: :data:`DEFAULT_NET`; without ``_target_``:
+            settings over it.
         descriptor_radii_px, descriptor_directions: the visual feature is the evidence
             heatmap (16 channels) at the projection and at ``directions`` points on each ring
             of these radii (px).
@@ -332,7 +347,6 @@ class CRGModule(CentreScorerModule):
             Adam(lr=1e-4) when omitted.
         body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
             around each query (:func:`query_batch`); empty: the paper's descriptor.
-        view_mean_embed: of :class:`CRGNet`.
         seed_fraction, seed_sigma, seed_gap: not in the paper. That share of the training
             queries lies around the points where the rays of two 2D centre candidates of the
             frame pass within ``seed_gap`` mm (the seeds of ``search.pair_seed_gap``),
@@ -344,13 +358,7 @@ class CRGModule(CentreScorerModule):
 
     def __init__(
         self,
-        hidden_channels: int = 48,
-        visual_embed: int = 32,
-        coord_embed: int = 8,
-        score_embed: int = 8,
-        num_layers: int = 3,
-        edge_hidden: Sequence[int] = (),
-        head_hidden: int = 0,
+        net: Mapping | None = None,
         descriptor_radii_px: Sequence[float] = (24.0, 48.0),
         descriptor_directions: int = 8,
         queries_per_frame: int = 256,
@@ -361,21 +369,17 @@ class CRGModule(CentreScorerModule):
         search: Mapping | None = None,
         optimizer: Callable | None = None,
         body_offsets_mm: Sequence[Sequence[float]] = (),
-        view_mean_embed: int = 0,
         seed_fraction: float = 0.0,
         seed_sigma: float = 100.0,
         seed_gap: float = 150.0,
         lr_schedule: str = "constant",
     ):
         super().__init__()
+        net = net_config(net, DEFAULT_NET, "CRGModule")
         self.save_hyperparameters(ignore=["optimizer"])
         self._set_lr_schedule(lr_schedule)
-        visual = self._setup(
-            descriptor_radii_px, descriptor_directions, queries_per_frame, positive_fraction,
-            positive_sigma, target_sigma, val_proposal_noise, search, optimizer,
-            body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
-        )  # fmt: skip
-        self.net = CRGNet(
-            visual, hidden_channels, visual_embed, coord_embed, score_embed, num_layers,
-            list(edge_hidden), head_hidden, view_mean_embed,
+        self._setup(
+            net, descriptor_radii_px, descriptor_directions, queries_per_frame,
+            positive_fraction, positive_sigma, target_sigma, val_proposal_noise, search,
+            optimizer, body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
         )  # fmt: skip
