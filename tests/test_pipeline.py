@@ -679,8 +679,9 @@ def test_every_stage_of_the_chain_maps_by_its_model_config(tmp_path):
     entries = {"mlp_baseline": str(checkpoint_path("mlp_baseline")),
                "volumetric": str(checkpoint_path("volumetric"))}  # fmt: skip
     file.write_text(yaml.safe_dump(entries))
+    # The MLP-Baseline is CRG's system (another net): a refiner of class CRGModule.
     assert checkpoint_settings(file) == {
-        "refiner": "mlp_baseline",
+        "refiner": "crg",
         "refiner_checkpoint": entries["mlp_baseline"],
         "estimator": {"name": "volumetric", "checkpoint": entries["volumetric"]},
     }
