@@ -19,8 +19,8 @@ from mvgnn.skeletons import mid_hip
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
-SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4, hidden_channels=16,
-             visual_embed=16, head_hidden=16)  # fmt: skip
+SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4,
+             net={"hidden_channels": 16, "visual_embed": 16, "head_hidden": 16})  # fmt: skip
 
 
 @pytest.fixture(autouse=True)
@@ -679,13 +679,14 @@ def test_every_stage_of_the_chain_maps_by_its_model_config(tmp_path):
     entries = {"mlp_baseline": str(checkpoint_path("mlp_baseline")),
                "volumetric": str(checkpoint_path("volumetric"))}  # fmt: skip
     file.write_text(yaml.safe_dump(entries))
+    # The MLP-Baseline is CRG's system (another net): a refiner of class CRGModule.
     assert checkpoint_settings(file) == {
-        "refiner": "mlp_baseline",
+        "refiner": "crg",
         "refiner_checkpoint": entries["mlp_baseline"],
         "estimator": {"name": "volumetric", "checkpoint": entries["volumetric"]},
     }
     pipeline = build_pipeline({"matcher": "epipolar", "threshold": 0.5, "checkpoints": str(file)})
-    assert type(pipeline.refiner).__name__ == "MLPBaselineModule"
+    assert type(pipeline.refiner.net).__name__ == "MLPBaselineNet"
     assert _same_weights(pipeline.estimator.__self__, "volumetric")
 
 
