@@ -26,69 +26,6 @@ import torch
 
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "mvgnn" / "assets" / "checkpoints"
 
-# Old hyperparameter keys that were the network's, per class, and the net target.
-_CRG_KEYS = ("hidden_channels", "visual_embed", "coord_embed", "score_embed", "num_layers",
-             "edge_hidden", "head_hidden", "view_mean_embed")  # fmt: skip
-_NETS = {
-    "mvgnn.models.mmg.MMGModule": (
-        "mvgnn.models.mmg.MMGNet",
-        ("hidden_channels", "num_layers", "edge_in_classifier"),
-    ),
-    "mvgnn.models.crg.CRGModule": ("mvgnn.models.crg.CRGNet", _CRG_KEYS),
-    "mvgnn.models.mlp_baseline.MLPBaselineModule": (
-        "mvgnn.models.mlp_baseline.MLPBaselineNet",
-        ("num_views", "hidden_channels", "num_layers", "crg"),
-    ),
-    "mvgnn.models.prg.PRGModule": (
-        "mvgnn.models.prg.PRGNet",
-        (
-            "hidden_channels",
-            "visual_embed",
-            "joint_embed",
-            "coord_embed",
-            "cross_layers",
-            "skeleton_layers",
-            "head_hidden",
-        ),
-    ),
-    "mvgnn.models.volumetric.VolumetricPoseModule": (
-        "mvgnn.nn.v2v.V2VNet",
-        ("widths", "front_kernel", "norm"),
-    ),
-    "mvgnn.models.volumetric_detector.VolumetricPersonDetector": (
-        "mvgnn.nn.v2v.V2VNet",
-        ("widths", "front_kernel", "norm"),
-    ),
-}
-# The class of an old file, told by hyperparameters only that class took (the old code's table).
-_OLD_HPARAMS_OF = {
-    "mvgnn.models.mmg.MMGModule": ("matcher", "symmetric_distance", "balanced_bce"),
-    "mvgnn.models.crg.CRGModule": ("edge_hidden", "score_embed"),
-    "mvgnn.models.mlp_baseline.MLPBaselineModule": ("num_views", "crg"),
-    "mvgnn.models.prg.PRGModule": ("initial_estimator", "skeleton_layers", "joint_embed"),
-    "mvgnn.models.volumetric.VolumetricPoseModule": ("cube_size", "softmax_beta"),
-    "mvgnn.models.volumetric_detector.VolumetricPersonDetector": ("max_people", "nms_voxels"),
-}
-# The classes the converted files hold (the MLP-Baseline is CRG's system with its own net).
-_NEW_CLASS = {"mvgnn.models.mlp_baseline.MLPBaselineModule": "mvgnn.models.crg.CRGModule"}
-
-
-def converted_hparams(cls: str, hparams: dict) -> dict:
-    """The hyperparameters of a module of class ``cls`` saved by the old code, with the
-    network's keys moved into ``net``."""
-    target, keys = _NETS[cls]
-    old = dict(hparams)
-    net = {"_target_": target}
-    for key in keys:
-        if key in old:
-            net[key] = old.pop(key)
-    if cls == "mvgnn.models.mmg.MMGModule" and old.get("matcher") != "learned":
-        net = None  # a baseline matcher has no network
-    if cls == "mvgnn.models.prg.PRGModule":  # the two switches were the widths 8 and 16
-        net["prior_embed"] = 8 if old.pop("prior_features", True) else 0
-        net["camera_embed"] = 16 if old.pop("camera_features", True) else 0
-    return {**old, "net": net}
-
 
 def _load(name: str):
     """The shipped module ``name`` as the code on the path builds it (eval mode)."""
@@ -146,15 +83,12 @@ def probe_all() -> dict[str, torch.Tensor]:
 
 def convert(path: Path) -> bool:
     """Rewrites ``path`` with converted hyperparameters; False where it already is."""
-    from mvgnn.checkpoints import MODULE_KEY
+    from mvgnn.legacy_checkpoints import is_legacy, upgraded
 
     checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    hparams = checkpoint.get("hyper_parameters", {})
-    if "net" in hparams:
+    if not is_legacy(checkpoint):
         return False
-    (cls,) = [c for c, keys in _OLD_HPARAMS_OF.items() if any(k in hparams for k in keys)]
-    checkpoint["hyper_parameters"] = converted_hparams(cls, hparams)
-    checkpoint[MODULE_KEY] = _NEW_CLASS.get(cls, cls)
+    checkpoint = upgraded(checkpoint)
     buffer = io.BytesIO()
     torch.save(checkpoint, buffer)
     path.write_bytes(buffer.getvalue())

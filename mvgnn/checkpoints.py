@@ -36,6 +36,8 @@ from typing import Any
 
 import torch
 
+from mvgnn.legacy_checkpoints import is_legacy, upgraded
+
 __all__ = [
     "MAX_BYTES",
     "MODULE_KEY",
@@ -308,7 +310,13 @@ def load_module(
     """
     path = checkpoint_file(value, key, shipped_default=shipped_default)
     data = _read_bytes(path, key)
-    _check_class(_checked(_unpickle(data, path, key, "cpu"), path, key), expected_class, path, key)
+    checkpoint = _checked(_unpickle(data, path, key, "cpu"), path, key)
+    if is_legacy(checkpoint):  # saved before the net: configs: today's hyperparameters
+        checkpoint = upgraded(checkpoint)
+        buffer = io.BytesIO()
+        torch.save(checkpoint, buffer)
+        data = buffer.getvalue()
+    _check_class(checkpoint, expected_class, path, key)
     try:
         with torch.serialization.safe_globals(list(SAFE_GLOBALS)):
             return expected_class.load_from_checkpoint(
@@ -334,6 +342,12 @@ def resume_checkpoint(
     it)."""
     path = checkpoint_file(value, key, shipped=False)
     checkpoint = _checked(_unpickle(_read_bytes(path, key), path, key, "cpu"), path, key)
+    if is_legacy(checkpoint):  # Lightning reads the file itself: it cannot be upgraded there
+        raise CheckpointError(
+            f"{key}: {path} was saved before the modules took their network from net: "
+            "(its weights load as ever through load_module); a run resumes from a checkpoint "
+            "of this version"
+        )
     if expected_class is not None:
         _check_class(checkpoint, expected_class, path, key)
     missing = [k for k in ("optimizer_states", "loops") if k not in checkpoint]
