@@ -65,9 +65,8 @@ def infer(cfg: DictConfig) -> dict:
     output_dir = Path(cfg.paths.output_dir)
     output, pictures_dir = _checked_outputs(cfg, output_dir, count)
     files, folders = run_outputs(cfg)
-    claim_outputs(
-        output_dir, files=files, folders=folders, overwrite=bool(cfg.get("overwrite", False))
-    )
+    claim_outputs(output_dir, files=files, folders=folders,
+                  overwrite=bool(cfg.get("overwrite", False)))  # fmt: skip
     if cfg.get("torch_threads") is not None:
         torch.set_num_threads(int(cfg.torch_threads))
     stream = open_detections(str(cfg.detections), skeleton=cfg.get("skeleton"))
@@ -75,13 +74,10 @@ def infer(cfg: DictConfig) -> dict:
         raise ValueError(f"detections: {cfg.detections} holds no frames")
     space = [cfg.get("space_center"), cfg.get("space_size")]
     user = UserFrames(
-        str(cfg.rig),
-        stream,
-        rig_image_size=image_size,
-        min_score=float(cfg.min_score),
+        str(cfg.rig), stream, rig_image_size=image_size, min_score=float(cfg.min_score),
         space_center=None if space[0] is None else list(space[0]),
         space_size=None if space[1] is None else list(space[1]),
-    )
+    )  # fmt: skip
     settings = pipeline_settings(cfg)
     pipeline = build_pipeline(
         settings,
@@ -90,24 +86,18 @@ def infer(cfg: DictConfig) -> dict:
         ),
     )
     mapping = _OutputMapping(
-        str(cfg.output_skeleton),
-        estimated=pipeline.prg is not None,
-        detector=stream.skeleton,
-        min_score=float(cfg.min_score),
-    )
+        str(cfg.output_skeleton), estimated=pipeline.prg is not None,
+        detector=stream.skeleton, min_score=float(cfg.min_score),
+    )  # fmt: skip
     fps = cfg.get("fps") if cfg.get("fps") is not None else stream.fps
     header = {
         "mapping": mapping.name,
         **mapping.header,
         "fps": None if fps is None else float(fps),
         "chain": _chain(cfg, settings, pipeline),
-        "source": {
-            "detections": str(cfg.detections),
-            "detections_skeleton": stream.skeleton,
-            "rig": str(cfg.rig),
-            "views": list(user.names),
-        },
-    }
+        "source": {"detections": str(cfg.detections), "detections_skeleton": stream.skeleton,
+                   "rig": str(cfg.rig), "views": list(user.names)},
+    }  # fmt: skip
     chosen = set(np.linspace(0, len(stream) - 1, min(count, len(stream))).round().astype(int))
     output.parent.mkdir(parents=True, exist_ok=True)
     staging = output_dir / f".pictures-{output.name}.tmp"
@@ -139,9 +129,8 @@ def infer(cfg: DictConfig) -> dict:
                 ran += 1
                 counts["people"] += len(found.poses)
                 counts["empty_frames"] += len(found.poses) == 0
-                writer.write(
-                    detected.number, frame.view_names, *mapping(found, frame, detected.people)
-                )
+                writer.write(detected.number, frame.view_names,
+                             *mapping(found, frame, detected.people))  # fmt: skip
                 if position in chosen:
                     drawn += _picture(staging, frame, found, cfg.evidence)
             summary = _summary(counts, timings, warmup_s, setup_s, user)
@@ -210,13 +199,8 @@ class _OutputMapping:
     the ``detector``'s skeleton has is triangulated from the detections
     (:class:`~mvgnn.models.detector_joints.DetectorJoints`), else not found."""
 
-    def __init__(
-        self,
-        skeleton: str,
-        estimated: bool = True,
-        detector: str | None = None,
-        min_score: float = 0.05,
-    ):
+    def __init__(self, skeleton: str, estimated: bool = True, detector: str | None = None,
+                 min_score: float = 0.05):  # fmt: skip
         import numpy as np
 
         from mvgnn.models.prg import joint_height_template
@@ -269,12 +253,8 @@ class _OutputMapping:
         if not self.filled:
             return {}
         joints = get_skeleton(self.skeleton).joints
-        return {
-            "detector_joints": {
-                "skeleton": self.detector.skeleton.name,
-                "joints": [joints[j] for j in self.filled],
-            }
-        }
+        return {"detector_joints": {"skeleton": self.detector.skeleton.name,
+                                    "joints": [joints[j] for j in self.filled]}}  # fmt: skip
 
     def __call__(self, found, frame=None, people=None):
         """``(poses [P, J, 3], scores [P], confidence [P, J], ids, unseen [P, J])`` of the
@@ -298,10 +278,9 @@ class _OutputMapping:
         out_conf = np.where(np.isfinite(out_conf), out_conf, 0.0)
         if self.detector is not None and frame is not None and people is not None:
             extra, extra_conf = self.detector(
-                found.poses.double().numpy(),
-                frame.cameras,
+                found.poses.double().numpy(), frame.cameras,
                 [people[name] for name in frame.view_names],
-            )
+            )  # fmt: skip
             for j, k in self.filled.items():
                 out[:, j], out_conf[:, j] = extra[:, k], extra_conf[:, k]
         unseen &= np.isfinite(out).all(-1)
@@ -351,16 +330,15 @@ def _chain(cfg, settings: Mapping, pipeline) -> dict:
     estimator = settings.get("estimator") or {}
     if isinstance(estimator, Mapping) and estimator.get("checkpoint"):
         checkpoints["estimator"] = _file_digest(
-            shipped_checkpoint(estimator["checkpoint"], estimator.get("name", ""), "estimator")
+            # A _target_ form names no estimator: the one that takes a checkpoint is volumetric.
+            shipped_checkpoint(
+                estimator["checkpoint"], estimator.get("name") or "volumetric", "estimator"
+            )
         )
     threshold = getattr(getattr(pipeline.matcher, "hparams", None), "threshold", None)
-    return {
-        "pipeline": name,
-        "presets": presets,
-        "threshold": None if threshold is None else float(threshold),
-        "checkpoints": checkpoints,
-        "settings": _plain(settings),
-    }
+    return {"pipeline": name, "presets": presets,
+            "threshold": None if threshold is None else float(threshold),
+            "checkpoints": checkpoints, "settings": _plain(settings)}  # fmt: skip
 
 
 def _plain(value):
@@ -386,9 +364,8 @@ def _warn_problems(problems, counts: dict) -> None:
         if counts["problems"] <= SHOWN_PROBLEMS:
             warnings.warn(f"{problem}; that view is left out of the frame", stacklevel=3)
         elif counts["problems"] == SHOWN_PROBLEMS + 1:
-            warnings.warn(
-                "more views were left out of frames; the summary counts them", stacklevel=3
-            )
+            warnings.warn("more views were left out of frames; the summary counts them",
+                          stacklevel=3)  # fmt: skip
 
 
 def _picture(folder: Path, frame, found, evidence) -> list[Path]:
@@ -398,14 +375,9 @@ def _picture(folder: Path, frame, found, evidence) -> list[Path]:
     stem = folder / f"frame_{frame.index:06d}"
     with writing(f"{stem}_*.png"):
         return list(
-            plot_found(
-                stem,
-                frame,
-                found,
-                evidence=evidence,
-                title=f"frame {frame.index}: {len(found.poses)} found",
-            )
-        )
+            plot_found(stem, frame, found, evidence=evidence,
+                       title=f"frame {frame.index}: {len(found.poses)} found")
+        )  # fmt: skip
 
 
 def _publish_pictures(staging: Path, folder: Path, drawn: list[Path]) -> list[Path]:
@@ -454,19 +426,10 @@ def _report(summary: dict, stream, user, output: Path) -> None:
         "%d frames (%d with no one found, %d with fewer than 2 views, %d views left out), "
         "%.1f people per frame; %.1f ms per frame (median of %d frames: %s); warm-up %.1f s "
         "(the first %d frames), setup %.1f s; poses: %s",
-        frames,
-        empty,
-        summary["few_view_frames"],
-        summary["problems"],
-        summary["people_per_frame"],
-        ms.get("total", float("nan")),
-        summary["timed_frames"],
-        stages,
-        summary["warmup_s"],
-        min(WARMUP_FRAMES, frames),
-        summary["setup_s"],
-        output,
-    )
+        frames, empty, summary["few_view_frames"], summary["problems"],
+        summary["people_per_frame"], ms.get("total", float("nan")), summary["timed_frames"],
+        stages, summary["warmup_s"], min(WARMUP_FRAMES, frames), summary["setup_s"], output,
+    )  # fmt: skip
 
 
 def run_outputs(cfg) -> tuple[list[str], list[str]]:

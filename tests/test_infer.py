@@ -324,3 +324,16 @@ def test_joints_canonical15_lacks_are_triangulated_from_the_detections(openpose_
 
 def read_json(path):
     return json.loads(path.read_text())
+
+
+def test_the_chain_record_names_a_target_estimators_shipped_checkpoint():
+    from types import SimpleNamespace
+
+    from mvgnn.assets import checkpoint_path
+    from mvgnn.infer import _chain
+
+    target = "mvgnn.models.estimators.volumetric_estimator"
+    settings = {"estimator": {"name": None, "_target_": target, "checkpoint": "shipped"}}
+    record = _chain(None, settings, SimpleNamespace(matcher=None))
+    digest = hashlib.sha256(checkpoint_path("volumetric").read_bytes()).hexdigest()
+    assert digest in json.dumps(record["checkpoints"]["estimator"])
