@@ -98,10 +98,10 @@ def load_modules(args) -> tuple[MMGModule, object, object]:
         from mvgnn.models.crg import CRGModule
 
         crg = load_module(args.crg, CRGModule, "--crg").eval()
-    if args.mlp:
-        from mvgnn.models.mlp_baseline import MLPBaselineModule
+    if args.mlp:  # the MLP-Baseline is CRG's system with its own net
+        from mvgnn.models.crg import CRGModule
 
-        mlp = load_module(args.mlp, MLPBaselineModule, "--mlp").eval()
+        mlp = load_module(args.mlp, CRGModule, "--mlp").eval()
     return mmg, crg, mlp
 
 

@@ -10,12 +10,13 @@ messages over the whole graph; a max-pool over the views coarsens it to the skel
 residual EdgeConv-E layers pass messages along the limbs; one MLP regresses each joint's 3D
 offset (mm, world) and a parallel MLP its confidence.
 
-Two inputs go beyond the paper, each switchable:
+Two inputs go beyond the paper, each switchable by its width in the network
+(``net.prior_embed`` and ``net.camera_embed``; 0: off):
 
-* ``prior_features``: the initial estimator's per-joint confidence and whether it found the
+* the prior: the initial estimator's per-joint confidence and whether it found the
   joint at all (a missing joint starts at its nearest found joint, see
   :func:`fill_missing_joints`), so the network can tell a measured joint from a guess.
-* ``camera_features``: per node, the world directions of its view's image x and y axes and the
+* the camera: per node, the world directions of its view's image x and y axes and the
   view's mm per pixel at the joint's depth. An image displacement (what the descriptor sees)
   only becomes a 3D offset through the camera; without this, a max-pool over views that do
   not know which camera they are cannot say which way to move a joint.

@@ -27,9 +27,9 @@ MODULES = {
                              queries_per_frame=32, seed_fraction=0.25),
     "prg": lambda: PRGModule(descriptor_radii_px=(16.0,), descriptor_directions=4,
                              pose_jitter=20.0, false_proposals=1),
-    "volumetric": lambda: VolumetricPoseModule(bins=8, widths=(8, 16)),
+    "volumetric": lambda: VolumetricPoseModule(bins=8, net={"widths": (8, 16)}),
     "volumetric_detector": lambda: VolumetricPersonDetector(
-        bins=[16, 16, 8], widths=[8, 16], train_crop=[8, 8, 4]
+        bins=[16, 16, 8], net={"widths": [8, 16]}, train_crop=[8, 8, 4]
     ),
 }  # fmt: skip
 
