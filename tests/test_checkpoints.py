@@ -523,7 +523,8 @@ def test_converted_shipped_modules_compute_what_they_did_before(name):
 
 
 def test_the_conversion_moves_the_network_keys_into_net():
-    script = _convert_script()
+    from mvgnn import legacy_checkpoints as script
+
     old = {"hidden_channels": 24, "prior_features": False, "camera_features": True,
            "initial_estimator": {"name": "triangulation"}}  # fmt: skip
     new = script.converted_hparams("mvgnn.models.prg.PRGModule", old)
