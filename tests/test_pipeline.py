@@ -144,7 +144,7 @@ def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeyp
         built.append(f)
         return descriptors.frame_features(f)
 
-    readers = ("mmg", "crg.module", "crg.inputs", "prg")
+    readers = ("mmg", "crg.module", "crg.inputs", "prg.graphs")
     for module in (f"mvgnn.models.{name}" for name in readers):
         monkeypatch.setattr(f"{module}.frame_features", counted)
     monkeypatch.setattr(chain_module, "frame_features", counted)

@@ -11,12 +11,8 @@ from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.data.graphs import count
 from mvgnn.models.estimators import GroundTruthPoseEstimator, build_estimator
 from mvgnn.models.initial_pose import InitialPoses, TriangulationPoseEstimator
-from mvgnn.models.prg import (
-    PRGModule,
-    _false_centres,
-    fill_missing_joints,
-    joint_height_template,
-)
+from mvgnn.models.prg import PRGModule, fill_missing_joints, joint_height_template
+from mvgnn.models.prg.graphs import _false_centres
 from mvgnn.skeletons import get_skeleton, mid_hip
 
 SMALL = dict(descriptor_radii_px=(16.0,), descriptor_directions=4,

@@ -1,0 +1,229 @@
+"""PRG's graphs of a frame: the node inputs (the evidence descriptor, the prior, the
+camera features) on :class:`~mvgnn.data.graphs.PoseGraphs` (:func:`pose_batch`), the start
+poses with their missing joints filled (:func:`fill_missing_joints`,
+:func:`initial_pose_graphs`) and the training transform (:class:`TrainingPoses`: jittered
+initial poses, false proposals, targets)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch
+
+from mvgnn.data.features import FeatureSource
+from mvgnn.data.frame import Frame
+from mvgnn.data.graphs import PoseGraphs, count, pose_graphs
+from mvgnn.data.pose_bank import load_pose_bank
+from mvgnn.data.transforms import GraphTransform
+from mvgnn.models.descriptors import frame_features, sample_descriptor
+from mvgnn.models.initial_pose import InitialPoses, complete_poses
+from mvgnn.skeletons import get_skeleton, mid_hip
+
+__all__ = [
+    "TrainingPoses",
+    "camera_node_features",
+    "fill_missing_joints",
+    "initial_pose_graphs",
+    "joint_height_template",
+    "pose_batch",
+]
+
+ROOT = get_skeleton("canonical15").index("hip_centre")
+
+
+def joint_height_template() -> Tensor:
+    """Each canonical15 joint's mean height above the root in the shipped pose bank ``[15]``
+    (mm): where the joints of a person the initial estimator found nothing of start, above
+    or below the centre."""
+    poses = torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)  # [N, 15, 3]
+    return (poses[..., 2] - poses[:, ROOT : ROOT + 1, 2]).mean(0)
+
+
+def fill_missing_joints(
+    poses: Tensor, centres: Tensor, template: Tensor, joints: str = "canonical15"
+) -> tuple[Tensor, Tensor]:
+    """Missing (NaN) joints of ``poses [P, J, 3]`` (mm) -> their nearest found joint along
+    the skeleton (:func:`~mvgnn.models.initial_pose.complete_poses`: a missing wrist starts
+    at its elbow); a person with no joint found -> its centre ``[P, 3]`` raised by each
+    joint's ``template [J]`` height. Returns the filled poses and ``missing [P, J]``."""
+    missing = ~torch.isfinite(poses).all(-1)
+    filled = complete_poses(poses, joints)
+    guess = centres[:, None, :].expand_as(poses).clone()
+    guess[..., 2] = guess[..., 2] + template.to(poses)[None, :]
+    return torch.where(torch.isfinite(filled), filled, guess), missing
+
+
+# --- graphs ---------------------------------------------------------------------------------
+def camera_node_features(frame: Frame, graphs: PoseGraphs) -> Tensor:
+    """Per node ``[N, 7]``: the world directions of its view's image x and y axes (rows of
+    ``R``) and its mm per pixel at the joint's depth / 10 (a 1 m deep joint seen at f = 1000 px:
+    0.1)."""
+    cams = frame.cameras
+    view = graphs.view_index
+    world = graphs.world.to(cams.dtype)
+    rotation = cams.R[view]  # [N, 3, 3]
+    depth = (rotation[:, 2] * world).sum(-1) + cams.t[view, 2]
+    mm_per_px = depth.clamp_min(1.0) / cams.K[view, 0, 0]
+    return torch.cat([rotation[:, 0], rotation[:, 1], mm_per_px[:, None] / 10.0], dim=1)
+
+
+def pose_batch(
+    frame: Frame,
+    poses: Tensor,
+    confidence: Tensor,
+    missing: Tensor,
+    offsets: Tensor,
+    limbs: Sequence[tuple[int, int]],
+    source: FeatureSource | None = None,
+) -> PoseGraphs:
+    """The pose graphs of ``poses [P, J, 3]`` (mm, missing joints already filled) in
+    ``frame``, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs`
+    :class:`~mvgnn.data.graphs.PoseGraphs` plus
+    ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px,
+    read from ``source``, by default the frame's
+    :func:`~mvgnn.models.descriptors.frame_features`),
+    ``prior [N, 2]`` (the initial ``confidence [P, J]`` and ``missing [P, J]``), ``camera
+    [N, 7]`` (:func:`camera_node_features`) and ``initial [P J, 3]`` (mm, in the cameras'
+    dtype); the network inputs are float32."""
+    poses = torch.as_tensor(poses, dtype=frame.cameras.dtype)
+    graphs = pose_graphs(
+        poses, frame.cameras, limbs, space_center=frame.space_center, space_size=frame.space_size
+    )
+    num_people, num_joints = int(poses.shape[0]), int(poses.shape[1])
+    num_views = frame.num_views
+    # Node order p * V J + v * J + j; the descriptor wants [V, points, 2].
+    pixels = graphs.pixel.view(num_people, num_views, num_joints, 2).transpose(0, 1)
+    source = frame_features(frame) if source is None else source
+    desc = sample_descriptor(source, pixels.reshape(num_views, -1, 2), offsets.to(pixels))
+    desc = desc.view(num_views, num_people, num_joints, -1).transpose(0, 1)
+    graphs.x = desc.reshape(num_people * num_views * num_joints, -1).float()
+
+    def per_node(t: Tensor) -> Tensor:  # [P, ...] -> [P V J, ...]
+        nodes = num_people * num_views * num_joints
+        return t[:, None].expand(-1, num_views, *t.shape[1:]).reshape(nodes, *t.shape[2:])
+
+    graphs.world = per_node(poses)
+    prior = torch.stack([confidence.to(poses.dtype), missing.to(poses.dtype)], dim=-1)
+    graphs.prior = per_node(prior).float()
+    graphs.camera = camera_node_features(frame, graphs).float()
+    graphs.xyz = graphs.xyz.float()
+    graphs.initial = poses.reshape(-1, 3)
+    return graphs
+
+
+def initial_pose_graphs(
+    frame: Frame,
+    initial: InitialPoses,
+    centres: Tensor,
+    template: Tensor,
+    offsets: Tensor,
+    limbs: Sequence[tuple[int, int]],
+    source: FeatureSource | None = None,
+) -> PoseGraphs:
+    """:func:`pose_batch` of ``initial`` poses at ``centres [P, 3]`` (mm): their missing
+    joints filled (:func:`fill_missing_joints`, ``template [J]``), their confidence zero
+    there."""
+    dtype = frame.cameras.dtype
+    poses, missing = fill_missing_joints(
+        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints
+    )
+    confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
+    return pose_batch(frame, poses, confidence, missing, offsets, limbs, source)
+
+
+class TrainingPoses(GraphTransform):
+    """A frame -> PRG's training pose graphs: initial poses (the estimator's) at the
+    ground-truth roots moved by N(0, ``centre_jitter``^2) mm per axis, plus
+    ``false_proposals`` centres away from everyone (:func:`_false_centres`), optionally more
+    N(0, ``pose_jitter``^2) mm on each joint; with ``target [P J, 3]`` (mm, ground truth
+    minus initial), ``target_valid [P J]`` and ``is_person [P]``. Every draw comes from the
+    generator given.
+
+    ``estimator``: an estimator object, else one built from ``estimator_spec``
+    (:func:`~mvgnn.models.estimators.build_estimator`) at first use; a built one is not
+    pickled (each DataLoader worker builds its own). ``offsets``, ``template``: CPU tensors.
+    """
+
+    def __init__(self, stage: str, *, offsets: Tensor, template: Tensor,
+                 limbs: Sequence[tuple[int, int]], estimator=None, estimator_spec=None,
+                 centre_jitter: float = 50.0, pose_jitter: float = 0.0,
+                 false_proposals: int = 0):  # fmt: skip
+        super().__init__(stage)
+        if estimator is None and estimator_spec is None:
+            raise ValueError("TrainingPoses: give an estimator or an estimator_spec")
+        self.offsets, self.template = offsets.detach().cpu(), template.detach().cpu()
+        self.limbs = [tuple(limb) for limb in limbs]
+        self.estimator_spec = None if estimator_spec is None else dict(estimator_spec)
+        self._given = estimator is not None
+        self._estimator = estimator
+        self.centre_jitter, self.pose_jitter = float(centre_jitter), float(pose_jitter)
+        self.false_proposals = int(false_proposals)
+
+    @property
+    def estimator(self):
+        if self._estimator is None:
+            from mvgnn.models.estimators import build_estimator
+
+            self._estimator = build_estimator(self.estimator_spec)
+        return self._estimator
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        if not self._given:
+            state["_estimator"] = None
+        return state
+
+    def __call__(self, frame: Frame, generator: torch.Generator) -> PoseGraphs:
+        self.ground_truth(frame, "PRGModule", evidence_joints=True)
+        dtype = frame.cameras.dtype
+        truth = frame.poses.to(dtype)
+        roots = mid_hip(truth, frame.pose_joints).to(dtype)
+        noise = torch.randn(roots.shape, generator=generator, dtype=dtype)
+        centres = roots + noise * self.centre_jitter
+        false = _false_centres(frame, roots, self.false_proposals, generator)
+        centres = torch.cat([centres, false])
+        num_true, num_joints = truth.shape[0], truth.shape[1]
+        if centres.shape[0]:
+            initial = self.estimator(frame, centres)
+        else:
+            empty = truth.new_zeros(0, num_joints, 3)
+            initial = InitialPoses(empty, empty[..., 0])
+        if self.pose_jitter > 0:
+            jitter = torch.randn(initial.poses.shape, generator=generator, dtype=dtype)
+            initial = InitialPoses(initial.poses + jitter * self.pose_jitter, initial.confidence)
+        graphs = initial_pose_graphs(
+            frame, initial, centres, self.template, self.offsets, self.limbs
+        )
+        start = graphs.initial.view(-1, num_joints, 3)
+        target = torch.zeros_like(start)
+        target[:num_true] = truth - start[:num_true]
+        valid = torch.zeros(start.shape[:2], dtype=torch.bool)
+        valid[:num_true] = torch.isfinite(truth).all(-1)
+        graphs.target = torch.nan_to_num(target).reshape(-1, 3)
+        graphs.target_valid = valid.reshape(-1)
+        graphs.is_person = torch.arange(centres.shape[0]) < num_true
+        return graphs
+
+    def collate(self, samples: Sequence[PoseGraphs]) -> Batch:
+        if not any(count(s.num_poses) for s in samples):
+            raise ValueError("PRGModule: a training batch without any person or proposal")
+        return super().collate(samples)
+
+
+def _false_centres(
+    frame: Frame, roots: Tensor, count: int, generator: torch.Generator | None
+) -> Tensor:
+    """Up to ``count`` centres ``[n, 3]`` (mm) drawn uniformly on the capture floor plane at
+    the roots' mean height, each at least 1 m from every root."""
+    if count <= 0:
+        return roots.new_zeros(0, 3)
+    center = frame.space_center.to(roots)
+    size = frame.space_size.to(roots)
+    draws = center + (torch.rand(8 * count, 3, generator=generator, dtype=roots.dtype) - 0.5) * size
+    draws[:, 2] = roots[:, 2].mean() if roots.shape[0] else center[2] - size[2] / 4
+    if roots.shape[0]:
+        draws = draws[torch.cdist(draws, roots).min(dim=1).values >= 1000.0]
+    return draws[:count]
