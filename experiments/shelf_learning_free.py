@@ -44,7 +44,7 @@ ANCHORS = (
 )
 
 
-def run_chain(frames, dataset, localize, estimator, *, parse: bool, complete: bool = True):
+def run_chain(frames, dataset, localise, estimator, *, parse: bool, complete: bool = True):
     """Shelf-14 predictions per frame and the median ms per frame (evidence conversion,
     centres, poses), with the evidence built as ``parse`` says."""
     to_shelf = get_mapping(MAPPING)
@@ -54,7 +54,7 @@ def run_chain(frames, dataset, localize, estimator, *, parse: bool, complete: bo
         start = time.perf_counter()
         evidence = evidence_from_openpose([view[frame.index] for view in dataset.views], **options)
         frame = replace(frame, evidence=evidence)
-        poses = estimator(frame, localize(frame)).poses
+        poses = estimator(frame, localise(frame)).poses
         if complete:
             poses = complete_poses(poses, evidence.joints)
         elapsed.append(time.perf_counter() - start)
@@ -96,7 +96,7 @@ def main() -> None:
     truth = ground_truth(frames)
 
     def epi_centres(frame):
-        return epi.localize(frame).centres
+        return epi.localise(frame).centres
 
     estimator = TriangulationPoseEstimator()
     rows = {

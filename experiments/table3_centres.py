@@ -30,7 +30,7 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 
 from mvgnn.checkpoints import load_module
-from mvgnn.evaluation import localization_metrics
+from mvgnn.evaluation import localisation_metrics
 from mvgnn.models.mmg import MMGModule
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -127,7 +127,7 @@ def main() -> None:
             "epi_threshold": epi.hparams.threshold,
             "mmg_threshold": mmg.hparams.threshold,
             "rows": {
-                name: localization_metrics(frames, matcher, refiner)
+                name: localisation_metrics(frames, matcher, refiner)
                 for name, (matcher, refiner) in rows.items()
             },
         }

@@ -30,7 +30,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     from hydra.utils import instantiate
 
     from mvgnn.data.predictions import write_predictions
-    from mvgnn.evaluation import localization_metrics, pose_metrics, with_centre_labels
+    from mvgnn.evaluation import localisation_metrics, pose_metrics, with_centre_labels
     from mvgnn.io.run_folder import claim_outputs, writing
     from mvgnn.pipeline import ValidationScenes, build_pipeline, pipeline_settings
 
@@ -56,7 +56,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     # Labelled once here: both scorers below need the labels and skip labelled frames.
     frames = [with_centre_labels(f) if f.poses is not None else f for f in frames]
     bar = bool(cfg.get("progress", False))
-    metrics = localization_metrics(frames, matcher, refiner, show_progress=bar)
+    metrics = localisation_metrics(frames, matcher, refiner, show_progress=bar)
     out.mkdir(parents=True, exist_ok=True)
     if estimator is not None:
         poses = pose_metrics(

@@ -31,7 +31,7 @@ from mvgnn.skeletons import get_mapping, mid_hip
 __all__ = [
     "PoseEvaluation",
     "ground_truth_centres",
-    "localization_metrics",
+    "localisation_metrics",
     "pose_metrics",
     "progress",
     "with_centre_labels",
@@ -105,7 +105,7 @@ def progress(frames, desc: str, enabled: bool, *, every: float = 10.0):
     return logged()
 
 
-def localization_metrics(
+def localisation_metrics(
     frames: list[Frame], matcher, refiner=None, *, show_progress: bool = False
 ) -> dict[str, float]:
     """Centre and matching metrics of ``matcher`` (an MMG module, any matcher) on ``frames``,
@@ -123,7 +123,7 @@ def localization_metrics(
         start = time.perf_counter()
         with torch.inference_mode():
             association = matcher.associate(frame)
-            proposals = matcher.localize(frame, association)
+            proposals = matcher.localise(frame, association)
             if refiner is not None:
                 refined = refiner.refine(frame, proposals)
                 c, s = refined.centres, refined.scores

@@ -134,7 +134,7 @@ def test_the_evidence_features_are_built_once_a_frame_and_shared(frames, monkeyp
 
     pipeline = PosePipeline.shipped(compile=False)  # the default chain, eagerly
     frame = frames[1]
-    alone = pipeline.matcher.localize(frame)  # each stage builds its own features
+    alone = pipeline.matcher.localise(frame)  # each stage builds its own features
     refined = pipeline.refiner.refine(frame, alone)
     initial = pipeline.estimator(frame, refined.centres)
     prg = pipeline.prg.refine(frame, refined.centres, initial, drop_unsure=False)

@@ -13,7 +13,7 @@ the same transform itself in ``on_before_batch_transfer``.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import lightning as L
 import torch
@@ -22,6 +22,7 @@ from torch_geometric.data import Batch
 
 from mvgnn.data.frame import Frame
 from mvgnn.data.transforms import GraphTransform, sample_generator
+from mvgnn.models.nets import optimizer_factory
 
 __all__ = ["FrameGraphModule"]
 
@@ -29,8 +30,12 @@ __all__ = ["FrameGraphModule"]
 class FrameGraphModule(L.LightningModule):
     """Base of MMG, CRG, the MLP-Baseline and PRG.
 
-    Subclasses implement :meth:`graph_transform` and :meth:`_step`, and set
-    ``self.optimizer_factory`` (``None``: Adam at :attr:`default_lr`).
+    Subclasses implement :meth:`graph_transform` and :meth:`_step`, and pass their
+    ``optimizer`` and ``lr_schedule`` arguments to :meth:`_set_optimisation`:
+
+    * ``optimizer``: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``) or its
+      config; ``None``: Adam at the subclass's :attr:`default_lr`;
+    * ``lr_schedule``: ``constant`` or ``cosine`` (:attr:`lr_schedule`).
     """
 
     default_lr = 1e-4
@@ -42,7 +47,8 @@ class FrameGraphModule(L.LightningModule):
     lr_schedule: str = "constant"
     LR_SCHEDULES = ("constant", "cosine")
 
-    def _set_lr_schedule(self, lr_schedule: str) -> None:
+    def _set_optimisation(self, optimizer: Callable | Mapping | None, lr_schedule: str) -> None:
+        self.optimizer_factory = optimizer_factory(optimizer)
         if lr_schedule not in self.LR_SCHEDULES:
             raise ValueError(
                 f"{type(self).__name__}: lr_schedule {lr_schedule!r} is not one of "

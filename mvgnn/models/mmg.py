@@ -38,7 +38,7 @@ from mvgnn.models.association import (
 )
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features, ring_offsets, sample_descriptor
-from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.models.nets import build_net, net_config
 from mvgnn.nn import FactorizedEdgeConvE
 from mvgnn.skeletons import mid_hip
 
@@ -222,10 +222,8 @@ class MMGModule(FrameGraphModule):
         matcher: ``"learned"`` (MMG), ``"epipolar"`` (the paper's Epi: ``s_corr`` against
             ``threshold``) or ``"ground_truth"`` (the GT oracle; needs labelled candidates).
         threshold: the pair score above which candidates may join one person.
-        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
-            Adam(lr=1e-4) when omitted.
-        lr_schedule: ``constant`` or ``cosine``
-            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
+        optimizer, lr_schedule: see :class:`~mvgnn.models.base.FrameGraphModule`; by default
+            Adam(lr=1e-4) at a constant rate.
     """
 
     def __init__(
@@ -257,8 +255,7 @@ class MMGModule(FrameGraphModule):
         # A baseline matcher scores pairs without a network: it builds none.
         net = net_config(net, DEFAULT_NET, "MMGModule") if matcher == "learned" else None
         self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer_factory(optimizer)
+        self._set_optimisation(optimizer, lr_schedule)
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
@@ -356,7 +353,7 @@ class MMGModule(FrameGraphModule):
         return Association(graph, pairs, scores, labels)
 
     @torch.inference_mode()
-    def localize(
+    def localise(
         self,
         frame: Frame,
         association: Association | None = None,

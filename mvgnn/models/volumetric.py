@@ -41,7 +41,7 @@ from mvgnn.geometry import in_image, project
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import frame_features
 from mvgnn.models.initial_pose import InitialPoses
-from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.models.nets import build_net, net_config
 from mvgnn.nn.v2v import cube_grid, soft_argmax_3d
 from mvgnn.skeletons import get_skeleton, mid_hip
 
@@ -170,10 +170,8 @@ class VolumetricPoseModule(FrameGraphModule):
             the views that see each voxel. The masked mean alone cannot tell one view's
             strong response from several views agreeing, and in a rig whose views each see
             part of the space (Shelf) the voxels seen by one view hold the highest means.
-        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
-            Adam(lr=1e-3) when omitted.
-        lr_schedule: ``constant`` or ``cosine``
-            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
+        optimizer, lr_schedule: see :class:`~mvgnn.models.base.FrameGraphModule`; by default
+            Adam(lr=1e-3) at a constant rate.
     """
 
     default_lr = 1e-3
@@ -207,8 +205,7 @@ class VolumetricPoseModule(FrameGraphModule):
             )
         net = net_config(net, DEFAULT_NET, "VolumetricPoseModule")
         self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer_factory(optimizer)
+        self._set_optimisation(optimizer, lr_schedule)
         self.net = build_net(
             net, "VolumetricPoseModule", in_channels=self.input_channels, out_channels=NUM_JOINTS
         )

@@ -75,7 +75,7 @@ from mvgnn.data.transforms import GraphTransform
 from mvgnn.geometry import BudgetError, check_budget
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg import centre_target
-from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.models.nets import build_net, net_config
 from mvgnn.models.volumetric import fused_evidence
 from mvgnn.nn.v2v import cube_grid
 from mvgnn.skeletons import mid_hip
@@ -437,8 +437,7 @@ class VolumetricPersonDetector(FrameGraphModule):
             raise ValueError(f"{name}: crop_near_root {crop_near_root} must be a share in [0, 1]")
         net = net_config(net, DEFAULT_NET, name)
         self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer_factory(optimizer)
+        self._set_optimisation(optimizer, lr_schedule)
         self.net = build_net(net, name, in_channels=self.num_input_channels, out_channels=1)
         # The grid's checks need the network's pooling factor and norm.
         factor, widths = self.net.pooling_factor, self.net.widths

@@ -162,7 +162,7 @@ class PosePipeline:
         with self.threads(), torch.inference_mode():
             source = self._evidence(frame, ms) if source is None else source
             start = time.perf_counter()
-            proposals = self.matcher.localize(frame, source=source)
+            proposals = self.matcher.localise(frame, source=source)
             ms["localise"] = 1e3 * (time.perf_counter() - start)
             centres, scores = proposals.centres, proposals.scores
             if self.refiner is not None:

@@ -40,14 +40,14 @@ def person_colour(k: int) -> str:
 
 
 # --- input checks ------------------------------------------------------------------------------
-def _skeleton(name, func: str, argument: str):
+def checked_skeleton(name, func: str, argument: str):
     try:
         return get_skeleton(name)
     except SkeletonError as err:
         raise ValueError(f"{func}: {argument} {name!r} is not a skeleton ({err})") from None
 
 
-def _as_array(value, func: str, argument: str) -> np.ndarray:
+def checked_array(value, func: str, argument: str) -> np.ndarray:
     """A float64 numpy copy of a torch tensor, numpy array or nested sequence."""
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
@@ -57,9 +57,9 @@ def _as_array(value, func: str, argument: str) -> np.ndarray:
         raise ValueError(f"{func}: {argument} is not numeric ({err})") from None
 
 
-def _poses(value, num_joints: int, func: str, argument: str, joints: str) -> np.ndarray:
+def checked_poses(value, num_joints: int, func: str, argument: str, joints: str) -> np.ndarray:
     """``[P, J, 3]`` float64 (``P`` may be 0) with ``J`` the skeleton's joint count."""
-    poses = _as_array(value, func, argument)
+    poses = checked_array(value, func, argument)
     if poses.ndim != 3 or poses.shape[-1] != 3:
         raise ValueError(
             f"{func}: {argument} has shape {poses.shape}, expected [P, {num_joints}, 3] (mm)"
@@ -72,15 +72,15 @@ def _poses(value, num_joints: int, func: str, argument: str, joints: str) -> np.
     return poses
 
 
-def _vector3(value, func: str, argument: str) -> np.ndarray:
-    vector = _as_array(value, func, argument)
+def checked_vector3(value, func: str, argument: str) -> np.ndarray:
+    vector = checked_array(value, func, argument)
     if vector.shape != (3,) or not np.isfinite(vector).all():
         raise ValueError(f"{func}: {argument} must be 3 finite numbers (mm), got {vector.tolist()}")
     return vector
 
 
 # --- writing -----------------------------------------------------------------------------------
-def _save(figure, path: Path) -> Path:
+def save_png(figure, path: Path) -> Path:
     """Render ``figure`` to PNG at ``path`` atomically (temporary file + ``os.replace``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -99,7 +99,7 @@ def _save(figure, path: Path) -> Path:
     return path
 
 
-def _target(path, func: str) -> Path:
+def png_target(path, func: str) -> Path:
     if not isinstance(path, (str, os.PathLike)):
         raise ValueError(f"{func}: path must be a file path, got {type(path).__name__}")
     target = Path(path)
@@ -108,7 +108,7 @@ def _target(path, func: str) -> Path:
     return target
 
 
-def _limb_segments(pose: np.ndarray, limbs) -> list[np.ndarray]:
+def limb_segments(pose: np.ndarray, limbs) -> list[np.ndarray]:
     """The ``[2, D]`` segments of the limbs whose two joints are both finite."""
     finite = np.isfinite(pose).all(axis=-1)
     return [pose[[a, b]] for a, b in limbs if finite[a] and finite[b]]

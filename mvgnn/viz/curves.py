@@ -10,7 +10,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from mvgnn.viz.common import _save, _target
+from mvgnn.viz import common
 
 __all__ = ["plot_training_curves"]
 
@@ -110,7 +110,7 @@ def plot_training_curves(
         without a ``step`` column or without a requested key, before anything is written.
     """
     func = "plot_training_curves"
-    target = _target(path, func)
+    target = common.png_target(path, func)
     source = _metrics_file(metrics_csv, func)
     series = _read_metrics(source, keys, func)
     families: dict[str, list[str]] = {}
@@ -151,4 +151,4 @@ def plot_training_curves(
     for ax in panels[len(families) :]:
         ax.set_axis_off()
     figure.suptitle(title if title is not None else str(source), fontsize=10)
-    return _save(figure, target)
+    return common.save_png(figure, target)

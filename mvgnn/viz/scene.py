@@ -8,18 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvgnn.viz.common import (
-    PERSON_COLOURS,
-    TRUTH_COLOUR,
-    _as_array,
-    _limb_segments,
-    _poses,
-    _save,
-    _skeleton,
-    _target,
-    _vector3,
-    person_colour,
-)
+from mvgnn.viz import common
+from mvgnn.viz.common import PERSON_COLOURS, TRUTH_COLOUR, person_colour
 
 __all__ = ["plot_scene"]
 
@@ -36,8 +26,8 @@ def _camera_table(cameras, camera_names, func: str):
             f"{func}: cameras must be a mvgnn.geometry.Camera [V] or a Rig, got "
             f"{type(cameras).__name__}"
         )
-    centres = _as_array(cameras.center, func, "cameras.center").reshape(-1, 3)
-    rotations = _as_array(cameras.R, func, "cameras.R").reshape(-1, 3, 3)
+    centres = common.checked_array(cameras.center, func, "cameras.center").reshape(-1, 3)
+    rotations = common.checked_array(cameras.R, func, "cameras.R").reshape(-1, 3, 3)
     # The camera's +z (viewing) axis in world coordinates is R^T e_z: the third row of R.
     axes = rotations[:, 2, :]
     if camera_names is not None:
@@ -100,24 +90,26 @@ def plot_scene(
         anything is written.
     """
     func = "plot_scene"
-    target = _target(path, func)
-    skeleton = _skeleton(joints, func, "joints")
-    estimates = _poses(
+    target = common.png_target(path, func)
+    skeleton = common.checked_skeleton(joints, func, "joints")
+    estimates = common.checked_poses(
         np.zeros((0, skeleton.num_joints, 3)) if poses is None else poses,
         skeleton.num_joints,
         func,
         "poses",
         joints,
     )
-    truth_skeleton = _skeleton(
+    truth_skeleton = common.checked_skeleton(
         joints if truth_joints is None else truth_joints, func, "truth_joints"
     )
     gt = None
     if truth is not None:
-        gt = _poses(truth, truth_skeleton.num_joints, func, "truth", truth_skeleton.name)
+        gt = common.checked_poses(
+            truth, truth_skeleton.num_joints, func, "truth", truth_skeleton.name
+        )
     labels = None
     if scores is not None:
-        labels = _as_array(scores, func, "scores").reshape(-1)
+        labels = common.checked_array(scores, func, "scores").reshape(-1)
         if labels.shape != (estimates.shape[0],):
             raise ValueError(
                 f"{func}: scores has {labels.size} values, expected one per pose "
@@ -127,8 +119,8 @@ def plot_scene(
         raise ValueError(f"{func}: give both space_center and space_size (mm) or neither")
     box = None
     if space_center is not None:
-        center = _vector3(space_center, func, "space_center")
-        size = _vector3(space_size, func, "space_size")
+        center = common.checked_vector3(space_center, func, "space_center")
+        size = common.checked_vector3(space_size, func, "space_size")
         if (size <= 0).any():
             raise ValueError(f"{func}: space_size must be positive (mm), got {size.tolist()}")
         box = _box_corners(center, size)
@@ -189,7 +181,7 @@ def plot_scene(
         ax.legend(handles=handles, loc="upper left", fontsize=8)
     if title:
         figure.suptitle(title)
-    return _save(figure, target)
+    return common.save_png(figure, target)
 
 
 def _draw_skeleton_3d(ax, pose: np.ndarray, limbs, colour: str, width, collection_type) -> None:
@@ -199,7 +191,7 @@ def _draw_skeleton_3d(ax, pose: np.ndarray, limbs, colour: str, width, collectio
     if not finite.any():
         return
     ax.scatter(*pose[finite].T, s=3 * width, color=colour, depthshade=False)
-    segments = _limb_segments(pose, limbs)
+    segments = common.limb_segments(pose, limbs)
     if segments:
         ax.add_collection3d(collection_type(segments, colors=colour, linewidths=width))
 

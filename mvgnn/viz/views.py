@@ -8,17 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvgnn.viz.common import (
-    PERSON_COLOURS,
-    TRUTH_COLOUR,
-    _as_array,
-    _limb_segments,
-    _poses,
-    _save,
-    _skeleton,
-    _target,
-    person_colour,
-)
+from mvgnn.viz import common
+from mvgnn.viz.common import PERSON_COLOURS, TRUTH_COLOUR, person_colour
 
 __all__ = ["EVIDENCE_MODES", "plot_views"]
 
@@ -65,7 +56,7 @@ def plot_views(
         ``path`` as a :class:`~pathlib.Path`. Raises ValueError for bad input, before
         anything is written.
     """
-    target = _target(path, "plot_views")
+    target = common.png_target(path, "plot_views")
     figure = _views_figure(
         frame,
         poses,
@@ -77,7 +68,7 @@ def plot_views(
         title=title,
         func="plot_views",
     )
-    return _save(figure, target)
+    return common.save_png(figure, target)
 
 
 def _views_figure(frame, poses, joints, *, truth, truth_joints, evidence, max_columns, title, func):
@@ -90,21 +81,25 @@ def _views_figure(frame, poses, joints, *, truth, truth_joints, evidence, max_co
         )
     if isinstance(max_columns, bool) or not isinstance(max_columns, int) or max_columns < 1:
         raise ValueError(f"{func}: max_columns must be a positive integer, got {max_columns!r}")
-    skeleton = _skeleton(joints, func, "joints")
+    skeleton = common.checked_skeleton(joints, func, "joints")
     estimates = None
     if poses is not None:
-        estimates = _poses(poses, skeleton.num_joints, func, "poses", joints)
+        estimates = common.checked_poses(poses, skeleton.num_joints, func, "poses", joints)
     gt, gt_skeleton = None, None
     if truth is None and frame.poses is not None:
-        gt_skeleton = _skeleton(frame.pose_joints, func, "frame.pose_joints")
-        gt = _poses(frame.poses, gt_skeleton.num_joints, func, "frame.poses", gt_skeleton.name)
+        gt_skeleton = common.checked_skeleton(frame.pose_joints, func, "frame.pose_joints")
+        gt = common.checked_poses(
+            frame.poses, gt_skeleton.num_joints, func, "frame.poses", gt_skeleton.name
+        )
     elif truth is not None and truth is not False:
-        gt_skeleton = _skeleton(
+        gt_skeleton = common.checked_skeleton(
             joints if truth_joints is None else truth_joints, func, "truth_joints"
         )
-        gt = _poses(truth, gt_skeleton.num_joints, func, "truth", gt_skeleton.name)
+        gt = common.checked_poses(truth, gt_skeleton.num_joints, func, "truth", gt_skeleton.name)
     num_views = frame.num_views
-    sizes = _as_array(frame.cameras.image_size, func, "frame.cameras.image_size").reshape(-1, 2)
+    sizes = common.checked_array(
+        frame.cameras.image_size, func, "frame.cameras.image_size"
+    ).reshape(-1, 2)
     if sizes.shape[0] != num_views or not (sizes > 0).all():
         raise ValueError(
             f"{func}: frame.cameras.image_size must be [{num_views}, 2] positive (w, h) px, got "
@@ -151,8 +146,8 @@ def _views_figure(frame, poses, joints, *, truth, truth_joints, evidence, max_co
             )
         if evidence == "candidates":
             keypoints, _, centres = frame.evidence.view(v)
-            keypoints = _as_array(keypoints, func, "frame.evidence.keypoints")
-            centres = _as_array(centres, func, "frame.evidence.centres")
+            keypoints = common.checked_array(keypoints, func, "frame.evidence.keypoints")
+            centres = common.checked_array(centres, func, "frame.evidence.centres")
             candidates = ax.scatter(
                 keypoints[:, 0],
                 keypoints[:, 1],
@@ -235,7 +230,7 @@ def _draw_skeleton_2d(ax, pose: np.ndarray, limbs, colour: str, width: float, zo
     finite = np.isfinite(pose).all(axis=1)
     if not finite.any():
         return
-    segments = _limb_segments(pose, limbs)
+    segments = common.limb_segments(pose, limbs)
     if segments:
         ax.add_collection(LineCollection(segments, colors=colour, linewidths=width, zorder=zorder))
     ax.scatter(

@@ -57,11 +57,11 @@ def test_build_graph_features_labels_and_matchers(shelf_frames):
     oracle = MMGModule(matcher="ground_truth")
     quality = oracle.matching_quality(frame)
     assert quality.precision == pytest.approx(100.0) and quality.recall == pytest.approx(100.0)
-    proposals = oracle.localize(frame)
+    proposals = oracle.localise(frame)
     truth = frame.poses[:, 2]
     nearest = torch.cdist(proposals.centres.float(), truth).min(dim=1).values
     assert proposals.centres.shape[0] >= 1 and (nearest < 150).all()
-    epi = MMGModule(matcher="epipolar", threshold=0.3).localize(frame)
+    epi = MMGModule(matcher="epipolar", threshold=0.3).localise(frame)
     assert epi.centres.shape[1] == 3 and torch.isfinite(epi.centres).all()
     with pytest.raises(ValueError, match=r"model\.matcher"):
         MMGModule(matcher="magic")
@@ -102,7 +102,7 @@ def test_fast_dev_run_checkpoint_round_trip_and_another_rig(tmp_path, shelf_fram
     # Trained on the 5-view Shelf rig, the same model runs on Campus's 3 views.
     campus = _frames("campus", 1, seed=5)[0]
     assert campus.num_views == 3
-    proposals = again.localize(campus)
+    proposals = again.localise(campus)
     assert proposals.centres.shape[1] == 3
     assert proposals.members.shape[0] == campus.evidence.centres.shape[0]
 

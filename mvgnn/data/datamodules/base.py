@@ -277,3 +277,24 @@ class _RigData(L.LightningDataModule):
             epoch_source=self._current_epoch if stage == "train" else None,
             collate_fn=collate,
         )
+
+
+class _RecordedData(_RigData):
+    """A rig's recorded frames with their ground truth, for evaluation only: the test and
+    predict loaders over :attr:`dataset`; training is refused with :attr:`no_training`."""
+
+    #: Why there is nothing to train on here, and what to train on instead.
+    no_training: str = "this DataModule holds evaluation frames only"
+
+    @property
+    def dataset(self):
+        raise NotImplementedError
+
+    def train_dataloader(self):
+        raise RuntimeError(f"{type(self).__name__} {self.no_training}")
+
+    def test_dataloader(self) -> FrameLoader:
+        return self._loader(self.dataset, "test")
+
+    def predict_dataloader(self) -> FrameLoader:
+        return self._loader(self.dataset)

@@ -15,7 +15,7 @@ from torch.utils.data import Dataset
 from mvgnn.data.datamodules.base import (
     FrameLoader,
     _plain,
-    _RigData,
+    _RecordedData,
     load_rig,
     noise_model_from_config,
 )
@@ -87,7 +87,7 @@ class PanopticFrames(Dataset):
         )
 
 
-class PanopticDataModule(_RigData):
+class PanopticDataModule(_RecordedData):
     """The Panoptic ground-truth frames in the real calibration (val / test / predict).
 
     Args:
@@ -103,6 +103,11 @@ class PanopticDataModule(_RigData):
         space_center, space_size, space: the capture box (derived from the cameras by
             default), as for :class:`SyntheticDataModule`.
     """
+
+    no_training = (
+        "holds the 20 Panoptic ground-truth frames only (val / test / predict); train on "
+        "synthetic scenes in the same rig (data=synthetic_panoptic)"
+    )
 
     def __init__(
         self,
@@ -153,17 +158,5 @@ class PanopticDataModule(_RigData):
     def setup(self, stage: str | None = None) -> None:
         self.dataset  # noqa: B018 - builds it
 
-    def train_dataloader(self):
-        raise RuntimeError(
-            "PanopticDataModule holds the 20 Panoptic ground-truth frames only (val / test / "
-            "predict); train on synthetic scenes in the same rig (data=synthetic_panoptic)"
-        )
-
     def val_dataloader(self) -> FrameLoader:
         return self._loader(self.dataset, "val")
-
-    def test_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset, "test")
-
-    def predict_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset)

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from mvgnn.data.datamodules.base import FrameLoader, _plain, _RigData, load_rig
+from mvgnn.data.datamodules.base import _plain, _RecordedData, load_rig
 from mvgnn.data.frame import Frame
 from mvgnn.geometry import Rig
 from mvgnn.paths import require_data
@@ -81,7 +81,7 @@ class ShelfFrames(Dataset):
         )
 
 
-class ShelfDataModule(_RigData):
+class ShelfDataModule(_RecordedData):
     """The 301 real Shelf test frames (test / predict): OpenPose detections + ground truth.
 
     Args:
@@ -104,6 +104,11 @@ class ShelfDataModule(_RigData):
             (derived from the same cameras by default, so it matches ``synthetic_shelf``).
         frames: frame indices to keep (0..300), all if None.
     """
+
+    no_training = (
+        "holds the real Shelf test frames only (test / predict); train on synthetic scenes in "
+        "the same rig (data=synthetic_shelf)"
+    )
 
     def __init__(
         self,
@@ -164,15 +169,3 @@ class ShelfDataModule(_RigData):
     def dataset(self) -> Dataset:
         self.setup()
         return self._dataset
-
-    def train_dataloader(self):
-        raise RuntimeError(
-            "ShelfDataModule holds the real Shelf test frames only (test / predict); train on "
-            "synthetic scenes in the same rig (data=synthetic_shelf)"
-        )
-
-    def test_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset, "test")
-
-    def predict_dataloader(self) -> FrameLoader:
-        return self._loader(self.dataset)

@@ -10,14 +10,8 @@ from torch import Tensor
 
 from mvgnn.data.features import query_layout
 from mvgnn.data.frame import Evidence2D, ranks_in_groups
-from mvgnn.data.heatmaps.candidates import (
-    NUM_CHANNELS,
-    SigmaRule,
-    _all_candidates,
-    _check_evidence,
-    _image_sizes,
-    cut_exp,
-)
+from mvgnn.data.heatmaps import candidates as heatmap_candidates
+from mvgnn.data.heatmaps.candidates import NUM_CHANNELS, SigmaRule, cut_exp
 
 # ... and of the [V, 16 Kmax, chunk] exponents of an analytic sample: 2 MB, so that the
 # product and the max over candidates that reads it stay in cache (64 MB chunks measured
@@ -109,11 +103,13 @@ class AnalyticHeatmaps:
         sigma: SigmaRule | None = None,
         dtype: torch.dtype = torch.float32,
     ):
-        _check_evidence(evidence, "AnalyticHeatmaps")
+        heatmap_candidates.check_evidence(evidence, "AnalyticHeatmaps")
         num_views = evidence.num_views
         self.num_views = num_views
-        self.image_size = _image_sizes(image_size, num_views, "AnalyticHeatmaps").to(dtype)
-        xy, score, sig, view, channel = _all_candidates(evidence, sigma)
+        self.image_size = heatmap_candidates.image_sizes(
+            image_size, num_views, "AnalyticHeatmaps"
+        ).to(dtype)
+        xy, score, sig, view, channel = heatmap_candidates.all_candidates(evidence, sigma)
         group = view * NUM_CHANNELS + channel
         slots = num_views * NUM_CHANNELS
         rank, counts = ranks_in_groups(group, slots)  # slot of each candidate in its group
@@ -125,9 +121,9 @@ class AnalyticHeatmaps:
         self.table = table.view(num_views, NUM_CHANNELS, kmax, 4).to(dtype)
         self.counts = counts.view(num_views, NUM_CHANNELS)
         # Pixels relative to the centre of their image keep the lifted terms small.
-        self._origin = (0.5 * (_image_sizes(image_size, num_views, "AnalyticHeatmaps") - 1))[
-            :, None, :
-        ]  # [V, 1, 2] float64
+        self._origin = (
+            0.5 * (heatmap_candidates.image_sizes(image_size, num_views, "AnalyticHeatmaps") - 1)
+        )[:, None, :]  # [V, 1, 2] float64
         self._lifted = self._lift(table.view(num_views, -1, 4), self._origin).to(dtype)
         self._slots = None  # sample_reads' compiled tables, built at its first call
 

@@ -103,7 +103,7 @@ class SigmaRule:
         return asdict(self)
 
 
-def _check_evidence(evidence: Evidence2D, func: str) -> None:
+def check_evidence(evidence: Evidence2D, func: str) -> None:
     if get_skeleton(evidence.joints).num_joints != NUM_JOINTS:
         raise ValueError(
             f"{func}: evidence joints {evidence.joints!r} has "
@@ -115,7 +115,7 @@ def _check_evidence(evidence: Evidence2D, func: str) -> None:
         raise ValueError(f"{func}: keypoint_joint outside 0..{NUM_JOINTS - 1}")
 
 
-def _image_sizes(image_size, num_views: int, func: str) -> Tensor:
+def image_sizes(image_size, num_views: int, func: str) -> Tensor:
     """``[V, 2]`` float64 (width, height) px from ``[V, 2]`` or ``[2]``."""
     size = torch.as_tensor(image_size, dtype=torch.float64).cpu()
     if size.shape == (2,):
@@ -193,7 +193,7 @@ def candidate_sigmas(evidence: Evidence2D, rule: SigmaRule | None = None) -> tup
     return sigma_k, sigma_c
 
 
-def _all_candidates(evidence: Evidence2D, rule: SigmaRule | None):
+def all_candidates(evidence: Evidence2D, rule: SigmaRule | None):
     """Keypoints and centres as one table: ``xy [K + C, 2]``, ``score``, ``sigma``, ``view``,
     ``channel`` (the centres in channel 15)."""
     sigma_k, sigma_c = candidate_sigmas(evidence, rule)

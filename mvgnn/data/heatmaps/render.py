@@ -9,14 +9,8 @@ from torch import Tensor
 
 from mvgnn.data.features import FeatureMaps
 from mvgnn.data.frame import Evidence2D
-from mvgnn.data.heatmaps.candidates import (
-    NUM_CHANNELS,
-    SigmaRule,
-    _all_candidates,
-    _check_evidence,
-    _image_sizes,
-    cut_exp,
-)
+from mvgnn.data.heatmaps import candidates as heatmap_candidates
+from mvgnn.data.heatmaps.candidates import NUM_CHANNELS, SigmaRule, cut_exp
 
 # Elements of one chunk of the [chunk, h w] intermediate of a render: bounds the memory at
 # 64 MB whatever the frame holds.
@@ -46,17 +40,17 @@ def render_heatmaps(
     / w - 0.5`` (``= stride j + (stride - 1) / 2`` when ``stride`` divides ``W_v``), so
     sampling the result reads ``H`` up to the bilinear interpolation error.
     """
-    _check_evidence(evidence, "render_heatmaps")
+    heatmap_candidates.check_evidence(evidence, "render_heatmaps")
     if int(stride) != stride or stride < 1:
         raise ValueError(f"render_heatmaps: stride {stride} must be a positive integer")
     num_views = evidence.num_views
-    size = _image_sizes(image_size, num_views, "render_heatmaps")
+    size = heatmap_candidates.image_sizes(image_size, num_views, "render_heatmaps")
     w = math.ceil(float(size[:, 0].max()) / stride)
     h = math.ceil(float(size[:, 1].max()) / stride)
     # Cell centres in each view's image px (FeatureMaps' alignment): [V, w] and [V, h].
     cols = (torch.arange(w, dtype=torch.float64) + 0.5) * (size[:, :1] / w) - 0.5
     rows = (torch.arange(h, dtype=torch.float64) + 0.5) * (size[:, 1:] / h) - 0.5
-    xy, score, sig, view, channel = _all_candidates(evidence, sigma)
+    xy, score, sig, view, channel = heatmap_candidates.all_candidates(evidence, sigma)
     maps = torch.zeros(num_views * NUM_CHANNELS, h * w, dtype=dtype)
     target = view * NUM_CHANNELS + channel
     chunk = max(1, _CHUNK_ELEMENTS // (h * w))

@@ -44,27 +44,10 @@ The package's modules: :mod:`~mvgnn.data.noise.model` (the parameters),
 :mod:`~mvgnn.data.noise.body25` (real BODY_25 candidates in canonical15).
 """
 
-from mvgnn.data.noise.body25 import BODY25_TO_CANONICAL15_CANDIDATES, canonical15_candidates
-from mvgnn.data.noise.model import (
-    DEFAULT_NOISE_MODEL_PATH,
-    JOINTS,
-    NUM_JOINTS,
-    ROOT,
-    DetectionNoiseModel,
-    NoiseModelError,
-)
-from mvgnn.data.noise.occlusion import occlusion_mask
-from mvgnn.data.noise.synthesis import synthesize_evidence
+from mvgnn.data.noise import body25, model, occlusion, synthesis
+from mvgnn.data.noise.body25 import *  # noqa: F403
+from mvgnn.data.noise.model import *  # noqa: F403
+from mvgnn.data.noise.occlusion import *  # noqa: F403
+from mvgnn.data.noise.synthesis import *  # noqa: F403
 
-__all__ = [
-    "BODY25_TO_CANONICAL15_CANDIDATES",
-    "DEFAULT_NOISE_MODEL_PATH",
-    "JOINTS",
-    "NUM_JOINTS",
-    "ROOT",
-    "DetectionNoiseModel",
-    "NoiseModelError",
-    "canonical15_candidates",
-    "occlusion_mask",
-    "synthesize_evidence",
-]
+__all__ = [*body25.__all__, *model.__all__, *occlusion.__all__, *synthesis.__all__]

@@ -37,54 +37,9 @@ the measures), :mod:`~mvgnn.data.pose_bank.build` (building a bank from the raw 
 :mod:`~mvgnn.data.pose_bank.files` (saving and loading one).
 """
 
-from mvgnn.data.pose_bank.bank import (
-    CMU_ACKNOWLEDGEMENT,
-    CMU_MOCAP_DIR,
-    DEDUP_MM,
-    FORMAT_VERSION,
-    JOINTS,
-    PANOPTIC_MIN_CONFIDENCE,
-    PANOPTIC_POSES_DIR,
-    SHIPPED_POSE_BANK,
-    PoseBank,
-    PoseBankError,
-    bone_lengths,
-    root_aligned_mpjpe,
-    standing_height,
-)
-from mvgnn.data.pose_bank.build import (
-    build_pose_bank,
-    cmu_clip_names,
-    cmu_clip_poses,
-    deduplicate,
-    normalise_poses,
-    panoptic_poses,
-)
-from mvgnn.data.pose_bank.files import (
-    load_pose_bank,
-    save_pose_bank,
-)
+from mvgnn.data.pose_bank import bank, build, files
+from mvgnn.data.pose_bank.bank import *  # noqa: F403
+from mvgnn.data.pose_bank.build import *  # noqa: F403
+from mvgnn.data.pose_bank.files import *  # noqa: F403
 
-__all__ = [
-    "CMU_ACKNOWLEDGEMENT",
-    "CMU_MOCAP_DIR",
-    "DEDUP_MM",
-    "FORMAT_VERSION",
-    "JOINTS",
-    "PANOPTIC_MIN_CONFIDENCE",
-    "PANOPTIC_POSES_DIR",
-    "SHIPPED_POSE_BANK",
-    "PoseBank",
-    "PoseBankError",
-    "bone_lengths",
-    "build_pose_bank",
-    "cmu_clip_names",
-    "cmu_clip_poses",
-    "deduplicate",
-    "load_pose_bank",
-    "normalise_poses",
-    "panoptic_poses",
-    "root_aligned_mpjpe",
-    "save_pose_bank",
-    "standing_height",
-]
+__all__ = [*bank.__all__, *build.__all__, *files.__all__]

@@ -13,6 +13,22 @@ import numpy as np
 from mvgnn.assets import ASSETS_DIR
 from mvgnn.skeletons import get_skeleton
 
+__all__ = [
+    "CMU_ACKNOWLEDGEMENT",
+    "CMU_MOCAP_DIR",
+    "DEDUP_MM",
+    "FORMAT_VERSION",
+    "JOINTS",
+    "PANOPTIC_MIN_CONFIDENCE",
+    "PANOPTIC_POSES_DIR",
+    "SHIPPED_POSE_BANK",
+    "PoseBank",
+    "PoseBankError",
+    "bone_lengths",
+    "root_aligned_mpjpe",
+    "standing_height",
+]
+
 JOINTS = "canonical15"
 #: Drop a pose within this root-aligned MPJPE (mm) of a pose already kept.
 DEDUP_MM = 50.0

@@ -28,6 +28,15 @@ from mvgnn.data.pose_bank.bank import (
 )
 from mvgnn.skeletons import get_mapping, get_skeleton
 
+__all__ = [
+    "build_pose_bank",
+    "cmu_clip_names",
+    "cmu_clip_poses",
+    "deduplicate",
+    "normalise_poses",
+    "panoptic_poses",
+]
+
 _ANKLES = list(_SKELETON.indices(("left_ankle", "right_ankle")))
 _CLIP_NAME = re.compile(r"^(\d+)_(\d+)$")
 

@@ -20,6 +20,11 @@ from mvgnn.data.pose_bank.bank import (
     PoseBankError,
 )
 
+__all__ = [
+    "load_pose_bank",
+    "save_pose_bank",
+]
+
 # A zip entry's timestamp would otherwise be "now": fixed, so a rebuild is byte-identical.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 

@@ -48,64 +48,10 @@ capture box), :mod:`~mvgnn.geometry.sanity.cameras` (the cameras) and
 :mod:`~mvgnn.geometry.sanity.rig` (:func:`check_rig`).
 """
 
-from mvgnn.geometry.sanity.cameras import (
-    camera_warnings,
-    distortion_problems,
-    unseen_space_warnings,
-)
-from mvgnn.geometry.sanity.limits import (
-    BOX_SAMPLES,
-    FAR_CAMERA_MM,
-    FAR_FACTOR,
-    FOV_SLACK,
-    MAX_CORNER_FACTOR,
-    MAX_K1,
-    MAX_SPACE_MM,
-    MAX_TANGENTIAL,
-    MEMORY_BUDGET_BYTES,
-    METRES_SPAN,
-    MIN_SPACE_MM,
-    MIN_SPAN,
-    BudgetError,
-    RigScaleError,
-    RigWarning,
-    check_budget,
-    format_bytes,
-)
-from mvgnn.geometry.sanity.rig import (
-    RigCheck,
-    check_rig,
-)
-from mvgnn.geometry.sanity.scale import (
-    check_space,
-    in_millimetres,
-    rig_units,
-)
+from mvgnn.geometry.sanity import cameras, limits, rig, scale
+from mvgnn.geometry.sanity.cameras import *  # noqa: F403
+from mvgnn.geometry.sanity.limits import *  # noqa: F403
+from mvgnn.geometry.sanity.rig import *  # noqa: F403
+from mvgnn.geometry.sanity.scale import *  # noqa: F403
 
-__all__ = [
-    "BOX_SAMPLES",
-    "FAR_CAMERA_MM",
-    "FAR_FACTOR",
-    "FOV_SLACK",
-    "MAX_CORNER_FACTOR",
-    "MAX_K1",
-    "MAX_SPACE_MM",
-    "MAX_TANGENTIAL",
-    "MEMORY_BUDGET_BYTES",
-    "METRES_SPAN",
-    "MIN_SPACE_MM",
-    "MIN_SPAN",
-    "BudgetError",
-    "RigCheck",
-    "RigScaleError",
-    "RigWarning",
-    "camera_warnings",
-    "check_budget",
-    "check_rig",
-    "check_space",
-    "distortion_problems",
-    "format_bytes",
-    "in_millimetres",
-    "rig_units",
-    "unseen_space_warnings",
-]
+__all__ = [*cameras.__all__, *limits.__all__, *rig.__all__, *scale.__all__]

@@ -25,6 +25,12 @@ from mvgnn.geometry.sanity.limits import (
     _numbers,
 )
 
+__all__ = [
+    "camera_warnings",
+    "distortion_problems",
+    "unseen_space_warnings",
+]
+
 
 def _corner_radius(camera: Camera) -> float | None:
     """The distorted normalised radius of the image corner farthest from the principal point

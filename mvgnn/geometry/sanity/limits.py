@@ -9,6 +9,26 @@ import numpy as np
 
 from mvgnn.geometry.camera import Camera
 
+__all__ = [
+    "BOX_SAMPLES",
+    "FAR_CAMERA_MM",
+    "FAR_FACTOR",
+    "FOV_SLACK",
+    "MAX_CORNER_FACTOR",
+    "MAX_K1",
+    "MAX_SPACE_MM",
+    "MAX_TANGENTIAL",
+    "MEMORY_BUDGET_BYTES",
+    "METRES_SPAN",
+    "MIN_SPACE_MM",
+    "MIN_SPAN",
+    "BudgetError",
+    "RigScaleError",
+    "RigWarning",
+    "check_budget",
+    "format_bytes",
+]
+
 #: Sizes needing more memory than this are refused (bytes): 4 GiB.
 MEMORY_BUDGET_BYTES = 4 * 2**30
 #: A rig whose cameras (a majority) lie within this many units of one camera is in metres.

@@ -14,6 +14,11 @@ from mvgnn.geometry.camera import Camera
 from mvgnn.geometry.sanity.cameras import camera_warnings, unseen_space_warnings
 from mvgnn.geometry.sanity.scale import _space_in_metres, check_space, in_millimetres, rig_units
 
+__all__ = [
+    "RigCheck",
+    "check_rig",
+]
+
 
 @dataclass
 class RigCheck:

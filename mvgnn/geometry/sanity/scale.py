@@ -22,6 +22,12 @@ from mvgnn.geometry.sanity.limits import (
     _numbers,
 )
 
+__all__ = [
+    "check_space",
+    "in_millimetres",
+    "rig_units",
+]
+
 
 def rig_units(
     cameras: Camera, names: Sequence[str] | None = None, *, source: str = "rig"

@@ -30,7 +30,7 @@ from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.crg.inputs import candidate_rays, query_tensors
 from mvgnn.models.crg.queries import TrainingQueries
 from mvgnn.models.descriptors import frame_features, ring_offsets
-from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.models.nets import build_net, net_config
 from mvgnn.models.search import SearchResult, SearchSettings
 from mvgnn.skeletons import mid_hip
 
@@ -86,7 +86,6 @@ class CentreScorerModule(FrameGraphModule):
         target_sigma: float,
         val_proposal_noise: float,
         search: Mapping | None,
-        optimizer: Callable | None,
         body_offsets_mm: Sequence[Sequence[float]] = (),
         seed_fraction: float = 0.0,
         seed_sigma: float = 100.0,
@@ -112,7 +111,6 @@ class CentreScorerModule(FrameGraphModule):
             self.search_settings = SearchSettings.from_mapping(search, "model.search")
         except ValueError as err:
             raise ValueError(f"{name}: {err}") from None
-        self.optimizer_factory = optimizer_factory(optimizer)
         self._compiled_dense = None  # compile_scorer
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
@@ -343,8 +341,8 @@ class CRGModule(CentreScorerModule):
         val_proposal_noise: > 0: validation also runs the search from the ground-truth
             centres displaced by N(0, this^2) mm per axis and logs ``val/centre_error_mm``.
         search: the search settings (keys of :data:`SEARCH_DEFAULTS`; missing ones default).
-        optimizer: a partial ``torch.optim`` constructor (Hydra ``_partial_: true``);
-            Adam(lr=1e-4) when omitted.
+        optimizer, lr_schedule: see :class:`~mvgnn.models.base.FrameGraphModule`; by default
+            Adam(lr=1e-4) (the paper's) at a constant rate.
         body_offsets_mm: ``[M, 3]`` world offsets (mm) where the evidence is also read
             around each query (:func:`query_batch`); empty: the paper's descriptor.
         seed_fraction, seed_sigma, seed_gap: not in the paper. That share of the training
@@ -352,8 +350,6 @@ class CRGModule(CentreScorerModule):
             frame pass within ``seed_gap`` mm (the seeds of ``search.pair_seed_gap``),
             displaced by N(0, ``seed_sigma``^2) mm per axis (:func:`sample_training_queries`);
             0: the paper's queries.
-        lr_schedule: ``constant`` (the paper) or ``cosine``
-            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
     """
 
     def __init__(
@@ -377,9 +373,9 @@ class CRGModule(CentreScorerModule):
         super().__init__()
         net = net_config(net, DEFAULT_NET, "CRGModule")
         self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
+        self._set_optimisation(optimizer, lr_schedule)
         self._setup(
             net, descriptor_radii_px, descriptor_directions, queries_per_frame,
             positive_fraction, positive_sigma, target_sigma, val_proposal_noise, search,
-            optimizer, body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
+            body_offsets_mm, seed_fraction, seed_sigma, seed_gap,
         )  # fmt: skip

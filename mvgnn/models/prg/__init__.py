@@ -36,26 +36,9 @@ The package's rooms: :mod:`~mvgnn.models.prg.network` (:class:`PRGNet`),
 :mod:`~mvgnn.models.prg.module` (:class:`PRGModule`).
 """
 
-from mvgnn.models.prg.graphs import (
-    TrainingPoses,
-    camera_node_features,
-    fill_missing_joints,
-    initial_pose_graphs,
-    joint_height_template,
-    pose_batch,
-)
-from mvgnn.models.prg.module import DEFAULT_NET, PRGModule, RefinedPoses
-from mvgnn.models.prg.network import PRGNet
+from mvgnn.models.prg import graphs, module, network
+from mvgnn.models.prg.graphs import *  # noqa: F403
+from mvgnn.models.prg.module import *  # noqa: F403
+from mvgnn.models.prg.network import *  # noqa: F403
 
-__all__ = [
-    "DEFAULT_NET",
-    "PRGModule",
-    "PRGNet",
-    "RefinedPoses",
-    "TrainingPoses",
-    "camera_node_features",
-    "fill_missing_joints",
-    "initial_pose_graphs",
-    "joint_height_template",
-    "pose_batch",
-]
+__all__ = [*graphs.__all__, *module.__all__, *network.__all__]

@@ -18,7 +18,7 @@ from mvgnn.data.heatmaps import NUM_CHANNELS
 from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import ring_offsets
 from mvgnn.models.initial_pose import InitialPoses
-from mvgnn.models.nets import build_net, net_config, optimizer_factory
+from mvgnn.models.nets import build_net, net_config
 from mvgnn.models.prg.graphs import TrainingPoses, initial_pose_graphs, joint_height_template
 from mvgnn.skeletons import get_skeleton
 
@@ -72,9 +72,8 @@ class PRGModule(FrameGraphModule):
         confidence_weight: weight of the confidence loss against the offset loss.
         person_threshold: at inference, people whose mean joint confidence is below this are
             dropped (``None``: keep everyone).
-        optimizer: a partial ``torch.optim`` constructor; Adam(lr=5e-5) (the paper) if omitted.
-        lr_schedule: ``constant`` or ``cosine``
-            (:attr:`~mvgnn.models.base.FrameGraphModule.lr_schedule`).
+        optimizer, lr_schedule: see :class:`~mvgnn.models.base.FrameGraphModule`; by default
+            Adam(lr=5e-5) (the paper's) at a constant rate.
     """
 
     default_lr = 5e-5
@@ -110,8 +109,7 @@ class PRGModule(FrameGraphModule):
             )
         net = net_config(net, DEFAULT_NET, "PRGModule")
         self.save_hyperparameters(ignore=["optimizer"])
-        self._set_lr_schedule(lr_schedule)
-        self.optimizer_factory = optimizer_factory(optimizer)
+        self._set_optimisation(optimizer, lr_schedule)
         self.register_buffer(
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )

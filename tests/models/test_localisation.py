@@ -11,7 +11,7 @@ from tests.models.test_mmg import _frames
 
 def test_crg_refines_mmg_proposals_in_both_search_modes():
     frame = _frames("shelf", 1, seed=7)[0]
-    proposals = MMGModule(matcher="ground_truth").localize(frame)
+    proposals = MMGModule(matcher="ground_truth").localise(frame)
     for mode in ("paper", "official"):
         search = {"mode": mode, "score_threshold": 0.0}
         crg = CRGModule(net={"hidden_channels": 8}, search=search).eval()
@@ -39,6 +39,6 @@ def test_crg_trained_on_shelf_runs_unchanged_on_campus():
     crg.eval()
     campus = _frames("campus", 1, seed=12)[0]
     assert campus.num_views == 3 != shelf[0].num_views
-    result = crg.refine(campus, MMGModule(matcher="ground_truth").localize(campus))
+    result = crg.refine(campus, MMGModule(matcher="ground_truth").localise(campus))
     assert result.queries > 0 and torch.isfinite(result.scores).all()
     assert ((result.scores >= 0) & (result.scores <= 1)).all()
