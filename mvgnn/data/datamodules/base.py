@@ -21,7 +21,6 @@ from mvgnn.data.synthetic import SyntheticFrames, capture_space_from_cameras, va
 from mvgnn.data.transforms import STAGES, TransformedFrames
 from mvgnn.geometry import Rig, RigWarning, check_rig
 from mvgnn.geometry.sanity import check_space, unseen_space_warnings
-from mvgnn.paths import require_data
 
 __all__ = ["FrameLoader", "checked_rig", "collate_frames", "load_rig", "noise_model_from_config"]
 
@@ -78,7 +77,8 @@ def load_rig(
 
     Args:
         rig: a shipped rig name, or a calibration file of any format
-            :func:`~mvgnn.data.readers.read_rig` reads (absolute, or under the data root).
+            :func:`~mvgnn.data.readers.read_rig` reads, found as
+            :func:`~mvgnn.data.readers.read_rig_or_shipped` says (under the data root too).
         cameras: the views to keep, in order (names or indices); for a Panoptic file the
             camera names to read (default its 5 standard HD cameras).
         image_size: VoxelPose files only (they do not store it): ``[w, h]`` or a dataset name.
@@ -89,27 +89,15 @@ def load_rig(
     converts, as 4D-Association's, is in mm already and stays as it is), and identical, far
     or absurdly distorted cameras are named in warnings.
     """
-    from mvgnn.assets import SHIPPED_RIGS
-    from mvgnn.data.readers import detect_rig_format, load_shipped_rig, read_rig
+    from mvgnn.data.readers import read_rig_or_shipped
 
-    keys = None if cameras is None else [c if isinstance(c, int) else str(c) for c in cameras]
-    if rig in SHIPPED_RIGS:
-        if image_size is not None or z_up:
-            raise ValueError(f"rig {rig!r} is shipped with its image size and z up; drop "
-                             "image_size / z_up")  # fmt: skip
-        loaded = load_shipped_rig(rig)
-    else:
-        path = require_data(
-            rig, root, what=f"rig {rig!r} (not a shipped name: {sorted(SHIPPED_RIGS)})"
-        )
-        size = tuple(image_size) if isinstance(image_size, Sequence) and not isinstance(
-            image_size, str
-        ) else image_size  # fmt: skip
-        if detect_rig_format(path) == "panoptic":
-            names = None if keys is None else [str(k) for k in keys]
-            return checked_rig(read_rig(path, cameras=names, z_up=z_up), str(rig))
-        loaded = read_rig(path, image_size=size, z_up=z_up)
-    return checked_rig(loaded if keys is None else loaded.subset(keys), str(rig))
+    size = tuple(image_size) if isinstance(image_size, Sequence) and not isinstance(
+        image_size, str
+    ) else image_size  # fmt: skip
+    loaded = read_rig_or_shipped(
+        rig, image_size=size, cameras=cameras, z_up=z_up, root=root, under_data_root=True
+    )
+    return checked_rig(loaded, str(rig))
 
 
 def checked_rig(rig: Rig, source: str) -> Rig:

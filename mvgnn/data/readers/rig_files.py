@@ -176,23 +176,49 @@ def read_rig_or_shipped(
     value: str | os.PathLike,
     *,
     image_size: ImageSize | None = None,
+    cameras: Sequence[str | int] | None = None,
+    z_up: bool = False,
+    root: str | os.PathLike | None = None,
+    under_data_root: bool = False,
     dtype: torch.dtype = torch.float32,
 ) -> Rig:
     """A shipped rig by name (``"shelf"``, ``"campus"``), else the calibration file at
-    ``value`` (:func:`read_rig`; a relative path is relative to the working directory).
+    ``value`` (:func:`read_rig`): the one way a rig is opened, by the user's door and by the
+    dataset configs.
 
-    ``image_size``: ``(w, h)`` px for a calibration format that does not store it
-    (VoxelPose); a file that stores its own, or a shipped rig, refuses it."""
+    Where the file is: an absolute path, else a path relative to the working directory; with
+    ``under_data_root`` (the dataset configs), one that is not there is looked for under the
+    data root (``root``, else ``$MVGNN_DATA``: :func:`mvgnn.paths.require_data`).
+
+    Args:
+        image_size: VoxelPose files only (they do not store it): ``(w, h)`` px, a
+            per-camera mapping or a dataset name.
+        cameras: the views to keep, in order (names or indices); for a Panoptic file, the
+            camera names to read (default its 5 standard HD cameras).
+        z_up: Panoptic files only: remap its y-down world to z-up.
+    """
+    keys = None if cameras is None else [c if isinstance(c, int) else str(c) for c in cameras]
     if str(value) in SHIPPED_RIGS:
-        if image_size is not None:
+        if image_size is not None or z_up:
             raise ReaderError(
-                f"{value}: a shipped rig comes with its image sizes; drop the image size"
+                f"rig {str(value)!r} is shipped with its image sizes and z up; drop "
+                "image_size / z_up"
             )
-        return load_shipped_rig(str(value), dtype=dtype)
-    path = Path(value)
-    if not path.exists() and not path.suffix:
+        rig = load_shipped_rig(str(value), dtype=dtype)
+        return rig if keys is None else rig.subset(keys)
+    path = Path(value).expanduser()
+    if under_data_root and not path.is_absolute() and not path.exists():
+        from mvgnn.paths import require_data
+
+        what = f"rig {str(value)!r} (not a shipped name: {sorted(SHIPPED_RIGS)})"
+        path = require_data(path, root, what=what)
+    elif not path.exists() and not path.suffix:
         raise ReaderError(
             f"{value}: neither a shipped rig ({', '.join(sorted(SHIPPED_RIGS))}) nor a "
             "calibration file"
         )
-    return read_rig(value, image_size=image_size, dtype=dtype)
+    if detect_rig_format(path) == "panoptic":
+        names = None if keys is None else [str(k) for k in keys]
+        return read_rig(path, image_size=image_size, cameras=names, z_up=z_up, dtype=dtype)
+    rig = read_rig(path, image_size=image_size, z_up=z_up, dtype=dtype)
+    return rig if keys is None else rig.subset(keys)
