@@ -1,46 +1,7 @@
-"""The learning-free heatmap-fusion estimator of initial poses (issue 6).
-
-For each person and joint, a cubic lattice is projected into every view; a lattice point
-``X`` scores ``sum over the views that see X of H[v, j](pi_v X)`` (a view sees ``X`` when
-``X`` lies in front of it and projects inside its image), the joint's heatmap at ``X``'s
-projection: a Gaussian of width ``sigma_px`` per candidate times its score, max over the
-person's candidates, as :mod:`mvgnn.data.heatmaps` defines it. Less ``reach_weight`` times
-the distance from the cube's centre over its half side: a prior that, of two peaks, prefers
-the one where the skeleton expects the joint. The best point becomes the centre of a lattice
-``shrink`` times smaller, ``levels`` times; the last level's argmax, or a soft-argmax over
-its 3 x 3 x 3 neighbourhood, is the joint. A view supports the optimum when one of the
-person's candidates lies within ``support_sigmas`` sigma of its projection; a joint with
-fewer than ``min_views`` supporting views is not found (NaN). With the default
-``min_views=1`` a joint seen in one view only lies on that view's ray, where the prior puts
-it (nearest the parent), with a low confidence: NaN only where no view has evidence for it.
-
-Where the lattices lie (``search``): ``"tree"`` searches the joints stage by stage down the
-kinematic tree from the hip centre, each in a cube around its parent's estimate, reaching
-``bone_mm`` further per missing ancestor (the root in a cube of side ``root_side_mm`` around
-the centre); ``"centre"`` searches every joint at once in a cube of side ``side_mm`` around
-the centre.
-
-Exclusivity (``assignment``), a 2D candidate explains one person's joint only:
-
-* ``"claim"`` (default): a candidate may explain the people whose centres project within
-  ``share_ratio`` times the nearest person's distance of it (pixel distances scaled by the
-  centre's depth into mm, ``|du| z / f``, within ``radius_mm``). All queries (person,
-  joint) search at once; where two found optima share supporting candidates, the better
-  (higher objective) claims its supporters and the other searches again without them, until
-  no conflict is left. This resolves what the nearest centre cannot: a person standing
-  behind another in one view, whose centre projects onto the other's arm there.
-* ``"nearest"``: each candidate goes to the person whose centre (then, with
-  ``reassign_passes``, whose estimate of the candidate's joint, or where not found its
-  nearest found ancestor's) projects nearest.
-* ``"none"``: every candidate within ``radius_mm`` is every person's: two people close
-  together then take the same arm, whose heatmap peaks there for both.
-
-Each query's heatmaps are evaluated from its own candidates only (not the shared heatmaps
-of :func:`~mvgnn.models.descriptors.frame_features`), in flat tables: all queries of a
-stage, their lattice points, views and candidates are one batched computation; python loops
-run over stages, lattice levels and claim rounds only. See experiments/compare_initial_poses.py
-and experiments/results/initial_poses.md for the measured choices.
-"""
+"""Heatmap fusion's estimator: :class:`HeatmapFusionPoseEstimator` (its settings, who may
+explain which candidates, the claim rounds and the passes down the kinematic tree) and the
+tree itself (:func:`tree_stages`). The package docstring (:mod:`mvgnn.models.heatmap_fusion`)
+describes the estimator; :mod:`~mvgnn.models.heatmap_fusion.lattice` searches each query."""
 
 from __future__ import annotations
 
@@ -51,17 +12,17 @@ import torch
 from torch import Tensor
 
 from mvgnn.data.frame import Frame
-from mvgnn.data.heatmaps import cut_exp
-from mvgnn.geometry import Camera, in_image, project
+from mvgnn.geometry import project
 from mvgnn.models.descriptors import MODEL_SIGMA
+from mvgnn.models.heatmap_fusion.lattice import LatticeSearch
 from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.skeletons import get_skeleton
 
 __all__ = ["ASSIGNMENTS", "FINALS", "SEARCHES", "HeatmapFusionPoseEstimator", "tree_stages"]
 
-#: Ways of giving the 2D candidates to people (see the module docstring).
+#: Ways of giving the 2D candidates to people (see the package docstring).
 ASSIGNMENTS = ("claim", "nearest", "none")
-#: Where the lattices lie (see the module docstring).
+#: Where the lattices lie (see the package docstring).
 SEARCHES = ("tree", "centre")
 #: The final point of the last lattice level.
 FINALS = ("argmax", "soft_argmax")
@@ -97,7 +58,7 @@ class HeatmapFusionPoseEstimator:
     """Learning-free initial poses by fusing each joint's heatmaps on coarse-to-fine lattices.
 
     Args:
-        search: ``"tree"`` or ``"centre"`` (see the module docstring).
+        search: ``"tree"`` or ``"centre"`` (see the package docstring).
         side_mm: with ``search="centre"``, the side of every joint's first cube (mm).
         root_side_mm: with ``search="tree"``, the side of the root joint's first cube
             around the centre (mm): it absorbs the centre's error and the offset between a
@@ -117,8 +78,8 @@ class HeatmapFusionPoseEstimator:
             ``sigma_px`` at every level.
         final: ``"argmax"`` or ``"soft_argmax"`` (the last level's 3 x 3 x 3 neighbourhood of
             its argmax, weighted by score above the neighbourhood's minimum).
-        assignment: ``"claim"``, ``"nearest"`` or ``"none"`` (see the module docstring).
-        share_ratio: with ``"claim"``, who may share a candidate (see the module docstring;
+        assignment: ``"claim"``, ``"nearest"`` or ``"none"`` (see the package docstring).
+        share_ratio: with ``"claim"``, who may share a candidate (see the package docstring;
             ``inf``: everyone within ``radius_mm``).
         reach_weight: the prior's weight, in units of one view's full support per half side
             of the cube (0: none).
@@ -201,6 +162,16 @@ class HeatmapFusionPoseEstimator:
         self.min_views = int(min_views)
         self.support_sigmas = float(support_sigmas)
 
+    @property
+    def _lattice(self) -> LatticeSearch:
+        """The search of the queries' optima under this estimator's settings."""
+        return LatticeSearch(
+            points_per_axis=self.points_per_axis, levels=self.levels, shrink=self.shrink,
+            sigma_px=self.sigma_px, lattice_blur=self.lattice_blur, final=self.final,
+            reach_weight=self.reach_weight, min_views=self.min_views,
+            support_sigmas=self.support_sigmas,
+        )  # fmt: skip
+
     # --- exclusivity -----------------------------------------------------------------------
 
     def _owners(self, frame: Frame, reference: Tensor, centres: Tensor, ratio: float):
@@ -252,156 +223,7 @@ class HeatmapFusionPoseEstimator:
                 reach[missing, j] = far[missing]
         return anchor, reach
 
-    # --- flat tables -----------------------------------------------------------------------
-
-    def _pairs(self, frame: Frame, owners: Tensor, wanted: Tensor, num_joints: int) -> dict:
-        """The flat tables of the queries ``wanted [P J]`` (``person * J + joint``) whose
-        person owns candidates (``owners [P, K]``) of the joint in ``min_views`` views.
-
-        A pair is a (query, view) with such candidates, an entry one of those candidates.
-        Returns ``query [Q]``, ``pair_query [A]``, ``pair_view [A]``, ``entry_pair [E]``,
-        ``entry [E, 3]`` (x px, y px, score clamped to [0, 1]) and ``entry_candidate [E]``
-        (its row in the evidence).
-        """
-        ev = frame.evidence
-        num_views = ev.num_views
-        person, cand = torch.nonzero(owners, as_tuple=True)
-        slot = person * num_joints + ev.keypoint_joint[cand]
-        keep = wanted[slot]
-        cand, slot = cand[keep], slot[keep]
-        pair_keys, entry_pair = torch.unique(slot * num_views + ev.keypoint_view[cand],
-                                             return_inverse=True)  # fmt: skip
-        query, pair_query = torch.unique(pair_keys // num_views, return_inverse=True)
-        enough = torch.bincount(pair_query, minlength=len(query)) >= self.min_views
-        pair_keep = enough[pair_query]
-        entry_keep = pair_keep[entry_pair]
-        rows = ev.keypoints[cand[entry_keep]].to(frame.cameras.dtype)
-        return {
-            "query": query[enough],
-            "pair_query": (torch.cumsum(enough.long(), 0) - 1)[pair_query[pair_keep]],
-            "pair_view": pair_keys[pair_keep] % num_views,
-            "entry_pair": (torch.cumsum(pair_keep.long(), 0) - 1)[entry_pair[entry_keep]],
-            "entry": torch.cat([rows[:, :2], rows[:, 2:].clamp(0, 1)], dim=1),
-            "entry_candidate": cand[entry_keep],
-        }
-
-    # --- fusion ----------------------------------------------------------------------------
-
-    @staticmethod
-    def _pair_values(
-        points: Tensor, tables: dict, sigma: Tensor, cams: Camera
-    ) -> tuple[Tensor, Tensor]:
-        """Each pair's heatmap at its query's ``points [Q, N, 3]`` (mm), with Gaussian widths
-        ``sigma [A]`` (px).
-
-        Returns ``values [A, N]`` (0 where the view does not see the point: behind the
-        camera or outside the image) and each entry's squared distance to the point's
-        projection in units of sigma ``[E, N]`` (inf where the view does not see it).
-        """
-        view = tables["pair_view"]
-        pixels, depth = project(points[tables["pair_query"]], cams[view], return_depth=True)
-        sees = in_image(pixels, depth, cams.image_size[view])  # [A, N]
-        entry, entry_pair = tables["entry"], tables["entry_pair"]
-        at = pixels[entry_pair]  # [E, N, 2]
-        dx = at[..., 0] - entry[:, 0, None]
-        dy = at[..., 1] - entry[:, 1, None]
-        scaled = (dx * dx + dy * dy) / (sigma[entry_pair, None] ** 2)  # [E, N]
-        scaled = torch.where(sees[entry_pair], scaled, math.inf)
-        value = entry[:, 2, None] * cut_exp(-0.5 * scaled)
-        index = entry_pair[:, None].expand_as(value)
-        values = pixels.new_zeros(depth.shape).scatter_reduce_(0, index, value, "amax")
-        return values, scaled
-
-    def _unit_lattice(self, dtype) -> Tensor:
-        """``[n^3, 3]`` points of the unit cube ``[-1/2, 1/2]^3``, index ``(x n + y) n + z``."""
-        axis = torch.linspace(-0.5, 0.5, self.points_per_axis, dtype=dtype)
-        return torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
-
-    def _search(self, start: Tensor, side: Tensor, tables: dict, cams: Camera) -> Tensor:
-        """The optimum ``[Q, 3]`` (mm) of each query, coarse to fine from cubes centred at
-        ``start [Q, 3]`` with sides ``side [Q]`` (mm), under the prior centred there."""
-        n = self.points_per_axis
-        unit = self._unit_lattice(start.dtype)
-        rows = torch.arange(start.shape[0])
-        view, pair_query = tables["pair_view"], tables["pair_query"]
-        focal = cams.K[view, 0, 0]  # [A]
-        half = side / 2
-        cube, side = start, side.clone()
-        for _ in range(self.levels):
-            depth = project(cube[pair_query, None], cams[view], return_depth=True)[1][:, 0]
-            step_px = self.lattice_blur * (side / (n - 1))[pair_query] * focal
-            sigma = (self.sigma_px**2 + (step_px / depth.clamp_min(1.0)) ** 2).sqrt()  # [A]
-            points = cube[:, None, :] + side[:, None, None] * unit  # [Q, N, 3]
-            values, _ = self._pair_values(points, tables, sigma, cams)
-            fused = values.new_zeros(points.shape[:2]).index_add_(0, pair_query, values)
-            if self.reach_weight > 0:
-                reach = (points - start[:, None, :]).norm(dim=-1) / half[:, None]
-                fused = fused - self.reach_weight * reach
-            best = fused.argmax(dim=-1)  # [Q]
-            cube = points[rows, best]
-            side *= self.shrink
-        if self.final == "soft_argmax":
-            cube = self._soft_argmax(points, fused, best)
-        return cube
-
-    def _soft_argmax(self, points: Tensor, fused: Tensor, best: Tensor) -> Tensor:
-        """The mean of the 3 x 3 x 3 lattice neighbours of the argmax ``best [Q]`` of
-        ``fused [Q, N]`` at ``points [Q, N, 3]``, weighted by their score above the
-        neighbourhood's minimum (a peak symmetric about a point between lattice points gives
-        that point; the argmax where all are equal)."""
-        n = self.points_per_axis
-        ix, iy, iz = best // (n * n), (best // n) % n, best % n
-        shift = torch.arange(-1, 2)
-        dx, dy, dz = (d.reshape(-1) for d in torch.meshgrid(shift, shift, shift, indexing="ij"))
-        nx = (ix[:, None] + dx).clamp(0, n - 1)
-        ny = (iy[:, None] + dy).clamp(0, n - 1)
-        nz = (iz[:, None] + dz).clamp(0, n - 1)
-        neighbours = (nx * n + ny) * n + nz  # [Q, 27]
-        score = fused.gather(1, neighbours)
-        weight = score - score.amin(dim=-1, keepdim=True)
-        where = points.gather(1, neighbours[..., None].expand(-1, -1, 3))  # [Q, 27, 3]
-        total = weight.sum(-1, keepdim=True)
-        mean = (weight[..., None] * where).sum(1) / total.clamp_min(1e-12)
-        argmax = points[torch.arange(best.shape[0]), best]
-        return torch.where(total > 0, mean, argmax)
-
     # --- passes ----------------------------------------------------------------------------
-
-    def _solve(self, frame, owners, wanted, start_side, num_joints) -> dict:
-        """Search the queries ``wanted [P J]`` among the candidates of ``owners [P, K]``;
-        ``start_side(query) -> (start [Q, 3], side [Q])`` places their first cubes.
-
-        Returns per query with candidates in ``min_views`` views: ``query [Q]``, ``optimum
-        [Q, 3]`` (mm), ``fused [Q]`` (the sum over the views at the optimum, ``sigma_px``),
-        ``reach [Q]`` (the optimum's distance from its first cube's centre over the cube's
-        half side), ``found [Q]`` and ``supporters [Q, K]`` (the candidates within
-        ``support_sigmas`` sigma of the optimum's projection).
-        """
-        tables = self._pairs(frame, owners, wanted, num_joints)
-        query = tables["query"]
-        num_queries = query.numel()
-        cams = frame.cameras
-        if num_queries == 0:
-            return {"query": query}
-        start, side = start_side(query)
-        optimum = self._search(start, side, tables, cams)
-        sigma = torch.full_like(tables["pair_view"], self.sigma_px, dtype=cams.dtype)
-        values, scaled = self._pair_values(optimum[:, None], tables, sigma, cams)
-        close = scaled[:, 0] <= self.support_sigmas**2  # [E]
-        pair_query, entry_pair = tables["pair_query"], tables["entry_pair"]
-        seen = torch.zeros(pair_query.numel(), dtype=torch.long)
-        seen[entry_pair[close]] = 1
-        support = torch.zeros(num_queries, dtype=torch.long).index_add_(0, pair_query, seen)
-        supporters = torch.zeros(num_queries, owners.shape[1], dtype=torch.bool)
-        supporters[pair_query[entry_pair[close]], tables["entry_candidate"][close]] = True
-        return {
-            "query": query,
-            "optimum": optimum,
-            "fused": values.new_zeros(num_queries).index_add_(0, pair_query, values[:, 0]),
-            "reach": (optimum - start).norm(dim=-1) / (side / 2),
-            "found": support >= self.min_views,
-            "supporters": supporters,
-        }
 
     def _claim(self, frame, owners, wanted, start_side, num_joints, claimed) -> dict:
         """Claim and suppress: the queries ``wanted [P J]`` search the candidates of
@@ -409,12 +231,14 @@ class HeatmapFusionPoseEstimator:
         found queries whose supporters overlap, the best ranked claims its supporters and
         the others search again without them, until none is left in conflict.
 
-        Returns the found queries' ``query``, ``optimum`` and ``fused`` (see :meth:`_solve`).
+        Returns the found queries' ``query``, ``optimum`` and ``fused`` (see
+        :meth:`LatticeSearch.solve`).
         """
+        lattice = self._lattice
         pending = wanted.clone()
         accepted: dict[str, list[Tensor]] = {"query": [], "optimum": [], "fused": []}
         while bool(pending.any()):
-            result = self._solve(frame, owners & ~claimed, pending, start_side, num_joints)
+            result = lattice.solve(frame, owners & ~claimed, pending, start_side, num_joints)
             if result["query"].numel() == 0:
                 break
             found = result["found"]
@@ -442,13 +266,14 @@ class HeatmapFusionPoseEstimator:
         joints = frame.evidence.joints
         claim = self.assignment == "claim"
         claimed = torch.zeros(owners.shape[1], dtype=torch.bool)
+        lattice = self._lattice
 
         def solve(wanted: Tensor, start_side) -> None:
             poses[wanted], confidence[wanted] = math.nan, 0.0
             if claim:
                 result = self._claim(frame, owners, wanted, start_side, num_joints, claimed)
             else:
-                result = self._solve(frame, owners, wanted, start_side, num_joints)
+                result = lattice.solve(frame, owners, wanted, start_side, num_joints)
                 if result["query"].numel():
                     result = {k: result[k][result["found"]] for k in ("query", "optimum", "fused")}
             query = result["query"]
@@ -460,8 +285,8 @@ class HeatmapFusionPoseEstimator:
             # Candidates that support the joints this pass leaves as they are stay theirs.
             kept = ~redo & torch.isfinite(poses).all(-1)
             if bool(kept.any()):
-                tables = self._pairs(frame, owners, kept, num_joints)
-                claimed |= self._supporters(frame, tables, poses[tables["query"]])
+                tables = lattice.pairs(frame, owners, kept, num_joints)
+                claimed |= lattice.supporters(frame, tables, poses[tables["query"]])
         if self.search == "centre":
             side = torch.full((num_people * num_joints,), self.side_mm, dtype=centres.dtype)
             solve(redo, lambda q: (centres[q // num_joints], side[q]))
@@ -490,17 +315,6 @@ class HeatmapFusionPoseEstimator:
             solve(wanted.view(-1), start_side)
             # The cubes of a joint's children sit on it: they follow it.
             redo |= wanted[:, parent_of.clamp_min(0)] & (parent_of >= 0)
-
-    def _supporters(self, frame, tables: dict, points: Tensor) -> Tensor:
-        """``[K]``: the candidates of ``tables`` within ``support_sigmas`` sigma of the
-        projection of their query's point ``points [Q, 3]``."""
-        out = torch.zeros(frame.evidence.keypoints.shape[0], dtype=torch.bool)
-        if tables["query"].numel() == 0:
-            return out
-        sigma = torch.full_like(tables["pair_view"], self.sigma_px, dtype=frame.cameras.dtype)
-        _, scaled = self._pair_values(points[:, None], tables, sigma, frame.cameras)
-        out[tables["entry_candidate"][scaled[:, 0] <= self.support_sigmas**2]] = True
-        return out
 
     @torch.inference_mode()
     def __call__(self, frame: Frame, centres: Tensor) -> InitialPoses:
