@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# mvgnn-bench on a GPU (issue 8): the same tables as on the CPU, beside the paper's Titan X
+# mvgnn-bench on a GPU: the same tables as on the CPU, beside the paper's Titan X
 # figures, on a machine that has torch with CUDA but no network (this workplace's device
 # machines: their image holds torch, torch-geometric, lightning, opencv, matplotlib and scipy,
 # not hydra-core / omegaconf).

@@ -1,5 +1,5 @@
 """Checkpoints come in through mvgnn.checkpoints only: no URL is fetched, nothing but weights
-is unpickled, and every refusal names the setting and the file (issue 22)."""
+is unpickled, and every refusal names the setting and the file."""
 
 from __future__ import annotations
 

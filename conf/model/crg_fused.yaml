@@ -1,4 +1,4 @@
-# CRG reading the evidence in world space too, for the realtime chain (issue 8): besides the
+# CRG reading the evidence in world space too, for the realtime chain: besides the
 # paper's ring of pixel offsets (here one ring of 4 at 24 px), each view's node reads the
 # evidence where a standing person's head, shoulders, knees and feet would be if the query
 # were their pelvis (a vertical column of 5 points) and on a 150 mm circle around it (8),

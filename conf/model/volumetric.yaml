@@ -1,4 +1,4 @@
-# The volumetric initial-pose regressor (VoxelPose's PRN, issue 6), trained image-free: a
+# The volumetric initial-pose regressor (VoxelPose's PRN), trained image-free: a
 # cube of cube_size mm around each person centre, the views' 15 joint heatmaps averaged into
 # bins^3 voxels (views that do not see a voxel left out), a V2V 3D CNN, a soft-argmax per joint.
 # VoxelPose uses 64 bins, a 7^3 front kernel and widths [32, 64, 128]; these defaults fit a CPU.

@@ -1,4 +1,4 @@
-# The volumetric person detector (VoxelPose's cuboid proposal network, issue 8), image-free:
+# The volumetric person detector (VoxelPose's cuboid proposal network), image-free:
 # the whole capture box cut into bins voxels, the views' evidence heatmaps averaged into each
 # voxel over the views that see it, a V2V 3D CNN to a root-likelihood volume, 3D max-pool NMS,
 # top-k, threshold, log-parabola sub-voxel refinement. The baseline CRG's search is timed against.
