@@ -82,19 +82,16 @@ CHECKED_ELSEWHERE = {"pipeline_defaults": "mvgnn.pipeline.build_pipeline"}
 MISSING = "???"
 
 
+#: A default's Python type -> its key's kind; bool before int, which it subclasses.
+_SCALAR_KINDS = ((bool, BOOLEAN), (int, INTEGER), (float, NUMBER), (str, STRING), (dict, MAPPING))
+
+
 def _kind_of(default) -> Kind | None:
     if default is None:
         return None
-    if isinstance(default, bool):
-        return BOOLEAN
-    if isinstance(default, int):
-        return INTEGER
-    if isinstance(default, float):
-        return NUMBER
-    if isinstance(default, str):
-        return STRING
-    if isinstance(default, dict):
-        return MAPPING
+    for python_type, kind in _SCALAR_KINDS:
+        if isinstance(default, python_type):
+            return kind
     if isinstance(default, list):
         for kind in (INTEGER, NUMBER, STRING):
             if default and all(map(kind.check, default)):

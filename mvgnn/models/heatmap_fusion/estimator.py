@@ -5,6 +5,7 @@ describes the estimator; :mod:`~mvgnn.models.heatmap_fusion.lattice` searches ea
 
 from __future__ import annotations
 
+import inspect
 import math
 from functools import lru_cache
 
@@ -144,23 +145,11 @@ class HeatmapFusionPoseEstimator:
                                     ("assignment", assignment, ASSIGNMENTS)):  # fmt: skip
             if value not in allowed:
                 raise ValueError(f"{name}: {key} {value!r}, expected one of {allowed}")
-        self.search = search
-        self.side_mm = float(side_mm)
-        self.root_side_mm = float(root_side_mm)
-        self.bone_mm = float(bone_mm)
-        self.points_per_axis = int(points_per_axis)
-        self.levels = int(levels)
-        self.shrink = float(shrink)
-        self.sigma_px = float(sigma_px)
-        self.lattice_blur = float(lattice_blur)
-        self.final = final
-        self.assignment = assignment
-        self.reassign_passes = int(reassign_passes)
-        self.share_ratio = float(share_ratio)
-        self.reach_weight = float(reach_weight)
-        self.radius_mm = float(radius_mm)
-        self.min_views = int(min_views)
-        self.support_sigmas = float(support_sigmas)
+        # Every setting is kept as its default's type: a YAML or tensor value becomes a plain
+        # number or string (what the search's arithmetic and the threshold cache's key want).
+        given = locals()
+        for key, parameter in inspect.signature(HeatmapFusionPoseEstimator).parameters.items():
+            setattr(self, key, type(parameter.default)(given[key]))
 
     @property
     def _lattice(self) -> LatticeSearch:

@@ -1,5 +1,5 @@
 """PRG's graphs of a frame: the node inputs (the evidence descriptor, the prior, the
-camera features) on :class:`~mvgnn.data.graphs.PoseGraphs` (:func:`pose_batch`), the start
+camera features) on :class:`~mvgnn.data.graphs.PoseGraphs` (:func:`initial_pose_graphs`), the start
 poses with their missing joints filled (:func:`fill_missing_joints`,
 :func:`initial_pose_graphs`) and the training transform (:class:`TrainingPoses`: jittered
 initial poses, false proposals, targets)."""
@@ -28,7 +28,6 @@ __all__ = [
     "fill_missing_joints",
     "initial_pose_graphs",
     "joint_height_template",
-    "pose_batch",
 ]
 
 ROOT = get_skeleton("canonical15").index("hip_centre")
@@ -70,25 +69,30 @@ def camera_node_features(frame: Frame, graphs: PoseGraphs) -> Tensor:
     return torch.cat([rotation[:, 0], rotation[:, 1], mm_per_px[:, None] / 10.0], dim=1)
 
 
-def pose_batch(
+def initial_pose_graphs(
     frame: Frame,
-    poses: Tensor,
-    confidence: Tensor,
-    missing: Tensor,
+    initial: InitialPoses,
+    centres: Tensor,
+    template: Tensor,
     offsets: Tensor,
     limbs: Sequence[tuple[int, int]],
     source: FeatureSource | None = None,
 ) -> PoseGraphs:
-    """The pose graphs of ``poses [P, J, 3]`` (mm, missing joints already filled) in
-    ``frame``, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs`
+    """The pose graphs of ``initial`` poses at ``centres [P, 3]`` (mm) in ``frame``, their
+    missing joints filled (:func:`fill_missing_joints`, ``template [J]``) and their
+    confidence zero there, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs`
     :class:`~mvgnn.data.graphs.PoseGraphs` plus
     ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px,
     read from ``source``, by default the frame's
     :func:`~mvgnn.models.descriptors.frame_features`),
-    ``prior [N, 2]`` (the initial ``confidence [P, J]`` and ``missing [P, J]``), ``camera
+    ``prior [N, 2]`` (the initial confidence and whether the joint was missing), ``camera
     [N, 7]`` (:func:`camera_node_features`) and ``initial [P J, 3]`` (mm, in the cameras'
     dtype); the network inputs are float32."""
-    poses = torch.as_tensor(poses, dtype=frame.cameras.dtype)
+    dtype = frame.cameras.dtype
+    poses, missing = fill_missing_joints(
+        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints
+    )
+    confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
     graphs = pose_graphs(
         poses, frame.cameras, limbs, space_center=frame.space_center, space_size=frame.space_size
     )
@@ -112,26 +116,6 @@ def pose_batch(
     graphs.xyz = graphs.xyz.float()
     graphs.initial = poses.reshape(-1, 3)
     return graphs
-
-
-def initial_pose_graphs(
-    frame: Frame,
-    initial: InitialPoses,
-    centres: Tensor,
-    template: Tensor,
-    offsets: Tensor,
-    limbs: Sequence[tuple[int, int]],
-    source: FeatureSource | None = None,
-) -> PoseGraphs:
-    """:func:`pose_batch` of ``initial`` poses at ``centres [P, 3]`` (mm): their missing
-    joints filled (:func:`fill_missing_joints`, ``template [J]``), their confidence zero
-    there."""
-    dtype = frame.cameras.dtype
-    poses, missing = fill_missing_joints(
-        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints
-    )
-    confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
-    return pose_batch(frame, poses, confidence, missing, offsets, limbs, source)
 
 
 class TrainingPoses(GraphTransform):
