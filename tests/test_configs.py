@@ -235,3 +235,15 @@ def test_collect_sweep_orders_jobs_by_number_whatever_their_folder_names(tmp_pat
         (job / "metrics.json").write_text(json.dumps({"metrics": metrics}))
     keys, rows, _ = collect(tmp_path)
     assert keys == ["k"] and [row[0] for row in rows] == ["a", "b", "c"]
+
+
+def test_the_mlp_baseline_is_crg_with_another_net_from_the_net_group(hydra_conf):
+    make, options = hydra_conf
+    assert {"crg", "mlp_baseline"} <= set(options("model/net"))
+    crg = OmegaConf.to_container(make("train", ["model=crg"]).model)
+    mlp = OmegaConf.to_container(make("train", ["model=mlp_baseline"]).model)
+    swapped = OmegaConf.to_container(make("train", ["model=crg", "model/net=mlp_baseline"]).model)
+    assert mlp == swapped
+    assert crg.pop("net")["_target_"] == "mvgnn.models.crg.CRGNet"
+    assert mlp.pop("net")["_target_"] == "mvgnn.models.mlp_baseline.MLPBaselineNet"
+    assert mlp == crg

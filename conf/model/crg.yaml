@@ -2,22 +2,14 @@
 # and refines them coarse-to-fine (balls r0 = 300 mm, step 200 -> 50 mm, then 3D NMS).
 # search.mode=official gives the official code's one-level 8^3 cube (see crg_official.yaml).
 defaults:
+  - net: crg                  # the scorer: conf/model/net/crg.yaml (its visual input width
+                               # comes from the module); model/net=<name> swaps it
   - /search/settings@search    # the typed search settings (mvgnn.models.search.SearchSettings)
   - _self_
 
 _target_: mvgnn.models.crg.CRGModule
 _convert_: all                 # plain dicts and lists for save_hyperparameters
 _recursive_: false             # net: and optimizer: reach the module as configs (it builds them)
-net:                           # the scorer (its visual input width comes from the module)
-  _target_: mvgnn.models.crg.CRGNet
-  hidden_channels: 48          # EdgeConv width
-  visual_embed: 32             # FC widths of the three vertex inputs
-  coord_embed: 8
-  score_embed: 8
-  num_layers: 3                # residual EdgeConv layers (the paper: 3)
-  edge_hidden: []              # hidden widths of each EdgeConv's h_theta ([]: one layer)
-  head_hidden: 0               # 0: the paper's single FC after the view max-pool
-  view_mean_embed: 0           # > 0: embed the views' mean descriptor into every node (0: the paper)
 descriptor_radii_px: [24.0, 48.0]
 descriptor_directions: 8
 body_offsets_mm: []            # [[dx, dy, dz], ...] mm: the evidence is also read at query + offset
