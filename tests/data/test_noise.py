@@ -215,6 +215,26 @@ def test_truncation_no_true_candidate_outside_the_image(shelf):
     assert outside_seen > 100  # the test did put joints outside the images
 
 
+def test_no_candidate_of_a_point_the_distortion_folds_into_the_image():
+    # A Panoptic-like barrel distortion: far outside the field of view the polynomial turns
+    # back, and a point 63 degrees off the axis projects near the image centre.
+    K = [[1400.0, 0.0, 960.0], [0.0, 1400.0, 540.0], [0.0, 0.0, 1.0]]
+    camera = Camera.create(
+        [K], [torch.eye(3).tolist()], [[0.0, 0.0, 0.0]], dist=[[-0.28, 0.17, 0.0, 0.0, -0.04]],
+        image_size=[[1920, 1080]], dtype=torch.float64,
+    )  # fmt: skip
+    depth = 4000.0
+    pose = torch.stack([torch.linspace(-0.3, 0.3, J), torch.linspace(-0.2, 0.2, J)], -1)
+    pose = torch.cat([pose * depth, torch.full((J, 1), depth)], -1).double()
+    folded = CANONICAL.index("left_wrist")
+    pose[folded] = torch.tensor([2.0 * depth, 0.0, depth])
+    pixels, depths = projected(pose[None], camera)
+    assert inside_image(pixels, depths, camera).all()  # the fold lands inside the image
+    evidence = synthesize_evidence(pose[None], camera, EXACT, np.random.default_rng(0))
+    joints = set(evidence.keypoint_joint.tolist())
+    assert joints == set(range(J)) - {folded}
+
+
 def _two_in_a_row(cameras: Camera):
     """Person 0 in front of camera 0 on its axis, person 1 right behind along the same ray."""
     centre = cameras.center[0]

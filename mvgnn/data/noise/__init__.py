@@ -8,7 +8,8 @@ one frame of :class:`~mvgnn.data.frame.Evidence2D` from it, in the canonical 15-
 
 Per view the model has:
 
-* **truncation**: a joint projected outside the image (or behind the camera) is not
+* **truncation**: a joint projected outside the image, outside the camera's field of view
+  (which strong distortion would fold back into the image) or behind the camera is not
   detected;
 * **occlusion**: a joint whose pixel falls inside the projected body of another person
   nearer the camera (capsules around that person's limbs, torso and head, their radii in mm

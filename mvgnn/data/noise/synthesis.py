@@ -17,6 +17,7 @@ from mvgnn.data.noise.model import (
     DetectionNoiseModel,
 )
 from mvgnn.data.noise.occlusion import _image_mask, _project_np, occlusion_mask
+from mvgnn.data.synthetic.visibility import visible_in_views
 from mvgnn.geometry import Camera
 
 __all__ = ["synthesize_evidence"]
@@ -103,6 +104,12 @@ def synthesize_evidence(
         pixels = np.zeros((V, 0, NUM_JOINTS, 2))
         depth = np.zeros((V, 0, NUM_JOINTS))
     visible = (depth > _MIN_DEPTH_MM) & _image_mask(pixels, sizes, model.truncation_margin_px)
+    if P:
+        # Far outside the field of view the distortion polynomial folds points back into the
+        # image: a camera does not see them, and their pixels are no view of the joint.
+        visible &= _in_field_of_view(poses.reshape(P * NUM_JOINTS, 3), cameras).reshape(
+            V, P, NUM_JOINTS
+        )
 
     parts = [_true_candidates(pixels, depth, visible, sizes, focal, model, rng)]
     parts.append(_false_candidates(pixels, visible, sizes, model, rng))
@@ -136,6 +143,12 @@ def synthesize_evidence(
         keypoint_group=group_t,
         centre_group=None if group_t is None else group_t[is_root],
     )
+
+
+def _in_field_of_view(points: Tensor, cameras: Camera) -> np.ndarray:
+    """``[V, N]`` bool: world points ``[N, 3]`` (mm) inside each view's field of view (the
+    sampler's rule, :func:`~mvgnn.data.synthetic.visible_in_views`, without a margin)."""
+    return visible_in_views(points.to(cameras.dtype), cameras).numpy()
 
 
 def _jitter_sigma(depth: np.ndarray, joint: np.ndarray, model: DetectionNoiseModel, px=None):
@@ -221,6 +234,8 @@ def _false_persons(pool, cameras, sizes, model, rng, first_group: int):
 
     J = NUM_JOINTS
     keep = (depth > _MIN_DEPTH_MM) & _image_mask(pixels, sizes[view], model.truncation_margin_px)
+    seen = _in_field_of_view(points.reshape(n * NUM_JOINTS, 3), cameras)  # [V, n J]
+    keep &= seen[view[:, None], np.arange(n * NUM_JOINTS).reshape(n, NUM_JOINTS)]
     keep &= rng.random((n, J)) < model.false_person_joint_rate
     joint = np.broadcast_to(np.arange(J), (n, J))
     sigma = _jitter_sigma(depth, joint, model)
