@@ -83,6 +83,30 @@ def test_prg_stage_initial_and_final_are_both_scored(frames):
     assert (out.joint_confidence[:, 1] == 0).all()
 
 
+def test_without_prg_a_joint_that_one_view_sees_is_put_on_its_ray():
+    from mvgnn.data.synthetic import visible_in_views
+    from mvgnn.geometry import project
+    from tests.models.test_initial_pose import _parsed, _separated
+
+    pipeline = PosePipeline(None, TriangulationPoseEstimator())
+    single = 0
+    for frame in _separated(3, 33):
+        frame = _parsed(frame)
+        truth = frame.poses.double()
+        out = pipeline.poses_at(frame, truth[:, 2])
+        seen = visible_in_views(truth.reshape(-1, 3), frame.cameras).view(-1, *truth.shape[:2])
+        once = seen.sum(0) == 1
+        assert out.missing[once].all()  # still flagged: placed, not triangulated
+        for p, j in torch.nonzero(once).tolist():
+            view = int(seen[:, p, j].nonzero())
+            cam = frame.cameras[view]
+            pixel = project(out.poses[p, j].to(cam.dtype)[None], cam)
+            gap = (pixel - project(truth[p, j].to(cam.dtype)[None], cam)).norm()
+            assert gap < 0.5  # px: where that view sees it
+            single += 1
+    assert single > 0
+
+
 def test_person_threshold_drops_people_and_their_centres(frames):
     frame = frames[0]
     strict = PRGModule(person_threshold=1.01, **SMALL).eval()

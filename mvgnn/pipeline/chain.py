@@ -16,7 +16,7 @@ from mvgnn.data.features import FeatureSource
 from mvgnn.data.frame import Frame
 from mvgnn.models.descriptors import frame_features
 from mvgnn.models.initial_pose import InitialPoses
-from mvgnn.models.prg import fill_missing_joints, joint_height_template
+from mvgnn.models.prg import fill_missing_joints, joint_height_template, limb_length_template
 from mvgnn.pipeline.records import FramePoses
 from mvgnn.pipeline.settings import DEFAULT_PIPELINE, preset_settings
 from mvgnn.pipeline.threshold import ValidationScenes
@@ -71,6 +71,7 @@ class PosePipeline:
         self.prg = prg
         self.torch_threads = _check_threads(torch_threads)
         self.template = joint_height_template()
+        self.limb_lengths = limb_length_template()
 
     @classmethod
     def shipped(
@@ -205,8 +206,15 @@ class PosePipeline:
         initial = self.estimator(frame, centres)
         ms["initial_poses"] = 1e3 * (time.perf_counter() - start)
         if self.prg is None:
+            # A joint that one view sees goes on that view's ray; PRG keeps the fill it was
+            # trained on (below).
             start_poses, missing = fill_missing_joints(
-                initial.poses.to(dtype), centres, self.template, frame.evidence.joints
+                initial.poses.to(dtype),
+                centres,
+                self.template,
+                frame.evidence.joints,
+                rays=initial.rays if frame.evidence.joints == "canonical15" else None,
+                limb_lengths=self.limb_lengths,
             )
             confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
             poses = start_poses

@@ -10,6 +10,7 @@ import torch
 
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import synthesize_evidence
+from mvgnn.data.synthetic import visible_in_views
 from mvgnn.geometry import project, triangulate
 from mvgnn.models.initial_pose import TriangulationPoseEstimator, complete_poses
 from tests.data.test_noise import EXACT
@@ -139,6 +140,26 @@ def test_parsed_people_are_triangulated_from_their_own_2d_people():
         assert torch.equal(owner, frame.evidence.keypoint_person)
         out = estimator(frame, frame.poses[:, 2])
         torch.testing.assert_close(out.poses[seen], grouped.poses[seen])
+
+
+def test_a_joint_that_one_view_sees_comes_with_that_views_ray():
+    estimator = TriangulationPoseEstimator()
+    single = 0
+    for frame in _separated(3, 33):
+        frame = _parsed(frame)
+        out = estimator(frame, frame.poses[:, 2])
+        seen = visible_in_views(frame.poses.double().reshape(-1, 3), frame.cameras)
+        once = (seen.sum(0) == 1).view(frame.num_people, -1)
+        found = torch.isfinite(out.poses).all(-1)
+        has_ray = torch.isfinite(out.rays).all(-1).all(-1)
+        assert torch.equal(has_ray, once) and not (found & has_ray).any()
+        # The true joint lies on its ray.
+        truth = frame.poses.double()[once]
+        origin, direction = out.rays[once][:, 0], out.rays[once][:, 1]
+        along = ((truth - origin) * direction).sum(-1, keepdim=True)
+        assert ((origin + along * direction - truth).norm(dim=-1) < 0.05).all()  # float32 rays
+        single += int(once.sum())
+    assert single > 0  # the scenes have such joints
 
 
 def test_centres_far_off_are_put_back_on_their_people():

@@ -11,7 +11,12 @@ from mvgnn.data.datamodules import SyntheticDataModule
 from mvgnn.data.graphs import count
 from mvgnn.models.estimators import GroundTruthPoseEstimator, build_estimator
 from mvgnn.models.initial_pose import InitialPoses, TriangulationPoseEstimator
-from mvgnn.models.prg import PRGModule, fill_missing_joints, joint_height_template
+from mvgnn.models.prg import (
+    PRGModule,
+    fill_missing_joints,
+    joint_height_template,
+    limb_length_template,
+)
 from mvgnn.models.prg.graphs import _false_centres
 from mvgnn.skeletons import get_skeleton, mid_hip
 
@@ -101,6 +106,39 @@ def test_missing_joints_start_at_a_neighbour_or_the_template():
     expected = centres[2].expand(15, 3).clone()
     expected[:, 2] += template
     torch.testing.assert_close(filled[2], expected)
+
+
+def test_missing_joints_that_one_view_sees_go_on_its_ray():
+    skeleton = get_skeleton("canonical15")
+    template, lengths = joint_height_template(), limb_length_template()
+    elbow, wrist = skeleton.index("left_elbow"), skeleton.index("left_wrist")
+    shoulder = skeleton.index("left_shoulder")
+    truth = torch.tensor(
+        [[0, 0, 1450], [0, 0, 1640], [0, 0, 950], [0, 180, 1420], [0, 330, 1180],
+         [150, 330, 1180], [0, 100, 950], [0, 110, 510], [0, 110, 80], [0, -180, 1420],
+         [0, -200, 1130], [0, -210, 860], [0, -100, 950], [0, -110, 510], [0, -110, 80]],
+        dtype=torch.float64,
+    )  # fmt: skip
+    # A forearm held forward, the limbs of the bank's mean lengths: of the two points of each
+    # ray a limb's length from the neighbour, the true one is nearer the mean joint height.
+    for a, b in ((shoulder, elbow), (elbow, wrist)):
+        limb = skeleton.limbs.index((a, b))
+        truth[b] = truth[a] + (truth[b] - truth[a]) * lengths[limb] / (truth[b] - truth[a]).norm()
+    camera = torch.tensor([3000.0, 400.0, 2500.0], dtype=torch.float64)
+    rays = torch.full((1, 15, 2, 3), float("nan"), dtype=torch.float64)
+    for j in (elbow, wrist):  # elbow and wrist each seen by one view only
+        rays[0, j, 0] = camera
+        rays[0, j, 1] = (truth[j] - camera) / (truth[j] - camera).norm()
+    poses = truth[None].clone()
+    poses[0, [elbow, wrist]] = float("nan")
+    centres = truth[None, 2]
+    filled, missing = fill_missing_joints(poses, centres, template, rays=rays, limb_lengths=lengths)
+    assert missing[0].tolist() == [j in (elbow, wrist) for j in range(15)]
+    # The elbow from its shoulder, then the wrist from that elbow.
+    torch.testing.assert_close(filled[0], truth, atol=1e-6, rtol=0)
+    # Without rays, the neighbour rule as before.
+    plain, _ = fill_missing_joints(poses, centres, template)
+    torch.testing.assert_close(plain[0, wrist], truth[shoulder])
 
 
 def test_masked_nodes_change_nothing(frames):

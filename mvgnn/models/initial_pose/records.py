@@ -50,7 +50,13 @@ def complete_poses(poses: Tensor, joints: str) -> Tensor:
 @dataclass
 class InitialPoses:
     """``poses [P, J, 3]`` (mm; NaN where a joint was not found) and ``confidence [P, J]`` in
-    [0, 1] (the inlier candidates' summed scores over the number of views)."""
+    [0, 1] (the inlier candidates' summed scores over the number of views).
+
+    ``rays [P, J, 2, 3]`` (optional): for a joint not found that a view does see, the world
+    ray of its pixel there (origin mm, unit direction; NaN elsewhere): the joint lies on it,
+    which :func:`~mvgnn.models.prg.fill_missing_joints` uses to place it.
+    """
 
     poses: Tensor
     confidence: Tensor
+    rays: Tensor | None = None

@@ -21,6 +21,31 @@ from mvgnn.models.initial_pose.records import InitialPoses
 from mvgnn.skeletons import get_skeleton
 
 
+def _single_view_rays(obs: Tensor, chosen: Tensor, cams, poses: Tensor) -> Tensor:
+    """``[P, J, 2, 3]``: for each joint of ``poses [P, J, 3]`` (mm) not triangulated (NaN)
+    that a chosen 2D person has (``chosen [P, V]`` into ``obs [N, J, 3]``, see
+    :meth:`TriangulationPoseEstimator._triangulate_people`), the world ray (origin mm, unit
+    direction) of its pixel in the view where it scores highest; NaN elsewhere. A joint
+    that only one view sees cannot be triangulated, but it lies on that ray."""
+    num_people, num_views = chosen.shape
+    num_joints = obs.shape[1]
+    rays = torch.full((num_people, num_joints, 2, 3), float("nan"), dtype=poses.dtype)
+    if num_people == 0:
+        return rays
+    has = chosen >= 0
+    table = obs.new_zeros(num_views, num_people, num_joints, 3)
+    table[has.T] = obs[chosen.T[has.T]]
+    score, view = table[..., 2].max(0)  # [P, J]
+    wanted = (score > 0) & ~torch.isfinite(poses).all(-1)
+    if not wanted.any():
+        return rays
+    p, j = torch.nonzero(wanted, as_tuple=True)
+    v = view[p, j]
+    line = _rays(table[v, p, j, :2][:, None, :].to(poses.dtype), cams[v])
+    rays[p, j, 0], rays[p, j, 1] = line.origin[:, 0], line.direction[:, 0]
+    return rays
+
+
 def _candidate_table(frame: Frame, num_joints: int) -> tuple[Tensor, Tensor, Tensor]:
     """Padded candidates ``[V, J, K, 3]`` (x, y, score), their validity ``[V, J, K]`` and
     their row in the evidence's keypoint table ``[V, J, K]`` (``-1`` padding)."""
@@ -194,10 +219,12 @@ class TriangulationPoseEstimator:
         if found.all():
             return grouped
         out = self._candidate_poses(frame, centres, needed=~found, owner=owner)
-        return InitialPoses(
-            torch.where(found[..., None], grouped.poses, out.poses),
-            torch.where(found, grouped.confidence, out.confidence),
-        )
+        poses = torch.where(found[..., None], grouped.poses, out.poses)
+        rays = grouped.rays
+        if rays is not None:
+            lost = ~torch.isfinite(poses).all(-1)
+            rays = torch.where(lost[..., None, None], rays, float("nan"))
+        return InitialPoses(poses, torch.where(found, grouped.confidence, out.confidence), rays)
 
     def _candidate_poses(
         self,
@@ -339,7 +366,8 @@ class TriangulationPoseEstimator:
         taken = chosen >= 0
         person_of[chosen[taken]] = torch.nonzero(taken)[:, 0]
         confidence = torch.where(torch.isfinite(poses).all(-1), confidence, 0.0)
-        return InitialPoses(poses, confidence), person_of[people.of_keypoint]
+        rays = _single_view_rays(obs, chosen, cams, poses)
+        return InitialPoses(poses, confidence, rays), person_of[people.of_keypoint]
 
     def _refine_centres(self, centres: Tensor, people: _People, cams) -> Tensor:
         """Each centre ``[P, 3]`` moved onto the nearest 3D centre that the parsed 2D people's

@@ -28,6 +28,7 @@ __all__ = [
     "fill_missing_joints",
     "initial_pose_graphs",
     "joint_height_template",
+    "limb_length_template",
 ]
 
 ROOT = get_skeleton("canonical15").index("hip_centre")
@@ -41,14 +42,82 @@ def joint_height_template() -> Tensor:
     return (poses[..., 2] - poses[:, ROOT : ROOT + 1, 2]).mean(0)
 
 
+def limb_length_template(joints: str = "canonical15") -> Tensor:
+    """The mean length of each limb of ``joints``' skeleton in the shipped pose bank
+    ``[L]`` (mm), in the skeleton's limb order."""
+    if joints != "canonical15":
+        raise ValueError(f"limb_length_template: the pose bank is canonical15, not {joints!r}")
+    poses = torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)
+    a, b = (list(ends) for ends in zip(*get_skeleton(joints).limbs, strict=True))
+    return (poses[:, a] - poses[:, b]).norm(dim=-1).mean(0)
+
+
+def _place_on_rays(
+    poses: Tensor, rays: Tensor, centres: Tensor, template: Tensor, lengths: Tensor, joints: str
+) -> Tensor:
+    """``poses [P, J, 3]`` (mm) with each missing joint that has a ray (``rays [P, J, 2, 3]``,
+    see :class:`~mvgnn.models.initial_pose.InitialPoses`) placed on it, a limb's length
+    (``lengths [L]``) from a found neighbour: of the two such points the one whose height is
+    nearer the joint's mean height (the centre ``[P, 3]`` raised by ``template [J]``), and
+    the ray's point nearest the neighbour where the ray passes farther than that. A joint so
+    placed serves its neighbours in turn; one with no found neighbour at all goes to the
+    ray's point nearest the centre raised by its height."""
+    out = poses.clone()
+    found = torch.isfinite(poses).all(-1)
+    todo = (~found & torch.isfinite(rays).all(-1).all(-1)).clone()
+    limbs = get_skeleton(joints).limbs
+    neighbours = [[] for _ in range(poses.shape[1])]
+    for index, (a, b) in enumerate(limbs):
+        neighbours[a].append((b, index))
+        neighbours[b].append((a, index))
+    height = centres[:, 2:3] + template.to(poses)[None, :]  # [P, J]
+    while todo.any():
+        placed = False
+        for p, j in torch.nonzero(todo).tolist():
+            near = [(k, i) for k, i in neighbours[j] if found[p, k]]
+            if not near:
+                continue
+            k, limb = near[0]
+            origin, direction = rays[p, j, 0], rays[p, j, 1]
+            along = torch.dot(out[p, k] - origin, direction)
+            foot = origin + along * direction
+            gap2 = (out[p, k] - foot).square().sum()
+            half = (lengths[limb].to(poses) ** 2 - gap2).clamp_min(0).sqrt()
+            ends = origin + (along + torch.stack([-half, half]))[:, None] * direction
+            out[p, j] = ends[(ends[:, 2] - height[p, j]).abs().argmin()]
+            found[p, j], todo[p, j], placed = True, False, True
+        if not placed:  # no ray joint left next to a found one
+            for p, j in torch.nonzero(todo).tolist():
+                origin, direction = rays[p, j, 0], rays[p, j, 1]
+                guess = torch.cat([centres[p, :2], height[p, j : j + 1]])
+                out[p, j] = origin + torch.dot(guess - origin, direction) * direction
+                found[p, j], todo[p, j] = True, False
+    return out
+
+
 def fill_missing_joints(
-    poses: Tensor, centres: Tensor, template: Tensor, joints: str = "canonical15"
+    poses: Tensor,
+    centres: Tensor,
+    template: Tensor,
+    joints: str = "canonical15",
+    *,
+    rays: Tensor | None = None,
+    limb_lengths: Tensor | None = None,
 ) -> tuple[Tensor, Tensor]:
     """Missing (NaN) joints of ``poses [P, J, 3]`` (mm) -> their nearest found joint along
     the skeleton (:func:`~mvgnn.models.initial_pose.complete_poses`: a missing wrist starts
     at its elbow); a person with no joint found -> its centre ``[P, 3]`` raised by each
-    joint's ``template [J]`` height. Returns the filled poses and ``missing [P, J]``."""
+    joint's ``template [J]`` height. Returns the filled poses and ``missing [P, J]``.
+
+    With ``rays [P, J, 2, 3]`` (for missing joints a view sees, e.g. only one view, the ray
+    of its pixel; NaN elsewhere: :class:`~mvgnn.models.initial_pose.InitialPoses`) and
+    ``limb_lengths [L]`` (mm, :func:`limb_length_template`), those joints are first put on
+    their rays, a limb's length from a found neighbour (:func:`_place_on_rays`): the joint
+    lies on the ray, and the neighbour fixes its depth along it up to a choice of two.
+    ``missing`` still flags them."""
     missing = ~torch.isfinite(poses).all(-1)
+    if rays is not None and limb_lengths is not None and missing.any():
+        poses = _place_on_rays(poses, rays.to(poses), centres, template, limb_lengths, joints)
     filled = complete_poses(poses, joints)
     guess = centres[:, None, :].expand_as(poses).clone()
     guess[..., 2] = guess[..., 2] + template.to(poses)[None, :]
