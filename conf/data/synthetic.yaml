@@ -36,7 +36,9 @@ sampler:                   # SceneSampler settings
   tries_per_person: 64
   batch_size: 16
   scene_tries: 20
-noise: null                # null: shipped default; "generic"; a YAML file; or {field: value}
+noise: null                # null: shipped default; generic | zero | clean; a YAML file; or
+                           # {field: value, level: x} (level: scale every error by x)
+noise_levels: null         # [low, high]: train / val scenes at a level drawn per scene (test: noise)
 train_size: 10000
 val_size: 500
 test_size: 500

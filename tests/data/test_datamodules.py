@@ -312,3 +312,13 @@ def test_panoptic_frames(data_dir):
     )
     with pytest.raises(RuntimeError, match="synthetic_panoptic"):
         dm.train_dataloader()
+
+
+def test_noise_levels_reach_the_training_and_validation_sets_only():
+    dm = SyntheticDataModule("shelf", noise="clean", noise_levels=[0, 2], train_size=2,
+                             val_size=2, test_size=2)  # fmt: skip
+    assert dm.noise_model.jitter_px == (1.5,) * 15
+    assert dm.dataset("train").noise_levels == dm.dataset("val").noise_levels == (0.0, 2.0)
+    assert dm.dataset("test").noise_levels is None
+    with pytest.raises(ValueError, match=r"SyntheticDataModule: noise_levels \[1\]"):
+        SyntheticDataModule("shelf", noise_levels=[1])

@@ -395,3 +395,47 @@ def test_default_model_matches_real_shelf_on_held_out_frames(data_dir):
     assert (np.abs(s["median_px"][:J] / r["median_px"][:J] - 1) < 0.40).all()
     assert abs(s["miss"][-1] - r["miss"][-1]) < 0.03
     assert abs(s["true_score"][-1] - r["true_score"][-1]) < 0.05
+
+
+def test_scaled_multiplies_every_error_and_only_the_errors():
+    model = DetectionNoiseModel.default()
+    assert model.scaled(1.0) == model
+    twice = model.scaled(2.0)
+    assert twice.jitter_px == tuple(2 * v for v in model.jitter_px)
+    assert twice.bias_px == tuple(2 * v for v in model.bias_px)
+    assert twice.false_rate == tuple(2 * v for v in model.false_rate)
+    assert twice.person_miss_rate == 2 * model.person_miss_rate
+    assert twice.occlusion_jitter_scale - 1 == 2 * (model.occlusion_jitter_scale - 1)
+    for kept in ("true_score_mean", "false_near_sigma_px", "outlier_scale", "reference_depth_mm"):
+        assert getattr(twice, kept) == getattr(model, kept)
+    # Probabilities stop at 1.
+    assert model.replace(occlusion_miss_rate=0.8).scaled(2.0).occlusion_miss_rate == 1.0
+    with pytest.raises(NoiseModelError, match=r"noise level -1\.0"):
+        model.scaled(-1)
+
+
+def test_the_zero_preset_is_a_perfect_detector(shelf):
+    """The issue's 'zero': every rate and pixel error 0, occluded joints as sharp as others;
+    every joint a view sees is reported at its exact projection, nothing else."""
+    from mvgnn.data.datamodules.base import noise_model_from_config
+    from mvgnn.data.noise import ERROR_RATES, NOISE_PRESETS
+
+    zero = noise_model_from_config("zero")
+    assert set(NOISE_PRESETS) == {"zero", "clean"}
+    assert max(zero.jitter_px) == max(zero.bias_px) == 0 and zero.occlusion_jitter_scale == 1
+    assert all(max(np.atleast_1d(getattr(zero, name))) == 0 for name in ERROR_RATES)
+    poses = scene(3, np.random.default_rng(5))
+    evidence = synthesize_evidence(poses, shelf, zero, np.random.default_rng(0))
+    pixels, depth = projected(poses, shelf)
+    visible = inside_image(pixels, depth, shelf)
+    assert (evidence.keypoint_person >= 0).all()
+    assert evidence.keypoints.shape[0] == int(visible.sum())
+    v, p, j = evidence.keypoint_view, evidence.keypoint_person, evidence.keypoint_joint
+    torch.testing.assert_close(
+        evidence.keypoints[:, :2].double(), pixels[v, p, j], atol=1e-3, rtol=0
+    )
+    clean = noise_model_from_config("clean")
+    assert clean.jitter_px == (1.5,) * 15 and clean.person_miss_rate == 0.005
+    assert noise_model_from_config({"base": "clean", "level": 2}).jitter_px == (3.0,) * 15
+    with pytest.raises(ValueError, match=r"data\.noise\.base = 'dirty'"):
+        noise_model_from_config({"base": "dirty"})

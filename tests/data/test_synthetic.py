@@ -350,3 +350,21 @@ def test_default_noise_model_and_pose_bank(shelf, shelf_space):
     assert data.noise_model == DetectionNoiseModel.default()
     frames = list(data)
     assert all(f.evidence.keypoints.shape[0] > 0 for f in frames)
+
+
+def test_noise_levels_are_drawn_per_scene_and_seeded(shelf_sampler):
+    model = DetectionNoiseModel.default()
+    ranged = SyntheticFrames(shelf_sampler, model, num_scenes=6, seed=4, noise_levels=(0.0, 2.0))
+    again = SyntheticFrames(shelf_sampler, model, num_scenes=6, seed=4, noise_levels=(0.0, 2.0))
+    plain = SyntheticFrames(shelf_sampler, model, num_scenes=6, seed=4)
+    first, second, fixed = list(ranged), list(again), list(plain)
+    assert all(_frames_equal(x, y) for x, y in zip(first, second))
+    # The scenes are the same people; only their evidence differs.
+    assert all(torch.equal(x.poses, y.poses) for x, y in zip(first, fixed))
+    assert not all(_frames_equal(x, y) for x, y in zip(first, fixed))
+    # A range of one level 0 is the perfect detector: no false candidates at all.
+    perfect = SyntheticFrames(shelf_sampler, model, num_scenes=3, seed=4, noise_levels=(0, 0))
+    for frame in perfect:
+        assert (frame.evidence.keypoint_person >= 0).all()
+    with pytest.raises(ValueError, match=r"noise_levels \[2.0, 1.0\]"):
+        SyntheticFrames(shelf_sampler, model, num_scenes=1, noise_levels=(2.0, 1.0))

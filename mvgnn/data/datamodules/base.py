@@ -116,13 +116,27 @@ def noise_model_from_config(noise=None, base: str = "default"):
     """A :class:`~mvgnn.data.noise.DetectionNoiseModel` from a config value.
 
     ``None`` or ``"default"``: the shipped default (fitted to real Shelf detections);
-    ``"generic"``: the model's unfitted field defaults; another string: a YAML file of the
-    model's schema; a mapping: fields changed from ``base`` (``"default"`` or
-    ``"generic"``; a mapping may name it under the key ``base``).
+    ``"generic"``: the model's unfitted field defaults; ``"zero"`` or ``"clean"``: the
+    :data:`~mvgnn.data.noise.NOISE_PRESETS` (a perfect and a good detector); another string:
+    a YAML file of the model's schema; a mapping: fields changed from ``base`` (one of those
+    names; a mapping may name it under the key ``base``), and with the key ``level`` the
+    result scaled by it (:meth:`~mvgnn.data.noise.DetectionNoiseModel.scaled`: 0 perfect, 1
+    as it is, 2 twice as noisy).
     """
-    from mvgnn.data.noise import DetectionNoiseModel
+    from mvgnn.data.noise import NOISE_PRESETS, DetectionNoiseModel
+
+    def changed(model, changes: dict, source: str):
+        changes = dict(changes)
+        level = changes.pop("level", None)
+        if changes:
+            model = DetectionNoiseModel.from_dict({**model.to_dict(), **changes}, source=source)
+        return model if level is None else model.scaled(level)
 
     bases = {"default": DetectionNoiseModel.default, "generic": DetectionNoiseModel}
+    for name, preset in NOISE_PRESETS.items():
+        bases[name] = lambda preset=preset, name=name: changed(
+            DetectionNoiseModel.default(), preset, f"noise preset {name!r}"
+        )
     if noise is None:
         noise = base
     if isinstance(noise, str | os.PathLike):
@@ -135,9 +149,7 @@ def noise_model_from_config(noise=None, base: str = "default"):
     base = str(changes.pop("base", base))
     if base not in bases:
         raise ValueError(f"data.noise.base = {base!r}, expected one of {sorted(bases)}")
-    return DetectionNoiseModel.from_dict(
-        {**bases[base]().to_dict(), **changes}, source="data.noise"
-    )
+    return changed(bases[base](), changes, "data.noise")
 
 
 class _RigData(L.LightningDataModule):

@@ -13,7 +13,7 @@ from mvgnn.data.datamodules.base import (
     load_rig,
     noise_model_from_config,
 )
-from mvgnn.data.synthetic import SceneSampler, SyntheticFrames
+from mvgnn.data.synthetic import SceneSampler, SyntheticFrames, checked_noise_levels
 from mvgnn.paths import require_data
 
 __all__ = ["SyntheticDataModule"]
@@ -38,7 +38,12 @@ class SyntheticDataModule(_RigData):
         sampler: keyword arguments of :class:`~mvgnn.data.synthetic.SceneSampler`
             (``min_people``, ``max_people``, ``min_distance``, ``near_probability``, ...).
         noise: the detection noise model (:func:`noise_model_from_config`): None for the
-            shipped default, ``"generic"``, a YAML file, or a mapping of fields to change.
+            shipped default, ``"generic"``, ``"zero"``, ``"clean"``, a YAML file, or a mapping
+            of fields to change (and a ``level`` to scale it by).
+        noise_levels: ``[low, high]``: the training and validation scenes' evidence from
+            the noise model scaled by a level drawn per scene in that range
+            (:class:`~mvgnn.data.synthetic.SyntheticFrames`); the test scenes keep the model
+            as it is. ``None``: every set at the model.
         train_size, val_size, test_size: scenes per epoch of each set.
         train_seed, val_seed, test_seed: distinct seeds; training scenes change with the
             epoch, validation and test scenes do not.
@@ -59,6 +64,7 @@ class SyntheticDataModule(_RigData):
         pose_bank: str | None = None,
         sampler: Mapping | None = None,
         noise: Mapping | str | None = None,
+        noise_levels: Sequence[float] | None = None,
         train_size: int = 10000,
         val_size: int = 500,
         test_size: int = 500,
@@ -97,6 +103,10 @@ class SyntheticDataModule(_RigData):
             **(_plain(sampler) or {}),
         )
         self.noise_model = noise_model_from_config(_plain(noise))
+        try:
+            self.noise_levels = checked_noise_levels(_plain(noise_levels))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"SyntheticDataModule: {err}") from None
         self.sizes = {"train": int(train_size), "val": int(val_size), "test": int(test_size)}
         self.seeds = {"train": int(train_seed), "val": int(val_seed), "test": int(test_seed)}
         self._sets: dict[str, SyntheticFrames] = {}
@@ -115,6 +125,7 @@ class SyntheticDataModule(_RigData):
                 view_names=self.view_names,
                 block_size=self.batch_size,
                 source=f"synthetic:{split}",
+                noise_levels=self.noise_levels if split != "test" else None,
             )
         return self._sets[split]
 

@@ -19,7 +19,9 @@ from mvgnn.skeletons import get_skeleton
 
 __all__ = [
     "DEFAULT_NOISE_MODEL_PATH",
+    "ERROR_RATES",
     "JOINTS",
+    "NOISE_PRESETS",
     "NUM_JOINTS",
     "ROOT",
     "DetectionNoiseModel",
@@ -246,6 +248,61 @@ class DetectionNoiseModel:
     def replace(self, **changes) -> DetectionNoiseModel:
         """A copy with some fields changed (validated)."""
         return dataclasses.replace(self, **changes)
+
+    def scaled(self, level: float) -> DetectionNoiseModel:
+        """The same detector made ``level`` times as bad: every pixel error (``jitter_px``,
+        ``bias_px``) and every error rate (:data:`ERROR_RATES`; probabilities capped at 1)
+        times ``level``, and the occluded joints' extra jitter
+        (``occlusion_jitter_scale - 1``) too. Scores, the false candidates' placement and
+        the occluders' shapes stay. ``level`` 0 is a perfect detector (:data:`NOISE_PRESETS`
+        ``zero``), 1 this one, 2 twice as noisy."""
+        level = _as_float(level, "level")
+        if not math.isfinite(level) or level < 0:
+            raise NoiseModelError(f"noise level {level}, expected a finite number >= 0")
+        changes: dict = {
+            name: tuple(v * level for v in getattr(self, name)) for name in ("jitter_px", "bias_px")
+        }
+        for name in ERROR_RATES:
+            high = _RANGES[name][1]
+            value = getattr(self, name)
+            if isinstance(value, tuple):
+                changes[name] = tuple(_capped(v * level, high) for v in value)
+            else:
+                changes[name] = _capped(value * level, high)
+        changes["occlusion_jitter_scale"] = 1.0 + (self.occlusion_jitter_scale - 1.0) * level
+        return self.replace(**changes)
+
+
+#: The fields :meth:`DetectionNoiseModel.scaled` scales as error rates.
+ERROR_RATES = (
+    "miss_rate",
+    "false_rate",
+    "person_miss_rate",
+    "outlier_rate",
+    "false_person_rate",
+    "occlusion_miss_rate",
+)
+
+#: Named detectors, as changes to the shipped default (fitted to Shelf): ``zero``, a perfect
+#: one (every pixel error and error rate 0, occluded joints as sharp as the others: the
+#: default scaled by 0); ``clean``, a good one (1.5 px jitter on every joint, few misses and
+#: false candidates).
+NOISE_PRESETS: dict[str, dict] = {
+    "zero": {"level": 0.0},
+    "clean": {
+        "jitter_px": [1.5] * NUM_JOINTS,
+        "bias_px": [0.0] * NUM_JOINTS,
+        "miss_rate": [0.01] * NUM_JOINTS,
+        "false_rate": [0.01] * NUM_JOINTS,
+        "person_miss_rate": 0.005,
+        "false_person_rate": 0.02,
+        "outlier_rate": 0.01,
+    },
+}
+
+
+def _capped(value: float, high: float | None) -> float:
+    return value if high is None else min(value, high)
 
 
 def _as_float(value, name: str) -> float:

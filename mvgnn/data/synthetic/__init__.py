@@ -19,7 +19,12 @@ The package's modules: :mod:`~mvgnn.data.synthetic.visibility`,
 (the sampler) and :mod:`~mvgnn.data.synthetic.frames` (the dataset, the validation scenes).
 """
 
-from mvgnn.data.synthetic.frames import EvidenceFn, SyntheticFrames, validation_scenes
+from mvgnn.data.synthetic.frames import (
+    EvidenceFn,
+    SyntheticFrames,
+    checked_noise_levels,
+    validation_scenes,
+)
 from mvgnn.data.synthetic.scenes import (
     CANONICAL_JOINTS,
     ROOT,
@@ -41,6 +46,7 @@ __all__ = [
     "SceneSamplingError",
     "SyntheticFrames",
     "capture_space_from_cameras",
+    "checked_noise_levels",
     "validation_scenes",
     "visible_in_views",
 ]

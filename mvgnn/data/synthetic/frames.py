@@ -15,7 +15,7 @@ from mvgnn.data.frame import Evidence2D, Frame
 from mvgnn.data.synthetic.scenes import SceneSampler
 from mvgnn.geometry import Camera
 
-__all__ = ["EvidenceFn", "SyntheticFrames", "validation_scenes"]
+__all__ = ["EvidenceFn", "SyntheticFrames", "checked_noise_levels", "validation_scenes"]
 
 EvidenceFn = Callable[[Tensor, Camera, object, np.random.Generator], Evidence2D]
 
@@ -66,6 +66,11 @@ class SyntheticFrames(IterableDataset):
         block_size: scenes per block (see above).
         source: the frames' ``source`` label.
         transform: ``(frame, generator) -> sample``, applied to each frame (None: frames).
+        noise_levels: ``(low, high)``: each scene's evidence comes from the noise model
+            scaled by a level drawn uniformly in that range from the scene's generator, after
+            the scene (:meth:`~mvgnn.data.noise.DetectionNoiseModel.scaled`: 0 a perfect
+            detector, 1 the model, 2 twice as noisy), so that a module trained on them meets
+            every detector quality between; ``None``: the model as it is.
     """
 
     def __init__(
@@ -83,6 +88,7 @@ class SyntheticFrames(IterableDataset):
         block_size: int = 1,
         source: str = "synthetic",
         transform: Callable | None = None,
+        noise_levels: Sequence[float] | None = None,
     ):
         super().__init__()
         if num_scenes < 0 or seed < 0 or epoch < 0 or block_size < 1:
@@ -110,6 +116,7 @@ class SyntheticFrames(IterableDataset):
         self.block_size = int(block_size)
         self.source = source
         self.transform = transform
+        self.noise_levels = checked_noise_levels(noise_levels)
 
     def _rank_blocks(self) -> range:
         """The blocks of this DDP rank."""
@@ -137,6 +144,9 @@ class SyntheticFrames(IterableDataset):
         rng = self.generator(index, epoch)
         scene = self.sampler.sample(rng)
         cameras = self.sampler.cameras
+        noise_model = self.noise_model
+        if self.noise_levels is not None:
+            noise_model = noise_model.scaled(rng.uniform(*self.noise_levels))
         if self.evidence_fn is None:
             from mvgnn.data.noise import synthesize_evidence
 
@@ -146,10 +156,10 @@ class SyntheticFrames(IterableDataset):
                     np.asarray(self.sampler.pose_bank.sample(rng, self.false_person_pool))
                 )
             evidence = synthesize_evidence(
-                scene.poses, cameras, self.noise_model, rng, false_person_poses=pool
+                scene.poses, cameras, noise_model, rng, false_person_poses=pool
             )
         else:
-            evidence = self.evidence_fn(scene.poses, cameras, self.noise_model, rng)
+            evidence = self.evidence_fn(scene.poses, cameras, noise_model, rng)
         return Frame(
             cameras=cameras,
             evidence=evidence,
@@ -183,6 +193,16 @@ class SyntheticFrames(IterableDataset):
         for block in self._rank_blocks()[worker::workers]:
             for index in self._block(block):
                 yield self.sample(index, epoch)
+
+
+def checked_noise_levels(levels) -> tuple[float, float] | None:
+    """``levels`` (``[low, high]``, 0 <= low <= high, or None) as a pair of floats."""
+    if levels is None:
+        return None
+    values = [float(v) for v in levels]
+    if len(values) != 2 or not 0.0 <= values[0] <= values[1] or not np.isfinite(values).all():
+        raise ValueError(f"noise_levels {list(levels)}, expected [low, high] with 0 <= low <= high")
+    return values[0], values[1]
 
 
 def validation_scenes(
