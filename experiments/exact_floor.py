@@ -30,13 +30,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-_ZEROS = "[" + ",".join(["0"] * 15) + "]"
-#: The data.noise override of a noise-free detector (every rate and pixel error 0).
-ZERO_NOISE = (
-    f"data.noise={{jitter_px:{_ZEROS},bias_px:{_ZEROS},miss_rate:{_ZEROS},false_rate:{_ZEROS},"
-    "person_miss_rate:0,outlier_rate:0,false_person_rate:0,false_near_fraction:0,"
-    "occlusion_miss_rate:0,occlusion_jitter_scale:1,truncation_margin_px:0}"
-)
+#: The data.noise override of a noise-free detector: the ``zero`` preset (every rate and
+#: pixel error 0, occluded joints as sharp as the others; :data:`mvgnn.data.noise.NOISE_PRESETS`).
+ZERO_NOISE = "data.noise=zero"
 
 
 def eval_overrides(scenes: int) -> list[str]:

@@ -19,6 +19,7 @@ net:
   cross_layers: 2              # EdgeConv-E over joints x views (the paper: 2)
   skeleton_layers: 3           # EdgeConv-E over the pooled skeleton (the paper: 3)
   head_hidden: 64              # the two-layer offset and confidence MLPs
+  initial_confidence: false    # beyond the paper: also rate the initial joint; keep it where it is rated better
 descriptor_radii_px: [8.0, 16.0, 32.0]
 descriptor_directions: 8
 initial_estimator:

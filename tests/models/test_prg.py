@@ -245,3 +245,48 @@ def test_estimator_registry_and_bad_settings(frames):
     wrong = InitialPoses(torch.zeros(5, 15, 3), torch.ones(5, 15))
     with pytest.raises(ValueError, match="5 initial poses for"):
         model.refine(frame, truth, wrong)
+
+
+def test_initial_confidence_keeps_a_start_the_network_rates_better(frames):
+    """With ``initial_confidence`` the network also rates each start; trained on starts of
+    which half are exact (the ground truth) and half displaced by 60 mm, it learns to tell
+    them apart; ``refine`` keeps a start exactly where it is rated above its refinement."""
+    from torch_geometric.data import Batch
+
+    torch.manual_seed(0)
+    net = {**SMALL["net"], "initial_confidence": True}
+    model = PRGModule(false_proposals=0, pose_jitter=60.0, **{**SMALL, "net": net},
+                      initial_estimator={"name": "ground_truth"})  # fmt: skip
+    displaced = model.training_batch(frames)
+    model.hparams.pose_jitter = 0.0
+    exact = model.training_batch(frames)
+    batch = Batch.from_data_list(displaced.to_data_list() + exact.to_data_list())
+    offsets, logits = model(batch)
+    assert logits.shape == (offsets.shape[0], 2)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    for _ in range(200):
+        out = model.losses(batch)
+        optimizer.zero_grad()
+        out["loss"].backward()
+        optimizer.step()
+    # The head rates exact starts above displaced ones.
+    rated = torch.sigmoid(model(batch)[1][:, 1]).detach()
+    half = displaced.target.shape[0]
+    assert rated[half:].mean() > rated[:half].mean() + 0.3, (
+        rated[half:].mean(),
+        rated[:half].mean(),
+    )
+    # refine keeps a start wherever it is rated above its refinement, and only there.
+    frame = frames[0]
+    centres = mid_hip(frame.poses, frame.pose_joints)
+    off = InitialPoses(frame.poses + 60.0, torch.ones(frame.poses.shape[:2]))
+    model.eval()
+    _randomise_heads(model)
+    head = model.net.initial_head[-1]
+    for bias, kept in ((20.0, True), (-20.0, False)):
+        torch.nn.init.constant_(head.bias, bias)
+        refined = model.refine(frame, centres, off, drop_unsure=False)
+        unmoved = (refined.poses == refined.initial).all(-1)
+        assert bool(unmoved.all()) if kept else not bool(unmoved.any()), (bias, unmoved)
+    plain = PRGModule(**SMALL)
+    assert plain.net.initial_head is None and plain(batch)[1].dim() == 1

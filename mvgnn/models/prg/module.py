@@ -168,8 +168,9 @@ class PRGModule(FrameGraphModule):
 
     # --- network -----------------------------------------------------------------------------
     def forward(self, batch: PoseGraphs | Batch) -> tuple[Tensor, Tensor]:
-        """Offsets ``[P J, 3]`` (mm) and confidence logits ``[P J]`` of one frame's pose graphs
-        or a batch of frames'."""
+        """Offsets ``[P J, 3]`` (mm) and confidence logits ``[P J]`` (``[P J, 2]`` with the
+        network's ``initial_confidence``: the refined and the initial joint's) of one frame's
+        pose graphs or a batch of frames'."""
         hp = self.hparams
         offsets, logits = self.net(
             batch.x, batch.joint_type, batch.xyz, batch.mask, batch.edge_index,
@@ -191,6 +192,9 @@ class PRGModule(FrameGraphModule):
         l1 = ((offsets - target).abs().sum(-1) * valid).sum() / (3 * count * hp.offset_scale)
         error_after = (offsets - target).norm(dim=-1).detach()
         confidence_target = torch.exp(-0.5 * (error_after / hp.confidence_sigma) ** 2) * valid
+        if logits.dim() == 2:  # also the initial joint's confidence (its error: the target)
+            before = torch.exp(-0.5 * (target.norm(dim=-1) / hp.confidence_sigma) ** 2) * valid
+            confidence_target = torch.stack([confidence_target, before], dim=-1)
         bce = nn.functional.binary_cross_entropy_with_logits(logits, confidence_target)
         return {
             "loss": l1 + hp.confidence_weight * bce,
@@ -249,8 +253,17 @@ class PRGModule(FrameGraphModule):
         graphs = self._graphs(frame, initial, centres, source)
         offsets, logits = self(self.on_module_device(graphs))
         start = graphs.initial.view(-1, num_joints, 3)
-        poses = start + offsets.to(dtype).cpu().view(-1, num_joints, 3)
-        joint_conf = torch.sigmoid(logits).to(dtype).cpu().view(-1, num_joints)
+        offsets = offsets.to(dtype).cpu().view(-1, num_joints, 3)
+        logits = logits.to(dtype).cpu()
+        if logits.dim() == 2:
+            # Where the network rates the start above its refinement, the start stays (the
+            # logits compared: sigmoids of confident ones are both 1 in float32).
+            refined, kept = logits.view(-1, num_joints, 2).unbind(-1)
+            offsets = torch.where((kept > refined)[..., None], 0.0, offsets)
+            logits = torch.maximum(refined, kept)
+        confidence = torch.sigmoid(logits)
+        poses = start + offsets
+        joint_conf = confidence.view(-1, num_joints)
         person_conf = joint_conf.mean(-1)
         keep = torch.ones_like(person_conf, dtype=torch.bool)
         if drop_unsure:

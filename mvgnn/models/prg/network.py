@@ -24,7 +24,10 @@ class PRGNet(nn.Module):
         \mathbf{g}^{l+1} = S_l \mathbf{g}^l + \mathrm{EdgeConvE}_l(\mathbf{g}^l)
 
     then ``offset_j = MLP_o(g_j)`` and ``logit_j = MLP_c(g_j)``; ``u_k`` are the node inputs
-    (visual, joint type, xyz and, if enabled, prior and camera).
+    (visual, joint type, xyz and, if enabled, prior and camera). With ``initial_confidence``
+    a third MLP gives ``MLP_i(g_j)``, the logit of how good the joint already was before the
+    offset: where it says the start was better than the refinement, the module keeps it, so
+    that refining never has to hurt a good input.
 
     Args:
         visual_channels: width of the visual input (``16 K`` for ``K`` descriptor offsets).
@@ -36,6 +39,7 @@ class PRGNet(nn.Module):
         cross_layers: EdgeConv-E layers over the joints-by-views graph (the paper: 2).
         skeleton_layers: EdgeConv-E layers over the pooled skeleton (the paper: 3).
         head_hidden: hidden width of the two-layer offset and confidence MLPs.
+        initial_confidence: also predict the initial joint's confidence (not in the paper).
     """
 
     def __init__(
@@ -51,6 +55,7 @@ class PRGNet(nn.Module):
         cross_layers: int = 2,
         skeleton_layers: int = 3,
         head_hidden: int = 64,
+        initial_confidence: bool = False,
     ):
         super().__init__()
 
@@ -74,6 +79,11 @@ class PRGNet(nn.Module):
         self.confidence_head = nn.Sequential(
             nn.Linear(width, head_hidden), nn.ReLU(), nn.Linear(head_hidden, 1)
         )
+        self.initial_head = None
+        if initial_confidence:
+            self.initial_head = nn.Sequential(
+                nn.Linear(width, head_hidden), nn.ReLU(), nn.Linear(head_hidden, 1)
+            )
         # Start from "keep the initial pose": the refinement is learned as a correction.
         nn.init.zeros_(self.offset_head[-1].weight)
         nn.init.zeros_(self.offset_head[-1].bias)
@@ -112,7 +122,9 @@ class PRGNet(nn.Module):
         camera: Tensor | None = None,
     ) -> tuple[Tensor, Tensor]:
         """Offsets ``[num_pooled, 3]`` (in units of the module's offset scale) and confidence
-        logits ``[num_pooled]`` of the joints of a batch of pose graphs.
+        logits ``[num_pooled]`` of the joints of a batch of pose graphs; with
+        ``initial_confidence`` the logits are ``[num_pooled, 2]``: the refined joint's and the
+        initial joint's.
 
         Args:
             x ``[N, F]``, joint_type ``[N]`` long, xyz ``[N, 3]``, mask ``[N]`` bool (the view
@@ -131,4 +143,7 @@ class PRGNet(nn.Module):
         g = scatter(h[mask], pool_index[mask], dim=0, dim_size=num_pooled, reduce="max")
         for conv, skip in zip(self.skeleton, self.skeleton_skips, strict=True):
             g = skip(g) + conv(g, skeleton_edge_index)
-        return self.offset_head(g), self.confidence_head(g).squeeze(-1)
+        logits = self.confidence_head(g)
+        if self.initial_head is not None:
+            logits = torch.cat([logits, self.initial_head(g)], dim=-1)
+        return self.offset_head(g), logits.squeeze(-1)
