@@ -11,20 +11,25 @@ projections into noisy 2D evidence (:func:`mvgnn.data.noise.synthesize_evidence`
 * :class:`SceneSampler`: one scene's poses ``[P, 15, 3]`` (canonical15, mm, world, z up)
   from a :class:`numpy.random.Generator`, by bounded rejection sampling.
 * :class:`SyntheticFrames`: a streaming, seeded ``IterableDataset`` of :class:`Frame` s.
+* :class:`RigSampler`: random calibrated rigs (3-8 cameras in ring, arc, corner or mixed
+  layouts), to train across rigs.
 
 World convention: z up, the floor at ``z = floor_z`` (0 by default), lengths in mm.
 
 The package's modules: :mod:`~mvgnn.data.synthetic.visibility`,
 :mod:`~mvgnn.data.synthetic.space` (the capture space), :mod:`~mvgnn.data.synthetic.scenes`
-(the sampler) and :mod:`~mvgnn.data.synthetic.frames` (the dataset, the validation scenes).
+(the sampler), :mod:`~mvgnn.data.synthetic.frames` (the dataset, the validation scenes) and
+:mod:`~mvgnn.data.synthetic.rigs` (random rigs).
 """
 
 from mvgnn.data.synthetic.frames import (
     EvidenceFn,
+    RandomRigFrames,
     SyntheticFrames,
     checked_noise_levels,
     validation_scenes,
 )
+from mvgnn.data.synthetic.rigs import RIG_LAYOUTS, RigSampler
 from mvgnn.data.synthetic.scenes import (
     CANONICAL_JOINTS,
     ROOT,
@@ -39,8 +44,11 @@ __all__ = [
     "CANONICAL_JOINTS",
     "FOV_SLACK",
     "MIN_DEPTH_MM",
+    "RIG_LAYOUTS",
     "ROOT",
     "EvidenceFn",
+    "RandomRigFrames",
+    "RigSampler",
     "Scene",
     "SceneSampler",
     "SceneSamplingError",

@@ -15,7 +15,13 @@ from mvgnn.data.frame import Evidence2D, Frame
 from mvgnn.data.synthetic.scenes import SceneSampler
 from mvgnn.geometry import Camera
 
-__all__ = ["EvidenceFn", "SyntheticFrames", "checked_noise_levels", "validation_scenes"]
+__all__ = [
+    "EvidenceFn",
+    "RandomRigFrames",
+    "SyntheticFrames",
+    "checked_noise_levels",
+    "validation_scenes",
+]
 
 EvidenceFn = Callable[[Tensor, Camera, object, np.random.Generator], Evidence2D]
 
@@ -139,11 +145,20 @@ class SyntheticFrames(IterableDataset):
         epoch = self.epoch if epoch is None else int(epoch)
         return np.random.default_rng([self.seed, epoch, int(index)])
 
+    def scene_sampler(self, index: int, epoch: int | None = None) -> SceneSampler:
+        """The scene sampler (rig, capture space, people) of scene ``index``: one for all."""
+        return self.sampler
+
+    def _names(self, index: int) -> list[str] | None:
+        """Scene ``index``'s view names where its rig names them (None: unnamed)."""
+        return None
+
     def frame(self, index: int, epoch: int | None = None) -> Frame:
         """Scene ``index`` of ``epoch`` (default: the current one) as a frame."""
+        sampler = self.scene_sampler(index, epoch)
         rng = self.generator(index, epoch)
-        scene = self.sampler.sample(rng)
-        cameras = self.sampler.cameras
+        scene = sampler.sample(rng)
+        cameras = sampler.cameras
         noise_model = self.noise_model
         if self.noise_levels is not None:
             noise_model = noise_model.scaled(rng.uniform(*self.noise_levels))
@@ -153,7 +168,7 @@ class SyntheticFrames(IterableDataset):
             pool = None
             if self.false_person_pool > 0:
                 pool = torch.from_numpy(
-                    np.asarray(self.sampler.pose_bank.sample(rng, self.false_person_pool))
+                    np.asarray(sampler.pose_bank.sample(rng, self.false_person_pool))
                 )
             evidence = synthesize_evidence(
                 scene.poses, cameras, noise_model, rng, false_person_poses=pool
@@ -166,9 +181,9 @@ class SyntheticFrames(IterableDataset):
             poses=scene.poses,
             person_ids=torch.arange(scene.num_people),
             pose_joints="canonical15",
-            space_center=self.sampler.space_center.clone(),
-            space_size=self.sampler.space_size.clone(),
-            view_names=self.view_names,
+            space_center=sampler.space_center.clone(),
+            space_size=sampler.space_size.clone(),
+            view_names=self.view_names if self.view_names is not None else self._names(index),
             index=int(index),
             source=self.source,
         )
@@ -193,6 +208,67 @@ class SyntheticFrames(IterableDataset):
         for block in self._rank_blocks()[worker::workers]:
             for index in self._block(block):
                 yield self.sample(index, epoch)
+
+
+class RandomRigFrames(SyntheticFrames):
+    """:class:`SyntheticFrames` through random rigs: scenes ``k s .. k s + s - 1`` of an
+    epoch (``s = scenes_per_rig``) share the ``k``-th rig of that epoch, drawn by
+    ``rig_sampler`` (:class:`~mvgnn.data.synthetic.RigSampler`) from
+    ``numpy.random.default_rng([seed, epoch, k, 1])`` with its capture space, so that a
+    module trained on them meets a new rig every few scenes; each frame's cameras, space and
+    view names (``cam0`` ...) are its rig's.
+
+    Args:
+        rig_sampler: draws the rigs.
+        scene_settings: keyword arguments of :class:`SceneSampler` (``max_people`` ...).
+        scenes_per_rig: consecutive scenes per rig (the capture space costs a floor-grid
+            search per rig); a multiple of ``block_size`` keeps each batch on one rig, which
+            CRG's dense path needs (one view count a batch).
+        pose_bank: as for :class:`SceneSampler`.
+        Every other argument as :class:`SyntheticFrames` (its ``sampler`` is the first
+        rig's; ``view_names`` does not apply).
+    """
+
+    def __init__(
+        self,
+        rig_sampler,
+        noise_model=None,
+        *,
+        num_scenes: int,
+        seed: int = 0,
+        scene_settings=None,
+        scenes_per_rig: int = 8,
+        pose_bank=None,
+        **kwargs,
+    ):
+        if scenes_per_rig < 1:
+            raise ValueError(f"RandomRigFrames: scenes_per_rig = {scenes_per_rig}, expected >= 1")
+        if kwargs.get("view_names") is not None:
+            raise ValueError("RandomRigFrames: each rig names its own views (cam0 ...)")
+        self.rig_sampler = rig_sampler
+        self.scene_settings = dict(scene_settings or {})
+        self.scenes_per_rig = int(scenes_per_rig)
+        self.pose_bank = pose_bank
+        self._cached: tuple | None = None
+        first = self._sampler_of(int(seed), int(kwargs.get("epoch", 0)), 0)
+        super().__init__(first, noise_model, num_scenes=num_scenes, seed=seed, **kwargs)
+
+    def _sampler_of(self, seed: int, epoch: int, rig_index: int) -> SceneSampler:
+        key = (seed, epoch, rig_index)
+        if self._cached is None or self._cached[0] != key:
+            rng = np.random.default_rng([seed, epoch, rig_index, 1])
+            rig, centre, size = self.rig_sampler.sample_with_space(rng)
+            sampler = SceneSampler(rig.cameras, space_center=centre, space_size=size,
+                                   pose_bank=self.pose_bank, **self.scene_settings)  # fmt: skip
+            self._cached = (key, sampler, list(rig.names))
+        return self._cached[1]
+
+    def scene_sampler(self, index: int, epoch: int | None = None) -> SceneSampler:
+        epoch = self.epoch if epoch is None else int(epoch)
+        return self._sampler_of(self.seed, epoch, int(index) // self.scenes_per_rig)
+
+    def _names(self, index: int) -> list[str] | None:
+        return list(self._cached[2])  # frame() has just asked for this scene's sampler
 
 
 def checked_noise_levels(levels) -> tuple[float, float] | None:
