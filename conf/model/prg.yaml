@@ -31,6 +31,7 @@ offset_scale: 100.0            # mm per unit of the offset head (L1 in these uni
 confidence_sigma: 50.0         # mm: joint confidence target exp(-d^2 / (2 sigma^2))
 confidence_weight: 0.1
 person_threshold: null         # drop people whose mean joint confidence is below this
+ray_fill: false                # beyond the paper: a joint one view sees starts on its ray
 lr_schedule: constant          # constant | cosine: decays to 0 over the run's steps
 optimizer:
   _target_: torch.optim.Adam

@@ -290,3 +290,27 @@ def test_initial_confidence_keeps_a_start_the_network_rates_better(frames):
         assert bool(unmoved.all()) if kept else not bool(unmoved.any()), (bias, unmoved)
     plain = PRGModule(**SMALL)
     assert plain.net.initial_head is None and plain(batch)[1].dim() == 1
+
+
+def test_ray_fill_starts_single_view_joints_on_their_ray(frames):
+    """``ray_fill``: PRG's start (training and inference graphs) takes the estimator's rays,
+    so a joint one view sees starts on that view's ray, not at its neighbour."""
+    frame = frames[0]
+    truth = frame.poses.double()
+    centres = mid_hip(truth, frame.pose_joints)
+    elbow = get_skeleton("canonical15").index("left_elbow")
+    poses = truth.clone()
+    poses[:, elbow] = float("nan")
+    camera = frame.cameras.center[0].double()
+    rays = torch.full((*truth.shape[:2], 2, 3), float("nan"), dtype=torch.float64)
+    rays[:, elbow, 0] = camera
+    rays[:, elbow, 1] = torch.nn.functional.normalize(truth[:, elbow] - camera, dim=-1)
+    initial = InitialPoses(poses, torch.ones(truth.shape[:2]), rays)
+    on_ray = PRGModule(ray_fill=True, **SMALL)._graphs(frame, initial, centres)
+    plain = PRGModule(**SMALL)._graphs(frame, initial, centres)
+    start = on_ray.initial.view(-1, 15, 3)[:, elbow]
+    # On the ray: the start's offset from the camera is along the ray's direction.
+    along = ((start - camera) * rays[:, elbow, 1]).sum(-1, keepdim=True) * rays[:, elbow, 1]
+    torch.testing.assert_close((start - camera).double(), along, atol=1e-2, rtol=0)  # float32
+    assert not torch.allclose(start, plain.initial.view(-1, 15, 3)[:, elbow])
+    assert torch.equal(on_ray.prior, plain.prior)  # still flagged missing

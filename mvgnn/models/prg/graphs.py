@@ -146,11 +146,13 @@ def initial_pose_graphs(
     offsets: Tensor,
     limbs: Sequence[tuple[int, int]],
     source: FeatureSource | None = None,
+    limb_lengths: Tensor | None = None,
 ) -> PoseGraphs:
     """The pose graphs of ``initial`` poses at ``centres [P, 3]`` (mm) in ``frame``, their
-    missing joints filled (:func:`fill_missing_joints`, ``template [J]``) and their
-    confidence zero there, with PRG's node inputs: a :func:`~mvgnn.data.graphs.pose_graphs`
-    :class:`~mvgnn.data.graphs.PoseGraphs` plus
+    missing joints filled (:func:`fill_missing_joints`, ``template [J]``; with
+    ``limb_lengths [L]`` a joint one view sees on that view's ray, where ``initial`` has
+    rays) and their confidence zero there, with PRG's node inputs: a
+    :func:`~mvgnn.data.graphs.pose_graphs` :class:`~mvgnn.data.graphs.PoseGraphs` plus
     ``x [P V J, 16 K]`` (the evidence descriptor at each projection, ``offsets [K, 2]`` px,
     read from ``source``, by default the frame's
     :func:`~mvgnn.models.descriptors.frame_features`),
@@ -158,9 +160,11 @@ def initial_pose_graphs(
     [N, 7]`` (:func:`camera_node_features`) and ``initial [P J, 3]`` (mm, in the cameras'
     dtype); the network inputs are float32."""
     dtype = frame.cameras.dtype
+    rays = initial.rays if limb_lengths is not None else None
     poses, missing = fill_missing_joints(
-        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints
-    )
+        initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints,
+        rays=rays if frame.evidence.joints == "canonical15" else None, limb_lengths=limb_lengths,
+    )  # fmt: skip
     confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
     graphs = pose_graphs(
         poses, frame.cameras, limbs, space_center=frame.space_center, space_size=frame.space_size
@@ -197,14 +201,16 @@ class TrainingPoses(GraphTransform):
 
     ``estimator``: an estimator object, else one built from ``estimator_spec``
     (:func:`~mvgnn.models.estimators.build_estimator`) at first use; a built one is not
-    pickled (each DataLoader worker builds its own). ``offsets``, ``template``: CPU tensors.
+    pickled (each DataLoader worker builds its own). ``offsets``, ``template``: CPU tensors;
+    ``limb_lengths``: fill joints one view sees on its ray (:func:`initial_pose_graphs`).
     """
 
     def __init__(self, stage: str, *, offsets: Tensor, template: Tensor,
                  limbs: Sequence[tuple[int, int]], estimator=None, estimator_spec=None,
                  centre_jitter: float = 50.0, pose_jitter: float = 0.0,
-                 false_proposals: int = 0):  # fmt: skip
+                 false_proposals: int = 0, limb_lengths: Tensor | None = None):  # fmt: skip
         super().__init__(stage)
+        self.limb_lengths = None if limb_lengths is None else limb_lengths.detach().cpu()
         if estimator is None and estimator_spec is None:
             raise ValueError("TrainingPoses: give an estimator or an estimator_spec")
         self.offsets, self.template = offsets.detach().cpu(), template.detach().cpu()
@@ -246,10 +252,13 @@ class TrainingPoses(GraphTransform):
             initial = InitialPoses(empty, empty[..., 0])
         if self.pose_jitter > 0:
             jitter = torch.randn(initial.poses.shape, generator=generator, dtype=dtype)
-            initial = InitialPoses(initial.poses + jitter * self.pose_jitter, initial.confidence)
+            initial = InitialPoses(
+                initial.poses + jitter * self.pose_jitter, initial.confidence, initial.rays
+            )
         graphs = initial_pose_graphs(
-            frame, initial, centres, self.template, self.offsets, self.limbs
-        )
+            frame, initial, centres, self.template, self.offsets, self.limbs,
+            limb_lengths=self.limb_lengths,
+        )  # fmt: skip
         start = graphs.initial.view(-1, num_joints, 3)
         target = torch.zeros_like(start)
         target[:num_true] = truth - start[:num_true]

@@ -19,7 +19,12 @@ from mvgnn.models.base import FrameGraphModule
 from mvgnn.models.descriptors import ring_offsets
 from mvgnn.models.initial_pose import InitialPoses
 from mvgnn.models.nets import build_net, net_config
-from mvgnn.models.prg.graphs import TrainingPoses, initial_pose_graphs, joint_height_template
+from mvgnn.models.prg.graphs import (
+    TrainingPoses,
+    initial_pose_graphs,
+    joint_height_template,
+    limb_length_template,
+)
 from mvgnn.skeletons import get_skeleton
 
 __all__ = ["DEFAULT_NET", "PRGModule", "RefinedPoses"]
@@ -74,6 +79,9 @@ class PRGModule(FrameGraphModule):
             dropped (``None``: keep everyone).
         optimizer, lr_schedule: see :class:`~mvgnn.models.base.FrameGraphModule`; by default
             Adam(lr=5e-5) (the paper's) at a constant rate.
+        ray_fill: not in the paper. A joint the estimator could not triangulate that one view
+            sees starts on that view's ray (a limb's length from a found neighbour) instead of
+            at its nearest found joint (:func:`~mvgnn.models.prg.fill_missing_joints`).
     """
 
     default_lr = 5e-5
@@ -93,6 +101,7 @@ class PRGModule(FrameGraphModule):
         person_threshold: float | None = None,
         optimizer: Callable | None = None,
         lr_schedule: str = "constant",
+        ray_fill: bool = False,
     ):
         super().__init__()
         initial_estimator = dict(initial_estimator or {"name": "triangulation"})
@@ -114,6 +123,7 @@ class PRGModule(FrameGraphModule):
             "offsets", ring_offsets(descriptor_radii_px, descriptor_directions), persistent=False
         )
         self.register_buffer("template", joint_height_template().float(), persistent=False)
+        self.limb_lengths = limb_length_template().float() if ray_fill else None
         skeleton = get_skeleton("canonical15")
         self.limbs = [tuple(limb) for limb in skeleton.limbs]
         self.net = build_net(
@@ -145,8 +155,9 @@ class PRGModule(FrameGraphModule):
         source: FeatureSource | None = None,
     ) -> Batch:
         return initial_pose_graphs(
-            frame, initial, centres, self.template.cpu(), self.offsets.cpu(), self.limbs, source
-        )
+            frame, initial, centres, self.template.cpu(), self.offsets.cpu(), self.limbs, source,
+            limb_lengths=self.limb_lengths,
+        )  # fmt: skip
 
     def graph_transform(self, stage: str) -> TrainingPoses:
         """The frame -> training pose graphs transform (:class:`TrainingPoses`), with the
@@ -158,7 +169,7 @@ class PRGModule(FrameGraphModule):
             stage, offsets=self.offsets, template=self.template, limbs=self.limbs,
             estimator=given, estimator_spec=hp.initial_estimator,
             centre_jitter=hp.centre_jitter, pose_jitter=hp.pose_jitter,
-            false_proposals=hp.false_proposals,
+            false_proposals=hp.false_proposals, limb_lengths=self.limb_lengths,
         )  # fmt: skip
 
     def training_batch(self, frames: Sequence[Frame], *, validation: bool = False) -> Batch:
