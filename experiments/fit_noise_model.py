@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mvgnn.data.detection_stats import HIGH_SCORE, detection_statistics
+from mvgnn.data.detection_stats import HIGH_SCORE, detection_statistics, triangulation_statistics
 from mvgnn.data.frame import Evidence2D
 from mvgnn.data.noise import (
     BODY25_TO_CANONICAL15_CANDIDATES,
@@ -59,6 +59,8 @@ J = len(JOINTS)
 HEAD = JOINTS.index("head_centre")
 # 2D Gaussian jitter of std s per axis: the radial error's median is s * sqrt(2 ln 2).
 RAYLEIGH_MEDIAN = math.sqrt(2 * math.log(2))
+# Median length of a 3D Gaussian offset of std s per axis (chi with 3 degrees): s * 1.538.
+CHI3_MEDIAN = 1.538
 HEAD_OPTIONS = {"nose": 0, "left_ear": 18, "right_ear": 17}
 
 
@@ -181,7 +183,11 @@ def refine(model, real: dict, syn: dict, damping: float = 1.0) -> DetectionNoise
     sigma, bias = np.asarray(model.jitter_px), np.asarray(model.bias_px)
     total = sigma + bias
     share = np.clip(bias / total + 1.5 * gap("shape"), 0.0, 0.95)
-    scale = ratio("median_px")
+    # With a shared offset the per-view terms are set by what the views disagree on (the
+    # residual about the candidates' own triangulation), the offset by the triangulated
+    # joints' error; otherwise the per-view terms carry the whole 2D error.
+    shared = "residual_px" in real and any(model.offset_mm)
+    scale = ratio("residual_px") if shared else ratio("median_px")
     changes = {
         "jitter_px": total * (1 - share) * scale,
         "bias_px": total * share * scale,
@@ -200,6 +206,8 @@ def refine(model, real: dict, syn: dict, damping: float = 1.0) -> DetectionNoise
             np.asarray(model.true_score_mean) + gap("true_score"), 0.05, 0.95
         ),
     }
+    if shared:
+        changes["offset_mm"] = np.asarray(model.offset_mm) * ratio("error_3d_mm")
     if _finite(real["miss_occluded"][J], syn["miss_occluded"][J]):
         changes["occlusion_miss_rate"] = float(
             np.clip(model.occlusion_miss_rate + gap("miss_occluded", J), 0.0, 0.95)
@@ -231,19 +239,48 @@ def error_shape(stats, model: DetectionNoiseModel) -> np.ndarray:
     return out
 
 
-def fit(data: ShelfData, frames, rounds: int, repeats: int, seed: int, log=print):
+def fit(
+    data: ShelfData,
+    frames,
+    rounds: int,
+    repeats: int,
+    seed: int,
+    log=print,
+    shared_offset: bool = True,
+):
+    """The fitted model and the real statistics of ``frames``; ``shared_offset=False``:
+    every error independent per view (``offset_mm`` 0), the earlier fit."""
     real_stats = detection_statistics(data.real(frames))
     real = real_stats.summary()
     model = initial_model(real_stats, real)
+    if shared_offset:
+        real |= triangulation_statistics(data.real(frames))
+        # First guess: the real triangulated joints' error is all offset, and the per-view
+        # terms carry only the residual's share of the 2D error.
+        residual_share = np.clip(real["residual_px"][:J] / real["median_px"][:J], 0.2, 1.0)
+        model = model.replace(
+            offset_mm=np.nan_to_num(real["error_3d_mm"][:J], nan=30.0) / CHI3_MEDIAN,
+            jitter_px=np.asarray(model.jitter_px) * residual_share,
+        )
     for r in range(rounds):
-        syn_stats = detection_statistics(data.synthetic(model, frames, seed, repeats))
+        samples = data.synthetic(model, frames, seed, repeats)
+        syn_stats = detection_statistics(samples)
         syn = syn_stats.summary()
+        if shared_offset:
+            syn |= triangulation_statistics(samples)
         real["shape"] = error_shape(real_stats, model)
         syn["shape"] = error_shape(syn_stats, model)
         log(
             f"  round {r}: median {syn['median_px'][J]:.2f} / {real['median_px'][J]:.2f} px, "
             f"miss {syn['miss'][J]:.3f} / {real['miss'][J]:.3f}, false per view "
-            f"{syn['false_per_view'][J]:.2f} / {real['false_per_view'][J]:.2f} (synthetic / real)"
+            f"{syn['false_per_view'][J]:.2f} / {real['false_per_view'][J]:.2f}"
+            + (
+                f", residual {syn['residual_px'][J]:.2f} / {real['residual_px'][J]:.2f} px, "
+                f"3D {syn['error_3d_mm'][J]:.1f} / {real['error_3d_mm'][J]:.1f} mm"
+                if shared_offset
+                else ""
+            )
+            + " (synthetic / real)"
         )
         model = refine(model, real, syn, damping=0.8)
     return model, real
@@ -310,6 +347,21 @@ def pooled_table(real: dict, syn: dict) -> str:
         )
         for i in range(len(edges) - 1)
     ]
+    if "residual_px" in real and "residual_px" in syn:
+        rows += [
+            (
+                "triangulated joints (>= 3 views): residual px",
+                real["residual_px"][J],
+                syn["residual_px"][J],
+                1,
+            ),
+            (
+                "triangulated joints (>= 3 views): 3D error mm",
+                real["error_3d_mm"][J],
+                syn["error_3d_mm"][J],
+                1,
+            ),
+        ]
     rows += [
         ("slope of log error against log depth", real["depth_slope"], syn["depth_slope"], 2),
         ("occluded share of the joints", real["occluded"][J], syn["occluded"][J], 3),
@@ -412,6 +464,11 @@ def main(argv=None) -> None:
     parser.add_argument("--model-out", type=Path, default=DEFAULT_NOISE_MODEL_PATH)
     parser.add_argument("--report", type=Path, default=RESULTS / "noise_model.md")
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument(
+        "--per-view-only",
+        action="store_true",
+        help="no shared 3D offset: every error independent per view (the earlier fit)",
+    )
     args = parser.parse_args(argv)
     passed = sys.argv[1:] if argv is None else argv
     command = " ".join(["python experiments/fit_noise_model.py", *map(shlex.quote, passed)])
@@ -421,20 +478,22 @@ def main(argv=None) -> None:
         parser.error("the fit frames and the held-out frames overlap")
     data = load_shelf(require_data("shelf/4d_association", args.data))
     print(f"fitting on frames {fit_frames.start}-{fit_frames.stop - 1}")
-    model, real_fit = fit(data, fit_frames, args.rounds, args.repeats, args.seed)
+    model, real_fit = fit(
+        data, fit_frames, args.rounds, args.repeats, args.seed, shared_offset=not args.per_view_only
+    )
     note = (
         f"Shelf OpenPose BODY_25 detections (shared/data/shelf/4d_association), frames "
         f"{fit_frames.start}-{fit_frames.stop - 1}, by experiments/fit_noise_model.py"
     )
     model = rounded(model, note)
 
-    syn_fit = detection_statistics(
-        data.synthetic(model, fit_frames, args.seed + 1, args.repeats)
-    ).summary()
-    real_held = detection_statistics(data.real(heldout)).summary()
-    syn_held = detection_statistics(
-        data.synthetic(model, heldout, args.seed + 2, args.repeats)
-    ).summary()
+    def measured(samples) -> dict:
+        return detection_statistics(samples).summary() | triangulation_statistics(samples)
+
+    syn_fit = measured(data.synthetic(model, fit_frames, args.seed + 1, args.repeats))
+    real_fit |= triangulation_statistics(data.real(fit_frames))
+    real_held = measured(data.real(heldout))
+    syn_held = measured(data.synthetic(model, heldout, args.seed + 2, args.repeats))
     rate = speed(model, data.cameras)
 
     held_name = f"frames {heldout.start}-{heldout.stop - 1}"

@@ -26,7 +26,13 @@ from mvgnn.data.noise.model import (
 from mvgnn.data.noise.occlusion import _image_mask, _project_np, occlusion_mask
 from mvgnn.geometry import Camera
 
-__all__ = ["DEPTH_BINS_MM", "HIGH_SCORE", "DetectionStatistics", "detection_statistics"]
+__all__ = [
+    "DEPTH_BINS_MM",
+    "HIGH_SCORE",
+    "DetectionStatistics",
+    "detection_statistics",
+    "triangulation_statistics",
+]
 
 # --- statistics ---------------------------------------------------------------------------
 
@@ -248,3 +254,99 @@ def detection_statistics(
         view_frames=view_frames,
         **arrays,
     )
+
+
+# --- agreement between the views -------------------------------------------------------------
+
+
+def triangulation_statistics(
+    samples: Iterable[tuple[Evidence2D, Tensor | np.ndarray, Camera]],
+    *,
+    match_px: float = 50.0,
+    min_views: int = 3,
+) -> dict[str, np.ndarray]:
+    """How far the views agree on each joint: every ground-truth joint triangulated (DLT on
+    undistorted pixels) from its nearest candidate in each view where one lies within
+    ``match_px``, when at least ``min_views`` views have one.
+
+    The per-view statistics of :func:`detection_statistics` cannot tell an error the views
+    share (a 3D offset: small residuals, triangulated off the truth) from one they do not
+    (independent per-view errors: large residuals, averaged by triangulation); matching and
+    triangulation treat the two very differently.
+
+    Returns:
+        ``error_3d_mm`` and ``residual_px``: ``[16]`` medians (the 15 canonical joints, then
+        all pooled) of the triangulated joint's distance to the ground truth (mm) and of its
+        per-joint median reprojection distance to the candidates it was made from (px);
+        ``n`` ``[16]`` the joints triangulated.
+    """
+    from mvgnn.geometry import undistort_points
+
+    errors, residuals, joints = [], [], []
+    for evidence, poses, cameras in samples:
+        poses = torch.as_tensor(poses)
+        V, P, J = evidence.num_views, int(poses.shape[0]), NUM_JOINTS
+        if not P or not len(evidence.keypoint_view):
+            continue
+        kp = evidence.keypoints.detach().cpu().double().numpy()[:, :2]
+        kview = evidence.keypoint_view.cpu().numpy()
+        kjoint = evidence.keypoint_joint.cpu().numpy()
+        pixels, depth = _project_np(poses.to(cameras.dtype).reshape(-1, 3), cameras)
+        pixels, depth = pixels.reshape(V, P, J, 2), depth.reshape(V, P, J)
+        undistorted = np.zeros_like(kp)
+        for v in range(V):
+            mine = kview == v
+            if mine.any():
+                undistorted[mine] = (
+                    undistort_points(
+                        torch.from_numpy(kp[mine]).to(cameras.dtype), cameras[v], return_pixels=True
+                    )
+                    .double()
+                    .numpy()
+                )
+        # Nearest candidate of each (view, person, joint) among its own view and type.
+        dist = np.linalg.norm(kp[:, None, :] - pixels[kview, :, kjoint], axis=-1)  # [K, P]
+        dist[~(depth[kview, :, kjoint] > _MIN_DEPTH_MM)] = np.inf
+        cell = kview * J + kjoint
+        best = np.full((V * J, P), np.inf)
+        np.minimum.at(best, cell, dist)
+        pick = np.full((V * J, P), -1)
+        k_idx, p_idx = np.nonzero((dist == best[cell]) & (dist < match_px))
+        pick[cell[k_idx], p_idx] = k_idx
+        pick = pick.reshape(V, J, P)
+        projection = cameras.projection_matrix.detach().cpu().double().numpy()  # [V, 3, 4]
+        for p in range(P):
+            for j in range(J):
+                views = np.nonzero(pick[:, j, p] >= 0)[0]
+                if len(views) < min_views:
+                    continue
+                k = pick[views, j, p]
+                x, y = undistorted[k, 0:1], undistorted[k, 1:2]
+                Pm = projection[views]
+                rows = np.concatenate([x * Pm[:, 2] - Pm[:, 0], y * Pm[:, 2] - Pm[:, 1]])
+                point = np.linalg.svd(rows)[2][-1]
+                if abs(point[3]) < 1e-12:
+                    continue
+                point = point[:3] / point[3]
+                back, _ = _project_np(
+                    torch.from_numpy(point[None]).to(cameras.dtype),
+                    cameras[torch.from_numpy(views)],
+                )
+                errors.append(float(np.linalg.norm(point - poses[p, j].double().numpy())))
+                residuals.append(float(np.median(np.linalg.norm(back[:, 0] - kp[k], axis=-1))))
+                joints.append(j)
+    errors_a, residuals_a, joints_a = np.array(errors), np.array(residuals), np.array(joints)
+
+    def per_joint(values):
+        return np.array(
+            [
+                *(
+                    float(np.median(values[joints_a == j])) if (joints_a == j).any() else math.nan
+                    for j in range(NUM_JOINTS)
+                ),
+                float(np.median(values)) if len(values) else math.nan,
+            ]
+        )
+
+    counts = np.array([*(float((joints_a == j).sum()) for j in range(NUM_JOINTS)), len(joints_a)])
+    return {"error_3d_mm": per_joint(errors_a), "residual_px": per_joint(residuals_a), "n": counts}

@@ -172,6 +172,46 @@ def test_exact_detector_reports_every_visible_joint(shelf):
     )
 
 
+def test_shared_offset_moves_every_view_to_one_point(shelf):
+    """offset_mm alone: each true candidate is the projection of one displaced 3D point per
+    person and joint (every view agrees), which is not the ground-truth joint."""
+    from mvgnn.data.detection_stats import triangulation_statistics
+
+    poses = scene(2, np.random.default_rng(3))
+    model = EXACT.replace(offset_mm=[40.0] * J)
+    evidence = synthesize_evidence(poses, shelf, model, np.random.default_rng(0))
+    stats = triangulation_statistics([(evidence, poses, shelf)])
+    assert stats["n"][-1] > 20
+    assert stats["residual_px"][-1] < 1e-3  # the views agree
+    # Median length of a 3D Gaussian offset of 40 mm per axis: about 62 mm.
+    assert 35 < stats["error_3d_mm"][-1] < 95
+    # Per-view jitter alone: the views disagree, and triangulation averages it down.
+    jitter = EXACT.replace(jitter_px=[5.0] * J)
+    evidence = synthesize_evidence(poses, shelf, jitter, np.random.default_rng(0))
+    stats = triangulation_statistics([(evidence, poses, shelf)])
+    assert stats["residual_px"][-1] > 1.0
+
+
+def test_no_offset_keeps_the_random_stream(shelf):
+    """A model without the shared offset draws exactly what it drew before the term existed
+    (the stream is untouched), and the old per-view model stays loadable."""
+    from mvgnn.data.noise.model import DEFAULT_NOISE_MODEL_PATH
+
+    old = DetectionNoiseModel.load(DEFAULT_NOISE_MODEL_PATH.with_name("noise_shelf_per_view.yaml"))
+    assert not any(old.offset_mm)
+    assert any(DetectionNoiseModel.default().offset_mm)
+    poses = scene(3, np.random.default_rng(4))
+    a = synthesize_evidence(poses, shelf, old, np.random.default_rng(5))
+    b = synthesize_evidence(
+        poses, shelf, old.replace(offset_mm=[0.0] * J), np.random.default_rng(5)
+    )
+    c = synthesize_evidence(
+        poses, shelf, old.replace(offset_mm=[1e-9] * J), np.random.default_rng(5)
+    )
+    torch.testing.assert_close(a.keypoints, b.keypoints)
+    assert a.keypoints.shape != c.keypoints.shape or not torch.equal(a.keypoints, c.keypoints)
+
+
 def test_labels_counts_and_centres_are_consistent(shelf):
     poses = scene(4, np.random.default_rng(3))
     model = DetectionNoiseModel.default().replace(false_person_rate=1.0)
@@ -415,6 +455,13 @@ def test_default_model_matches_real_shelf_on_held_out_frames(data_dir):
     assert (np.abs(s["median_px"][:J] / r["median_px"][:J] - 1) < 0.40).all()
     assert abs(s["miss"][-1] - r["miss"][-1]) < 0.03
     assert abs(s["true_score"][-1] - r["true_score"][-1]) < 0.05
+    # What the views agree on: the residual about the candidates' own triangulation and the
+    # triangulated joints' error (a per-view-only model misses both by 40-80 %).
+    from mvgnn.data.detection_stats import triangulation_statistics
+
+    rt, st = triangulation_statistics(real), triangulation_statistics(synthetic)
+    assert abs(st["residual_px"][-1] / rt["residual_px"][-1] - 1) < 0.25
+    assert abs(st["error_3d_mm"][-1] / rt["error_3d_mm"][-1] - 1) < 0.20
 
 
 def test_scaled_multiplies_every_error_and_only_the_errors():
@@ -423,6 +470,7 @@ def test_scaled_multiplies_every_error_and_only_the_errors():
     twice = model.scaled(2.0)
     assert twice.jitter_px == tuple(2 * v for v in model.jitter_px)
     assert twice.bias_px == tuple(2 * v for v in model.bias_px)
+    assert twice.offset_mm == tuple(2 * v for v in model.offset_mm)
     assert twice.false_rate == tuple(2 * v for v in model.false_rate)
     assert twice.person_miss_rate == 2 * model.person_miss_rate
     assert twice.occlusion_jitter_scale - 1 == 2 * (model.occlusion_jitter_scale - 1)

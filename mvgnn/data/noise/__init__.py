@@ -17,6 +17,9 @@ Per view the model has:
   is scaled by ``occlusion_jitter_scale`` and its score by ``occlusion_score_scale``;
 * **misses**: a whole person is missed in a view with ``person_miss_rate`` (real detectors
   lose people, not only joints), and each remaining joint with its type's ``miss_rate``;
+* **shared offset**: each person's joint moved in 3D by a Gaussian offset of
+  ``offset_mm[j]`` mm per axis, drawn once per frame, so that every view sees the same
+  displaced point (the error the views agree on; the per-view terms below come on top);
 * **jitter**: Gaussian, ``sigma = jitter_px[j] * (depth / reference_depth_mm) **
   jitter_depth_exponent`` px per axis, with a share ``outlier_rate`` of joints drawn
   ``outlier_scale`` times wider (real detectors' errors are heavy-tailed), plus an offset of

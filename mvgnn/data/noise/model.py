@@ -51,6 +51,7 @@ _PROBABILITY = (0.0, 1.0)
 _RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "jitter_px": (0.0, None, True),
     "bias_px": (0.0, None, True),
+    "offset_mm": (0.0, None, True),
     "miss_rate": (*_PROBABILITY, True),
     "person_miss_rate": (*_PROBABILITY, False),
     "false_rate": (0.0, None, True),
@@ -97,6 +98,12 @@ class DetectionNoiseModel:
             jitter) of an offset in a random direction added to each true candidate: the
             detector's joint and the ground truth's are not quite the same point (OpenPose's
             hips against Shelf's, say), which makes the error ring-shaped, not Gaussian.
+        offset_mm: ``[15]`` std (mm per axis) of a 3D offset of each person's joint, drawn
+            once per frame and shared by every view: the part of a detector's error that the
+            views agree on (on Shelf most of it: the real candidates' residual about their
+            own triangulation is half their error to the ground truth), which triangulation
+            cannot average away and epipolar matching does not see. The per-view errors
+            (``jitter_px``, ``bias_px``) come on top.
         miss_rate: ``[15]`` probability that a visible, unoccluded joint is not detected.
         person_miss_rate: probability that a person is not detected at all in a view.
         false_rate: ``[15]`` mean number of false candidates per view and joint type.
@@ -123,6 +130,7 @@ class DetectionNoiseModel:
 
     jitter_px: tuple[float, ...] = _per_joint(6.0)
     bias_px: tuple[float, ...] = _per_joint(0.0)
+    offset_mm: tuple[float, ...] = _per_joint(0.0)
     miss_rate: tuple[float, ...] = _per_joint(0.05)
     false_rate: tuple[float, ...] = _per_joint(0.2)
     true_score_mean: tuple[float, ...] = _per_joint(0.7)
@@ -250,9 +258,9 @@ class DetectionNoiseModel:
         return dataclasses.replace(self, **changes)
 
     def scaled(self, level: float) -> DetectionNoiseModel:
-        """The same detector made ``level`` times as bad: every pixel error (``jitter_px``,
-        ``bias_px``) and every error rate (:data:`ERROR_RATES`; probabilities capped at 1)
-        times ``level``, and the occluded joints' extra jitter
+        """The same detector made ``level`` times as bad: every position error
+        (``jitter_px``, ``bias_px``, ``offset_mm``) and every error rate (:data:`ERROR_RATES`;
+        probabilities capped at 1) times ``level``, and the occluded joints' extra jitter
         (``occlusion_jitter_scale - 1``) too. Scores, the false candidates' placement and
         the occluders' shapes stay. ``level`` 0 is a perfect detector (:data:`NOISE_PRESETS`
         ``zero``), 1 this one, 2 twice as noisy."""
@@ -260,7 +268,8 @@ class DetectionNoiseModel:
         if not math.isfinite(level) or level < 0:
             raise NoiseModelError(f"noise level {level}, expected a finite number >= 0")
         changes: dict = {
-            name: tuple(v * level for v in getattr(self, name)) for name in ("jitter_px", "bias_px")
+            name: tuple(v * level for v in getattr(self, name))
+            for name in ("jitter_px", "bias_px", "offset_mm")
         }
         for name in ERROR_RATES:
             high = _RANGES[name][1]
@@ -292,6 +301,7 @@ NOISE_PRESETS: dict[str, dict] = {
     "clean": {
         "jitter_px": [1.5] * NUM_JOINTS,
         "bias_px": [0.0] * NUM_JOINTS,
+        "offset_mm": [0.0] * NUM_JOINTS,
         "miss_rate": [0.01] * NUM_JOINTS,
         "false_rate": [0.01] * NUM_JOINTS,
         "person_miss_rate": 0.005,

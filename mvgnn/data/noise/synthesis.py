@@ -111,7 +111,14 @@ def synthesize_evidence(
             V, P, NUM_JOINTS
         )
 
-    parts = [_true_candidates(pixels, depth, visible, sizes, focal, model, rng)]
+    detected_at = pixels
+    if P and any(model.offset_mm):
+        # Drawn only when the term is on, so that models without it keep their streams.
+        offset = rng.standard_normal((P, NUM_JOINTS, 3)) * np.asarray(model.offset_mm)[:, None]
+        moved = poses.double() + torch.from_numpy(offset)
+        detected_at, _ = _project_np(moved.to(cameras.dtype).reshape(P * NUM_JOINTS, 3), cameras)
+        detected_at = detected_at.reshape(V, P, NUM_JOINTS, 2)
+    parts = [_true_candidates(pixels, depth, visible, sizes, focal, model, rng, detected_at)]
     parts.append(_false_candidates(pixels, visible, sizes, model, rng))
     if model.false_person_rate > 0:
         pool = false_person_poses if false_person_poses is not None else poses
@@ -158,8 +165,12 @@ def _jitter_sigma(depth: np.ndarray, joint: np.ndarray, model: DetectionNoiseMod
     return np.asarray(px)[joint] * ratio**model.jitter_depth_exponent
 
 
-def _true_candidates(pixels, depth, visible, sizes, focal, model, rng):
+def _true_candidates(pixels, depth, visible, sizes, focal, model, rng, detected_at=None):
+    """True candidates of the visible joints: ``pixels [V, P, J, 2]`` (px) decide
+    visibility and occlusion, ``detected_at`` (default ``pixels``; the joints moved by the
+    shared 3D offset, projected) is where the per-view errors are added."""
     V, P, J = depth.shape
+    detected_at = pixels if detected_at is None else detected_at
     occluded = occlusion_mask(pixels, depth, focal, model) & visible
     miss_u, lost_u, outlier_u = rng.random((3, V, P, J))
     detected = visible & (miss_u >= np.asarray(model.miss_rate))
@@ -170,7 +181,7 @@ def _true_candidates(pixels, depth, visible, sizes, focal, model, rng):
     sigma = _jitter_sigma(depth, joint, model)
     sigma = sigma * np.where(outlier_u < model.outlier_rate, model.outlier_scale, 1.0)
     sigma = sigma * np.where(occluded, model.occlusion_jitter_scale, 1.0)
-    noisy = pixels + rng.standard_normal((V, P, J, 2)) * sigma[..., None]
+    noisy = detected_at + rng.standard_normal((V, P, J, 2)) * sigma[..., None]
     if any(model.bias_px):
         bias = _jitter_sigma(depth, joint, model, model.bias_px)
         angle = rng.random((V, P, J)) * (2 * np.pi)
