@@ -293,13 +293,16 @@ def test_poses_files_of_version_1_are_still_read(tmp_path):
 
 def test_joints_canonical15_lacks_are_triangulated_from_the_detections(openpose_folder, tmp_path):
     """COCO-17 out of BODY_25 in: the ears (in the detections, here at the head centre) are
-    triangulated from them; the nose and eyes (not detected) are not found."""
+    triangulated from them, onto the head the chain triangulates from the same points; the
+    nose and eyes (not detected) are not found."""
     rig, folder = openpose_folder
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         run(tmp_path, f"rig={rig}", f"detections={folder}", "output_skeleton=coco17",
             "pictures=0", name="coco")  # fmt: skip
-        run(tmp_path, f"rig={rig}", f"detections={folder}", "pictures=0", name="canonical")
+        # The heads triangulated as the ears are (no PRG moving them): the same 2D points.
+        run(tmp_path, f"rig={rig}", f"detections={folder}", "pictures=0", "prg_checkpoint=null",
+            name="canonical")  # fmt: skip
     coco = read_poses(tmp_path / "coco" / "poses.json")
     canonical = read_poses(tmp_path / "canonical" / "poses.json")
     assert coco.mapping == "canonical15_to_coco17"
@@ -318,7 +321,7 @@ def test_joints_canonical15_lacks_are_triangulated_from_the_detections(openpose_
             people += 1
             if np.isfinite(pose[ears]).all():
                 found += 1
-                assert np.linalg.norm(pose[ears] - head, axis=-1).max() < 100.0
+                assert np.linalg.norm(pose[ears] - head, axis=-1).max() < 1.0
     assert people > 0 and found >= people // 2, (found, people)
 
 
