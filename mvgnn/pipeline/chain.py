@@ -206,14 +206,14 @@ class PosePipeline:
         initial = self.estimator(frame, centres)
         ms["initial_poses"] = 1e3 * (time.perf_counter() - start)
         if self.prg is None:
-            # A joint that one view sees goes on that view's ray; PRG keeps the fill it was
-            # trained on (below).
+            # A joint that one view sees goes on that view's ray; PRG fills the way it was
+            # trained to (its ray_fill setting, below).
             start_poses, missing = fill_missing_joints(
                 initial.poses.to(dtype),
                 centres,
                 self.template,
                 frame.evidence.joints,
-                rays=initial.rays if frame.evidence.joints == "canonical15" else None,
+                rays=initial.rays,
                 limb_lengths=self.limb_lengths,
             )
             confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing

@@ -6,6 +6,7 @@ initial poses, false proposals, targets)."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -34,11 +35,18 @@ __all__ = [
 ROOT = get_skeleton("canonical15").index("hip_centre")
 
 
+@functools.cache
+def _shipped_bank_poses() -> Tensor:
+    """The shipped pose bank's poses ``[N, 15, 3]`` (mm, float64), read once: every pipeline
+    and PRG module derives its templates from them. Read only, never written to."""
+    return torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)
+
+
 def joint_height_template() -> Tensor:
     """Each canonical15 joint's mean height above the root in the shipped pose bank ``[15]``
     (mm): where the joints of a person the initial estimator found nothing of start, above
     or below the centre."""
-    poses = torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)  # [N, 15, 3]
+    poses = _shipped_bank_poses()
     return (poses[..., 2] - poses[:, ROOT : ROOT + 1, 2]).mean(0)
 
 
@@ -47,7 +55,7 @@ def limb_length_template(joints: str = "canonical15") -> Tensor:
     ``[L]`` (mm), in the skeleton's limb order."""
     if joints != "canonical15":
         raise ValueError(f"limb_length_template: the pose bank is canonical15, not {joints!r}")
-    poses = torch.tensor(np.asarray(load_pose_bank().poses), dtype=torch.float64)
+    poses = _shipped_bank_poses()
     a, b = (list(ends) for ends in zip(*get_skeleton(joints).limbs, strict=True))
     return (poses[:, a] - poses[:, b]).norm(dim=-1).mean(0)
 
@@ -114,9 +122,11 @@ def fill_missing_joints(
     ``limb_lengths [L]`` (mm, :func:`limb_length_template`), those joints are first put on
     their rays, a limb's length from a found neighbour (:func:`_place_on_rays`): the joint
     lies on the ray, and the neighbour fixes its depth along it up to a choice of two.
-    ``missing`` still flags them."""
+    ``missing`` still flags them. The limb lengths are canonical15's
+    (:func:`limb_length_template`): other joint sets take the neighbour rule alone."""
     missing = ~torch.isfinite(poses).all(-1)
-    if rays is not None and limb_lengths is not None and missing.any():
+    on_rays = rays is not None and limb_lengths is not None and joints == "canonical15"
+    if on_rays and missing.any():
         poses = _place_on_rays(poses, rays.to(poses), centres, template, limb_lengths, joints)
     filled = complete_poses(poses, joints)
     guess = centres[:, None, :].expand_as(poses).clone()
@@ -160,10 +170,9 @@ def initial_pose_graphs(
     [N, 7]`` (:func:`camera_node_features`) and ``initial [P J, 3]`` (mm, in the cameras'
     dtype); the network inputs are float32."""
     dtype = frame.cameras.dtype
-    rays = initial.rays if limb_lengths is not None else None
     poses, missing = fill_missing_joints(
         initial.poses.to(dtype), centres.to(dtype), template, frame.evidence.joints,
-        rays=rays if frame.evidence.joints == "canonical15" else None, limb_lengths=limb_lengths,
+        rays=initial.rays, limb_lengths=limb_lengths,
     )  # fmt: skip
     confidence = torch.nan_to_num(initial.confidence.to(dtype)) * ~missing
     graphs = pose_graphs(
