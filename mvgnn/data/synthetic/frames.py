@@ -149,9 +149,9 @@ class SyntheticFrames(IterableDataset):
         """The scene sampler (rig, capture space, people) of scene ``index``: one for all."""
         return self.sampler
 
-    def _names(self, index: int) -> list[str] | None:
-        """Scene ``index``'s view names where its rig names them (None: unnamed)."""
-        return None
+    def scene_view_names(self, index: int, epoch: int | None = None) -> list[str] | None:
+        """The view names of scene ``index``'s frame: the dataset's ``view_names``."""
+        return self.view_names
 
     def frame(self, index: int, epoch: int | None = None) -> Frame:
         """Scene ``index`` of ``epoch`` (default: the current one) as a frame."""
@@ -183,7 +183,7 @@ class SyntheticFrames(IterableDataset):
             pose_joints="canonical15",
             space_center=sampler.space_center.clone(),
             space_size=sampler.space_size.clone(),
-            view_names=self.view_names if self.view_names is not None else self._names(index),
+            view_names=self.scene_view_names(index, epoch),
             index=int(index),
             source=self.source,
         )
@@ -250,10 +250,12 @@ class RandomRigFrames(SyntheticFrames):
         self.scenes_per_rig = int(scenes_per_rig)
         self.pose_bank = pose_bank
         self._cached: tuple | None = None
-        first = self._sampler_of(int(seed), int(kwargs.get("epoch", 0)), 0)
+        first, _ = self._rig(int(seed), int(kwargs.get("epoch", 0)), 0)
         super().__init__(first, noise_model, num_scenes=num_scenes, seed=seed, **kwargs)
 
-    def _sampler_of(self, seed: int, epoch: int, rig_index: int) -> SceneSampler:
+    def _rig(self, seed: int, epoch: int, rig_index: int) -> tuple[SceneSampler, list[str]]:
+        """The ``rig_index``-th rig of ``epoch``: its scene sampler and view names (the
+        last one kept: consecutive scenes share it)."""
         key = (seed, epoch, rig_index)
         if self._cached is None or self._cached[0] != key:
             rng = np.random.default_rng([seed, epoch, rig_index, 1])
@@ -261,14 +263,17 @@ class RandomRigFrames(SyntheticFrames):
             sampler = SceneSampler(rig.cameras, space_center=centre, space_size=size,
                                    pose_bank=self.pose_bank, **self.scene_settings)  # fmt: skip
             self._cached = (key, sampler, list(rig.names))
-        return self._cached[1]
+        return self._cached[1], self._cached[2]
+
+    def _rig_of_scene(self, index: int, epoch: int | None) -> tuple[SceneSampler, list[str]]:
+        epoch = self.epoch if epoch is None else int(epoch)
+        return self._rig(self.seed, epoch, int(index) // self.scenes_per_rig)
 
     def scene_sampler(self, index: int, epoch: int | None = None) -> SceneSampler:
-        epoch = self.epoch if epoch is None else int(epoch)
-        return self._sampler_of(self.seed, epoch, int(index) // self.scenes_per_rig)
+        return self._rig_of_scene(index, epoch)[0]
 
-    def _names(self, index: int) -> list[str] | None:
-        return list(self._cached[2])  # frame() has just asked for this scene's sampler
+    def scene_view_names(self, index: int, epoch: int | None = None) -> list[str]:
+        return list(self._rig_of_scene(index, epoch)[1])
 
 
 def checked_noise_levels(levels) -> tuple[float, float] | None:
