@@ -161,3 +161,28 @@ def _assign_people(cost: Tensor, view: Tensor, num_views: int, gate: float) -> T
         table[a][views[b]] = b
         taken.add(b)
     return torch.as_tensor(table, dtype=torch.long).view(num_people, num_views)
+
+
+def _single_view_rays(obs: Tensor, chosen: Tensor, cams, poses: Tensor) -> Tensor:
+    """``[P, J, 2, 3]``: for each joint of ``poses [P, J, 3]`` (mm) not triangulated (NaN)
+    that a chosen 2D person has (``chosen [P, V]`` into ``obs [N, J, 3]``, see the
+    triangulation estimator's ``_triangulate_people``), the world ray (origin mm, unit
+    direction) of its pixel in the view where it scores highest; NaN elsewhere. A joint
+    that only one view sees cannot be triangulated, but it lies on that ray."""
+    num_people, num_views = chosen.shape
+    num_joints = obs.shape[1]
+    rays = torch.full((num_people, num_joints, 2, 3), float("nan"), dtype=poses.dtype)
+    if num_people == 0:
+        return rays
+    has = chosen >= 0
+    table = obs.new_zeros(num_views, num_people, num_joints, 3)
+    table[has.T] = obs[chosen.T[has.T]]
+    score, view = table[..., 2].max(0)  # [P, J]
+    wanted = (score > 0) & ~torch.isfinite(poses).all(-1)
+    if not wanted.any():
+        return rays
+    p, j = torch.nonzero(wanted, as_tuple=True)
+    v = view[p, j]
+    line = _rays(table[v, p, j, :2][:, None, :].to(poses.dtype), cams[v])
+    rays[p, j, 0], rays[p, j, 1] = line.origin[:, 0], line.direction[:, 0]
+    return rays
